@@ -141,9 +141,10 @@ class SafetyLayer:
             suppressed = None
 
         max_step = self._rates * dt
-        delta = np.clip(target - self._output, -max_step, max_step)
-        limited = np.abs(target - self._output) > max_step + 1e-12
-        self._output = self._output + delta
+        gap = target - self._output
+        limited = np.abs(gap) > max_step + 1e-12
+        # Where the target is within reach (up to float rounding of dt), land on it exactly.
+        self._output = np.where(limited, self._output + np.clip(gap, -max_step, max_step), target)
         if safe:
             # Snap the last, sub-tolerance remainder so the stand is exactly neutral.
             close = np.abs(self._output - NEUTRAL) <= self.config.stand_tolerance * 1e-3

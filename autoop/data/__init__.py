@@ -1,0 +1,6 @@
+"""Recordings of operator sessions: the episode record, the LeRobotDataset v3 store, and CSV import."""
+
+from autoop.data.episode import Episode, EpisodeMeta
+from autoop.data.store import Dataset, DatasetWriter, append_episodes
+
+__all__ = ["Episode", "EpisodeMeta", "Dataset", "DatasetWriter", "append_episodes"]

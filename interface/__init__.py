@@ -26,6 +26,7 @@ from interface.moods import MOOD_TABLE, MOODS, Mood, mood_index, mood_name
 from interface.poses import (
     POSE_DIM,
     POSE_FIELDS,
+    canonical_quat,
     check_poses,
     from_heading_frame,
     heading_frame,

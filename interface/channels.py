@@ -64,8 +64,8 @@ class Binding:
             raise UnknownNameError("gamepad button", self.modifier, BUTTONS)
 
     def describe(self) -> str:
-        text = ("-" if self.inverted else "") + self.control
-        return f"{self.modifier} + {text}" if self.modifier else text
+        text = f"{self.modifier} + {self.control}" if self.modifier else self.control
+        return text + " (inverted)" if self.inverted else text
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,1 @@
+"""The ``autoop`` command line."""

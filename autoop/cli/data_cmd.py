@@ -1,0 +1,136 @@
+"""``autoop data``: import logs into datasets and describe datasets."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from autoop.cli.output import print_json, progress, table
+from autoop.data.csv_log import CsvImportOptions, read_csv_log
+from autoop.data.store import Dataset, DatasetWriter
+from interface import BEHAVIOR_NAMES, CHANNEL_NAMES, MODES, MOODS
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("data", help="import operator logs and inspect datasets",
+                       description="Import operator logs into AutoOp datasets (LeRobotDataset v3) and inspect them.")
+    dsub = p.add_subparsers(dest="data_command", metavar="SUBCOMMAND")
+    dsub.required = True
+
+    imp = dsub.add_parser(
+        "import", help="import CSV logs, resampled to 50 Hz, into a dataset",
+        description="Import one or more CSV logs (columns in docs/recording-format.md), resampled to the exact "
+                    "50 Hz grid, as episodes appended to the dataset OUT (created if absent). Every file is read "
+                    "and checked before anything is written: one bad file writes nothing.",
+    )
+    imp.add_argument("csv", nargs="+", type=Path, help="CSV log file(s)")
+    imp.add_argument("out", type=Path, help="dataset directory")
+    imp.add_argument("--mood", choices=MOODS, help="session mood when the file has no mood column (default: default)")
+    imp.add_argument("--embodiment", default="unknown", help="robot the log was recorded on")
+    imp.add_argument("--operator", default="unknown", help="operator id")
+    imp.add_argument("--participant", default="unknown", help="participant id")
+    imp.add_argument("--clamp", action="store_true", help="clamp out-of-range channel values (and report counts)")
+    imp.add_argument("--max-gap", type=float, default=0.5, help="largest allowed time gap between rows, s")
+    imp.add_argument("--json", action="store_true", help="print the import report as JSON")
+    imp.set_defaults(func=run_import)
+
+    info = dsub.add_parser("info", help="describe a dataset",
+                           description="Episodes, minutes per mood, fps, per-channel stats, behavior counts.")
+    info.add_argument("dataset", type=Path, help="dataset directory")
+    info.add_argument("--json", action="store_true", help="print one JSON object")
+    info.set_defaults(func=run_info)
+
+
+def run_import(args: argparse.Namespace) -> int:
+    opts = CsvImportOptions(mood=args.mood, embodiment=args.embodiment, operator=args.operator,
+                            participant=args.participant, clamp=args.clamp, max_gap=args.max_gap)
+    episodes, reports = [], []
+    for path in progress(args.csv, "reading CSV logs", total=len(args.csv), quiet=args.json):
+        ep, rep = read_csv_log(path, opts)
+        episodes.append(ep)
+        reports.append(rep)
+    with DatasetWriter(args.out, robot_type=args.embodiment) as writer:
+        indices = [writer.add(ep) for ep in episodes]
+    result = {"dataset": str(args.out), "episodes": [dict(r.to_dict(), episode_index=i, mood=e.meta.mood)
+                                                      for r, i, e in zip(reports, indices, episodes)]}
+    if args.json:
+        print_json(result)
+    else:
+        for r, i, e in zip(reports, indices, episodes):
+            clamped = sum(r.clamped.values())
+            print(f"{r.file}: {r.rows} rows at ~{r.source_rate_hz:.1f} Hz -> episode {i} ({e.meta.mood}), "
+                  f"{r.frames} frames at 50 Hz, {r.behavior_events} behavior events"
+                  + (f", {r.behavior_events_shifted} shifted by a frame" if r.behavior_events_shifted else "")
+                  + (f", {clamped} values clamped {r.clamped}" if clamped else "")
+                  + (f", {r.untracked_frames} untracked frames" if r.untracked_frames else ""))
+        print(f"wrote {len(episodes)} episode(s) to {args.out}")
+    return 0
+
+
+def dataset_summary(ds: Dataset) -> dict[str, Any]:
+    """Everything ``autoop data info`` reports, as one dict."""
+    fps = ds.fps
+    minutes = {m: 0.0 for m in MOODS}
+    counts = {m: 0 for m in MOODS}
+    for e in ds.episodes:
+        minutes[e.meta.mood] += e.length / fps / 60.0
+        counts[e.meta.mood] += 1
+    summary: dict[str, Any] = {
+        "dataset": str(ds.root),
+        "codebase_version": ds.info["codebase_version"],
+        "fps": fps,
+        "episodes": len(ds),
+        "frames": ds.total_frames,
+        "minutes": ds.total_frames / fps / 60.0,
+        "minutes_per_mood": minutes,
+        "episodes_per_mood": counts,
+        "embodiments": sorted({e.meta.embodiment for e in ds.episodes}),
+        "operators": sorted({e.meta.operator for e in ds.episodes}),
+        "participants": sorted({e.meta.participant for e in ds.episodes}),
+        "channels": {},
+        "behavior_counts": {b: 0 for b in BEHAVIOR_NAMES[1:]},
+        "mode_fraction": {m: 0.0 for m in MODES},
+        "human_tracked_fraction": None,
+        "uncommitted_files": ds.uncommitted,
+    }
+    if len(ds) == 0:
+        return summary
+    stats = ds.stats().get("action.axes", {})
+    for i, name in enumerate(CHANNEL_NAMES):
+        summary["channels"][name] = {k: stats[k][i] for k in ("mean", "std", "min", "max", "q01", "q99")}
+    cols = ds.columns(["action.behavior", "action.mode", "observation.human_tracked"])
+    ids, n = np.unique(cols["action.behavior"], return_counts=True)
+    for b, c in zip(ids, n):
+        if b:
+            summary["behavior_counts"][BEHAVIOR_NAMES[int(b)]] = int(c)
+    for k, m in enumerate(MODES):
+        summary["mode_fraction"][m] = float(np.mean(cols["action.mode"] == k))
+    summary["human_tracked_fraction"] = float(np.mean(cols["observation.human_tracked"]))
+    return summary
+
+
+def run_info(args: argparse.Namespace) -> int:
+    s = dataset_summary(Dataset.open(args.dataset))
+    if args.json:
+        print_json(s)
+        return 0
+    print(f"{s['dataset']}: LeRobotDataset {s['codebase_version']}, {s['fps']} fps, {s['episodes']} episodes, "
+          f"{s['frames']} frames, {s['minutes']:.2f} min")
+    print(table(["mood", "episodes", "minutes"],
+                [[m, s["episodes_per_mood"][m], s["minutes_per_mood"][m]] for m in MOODS]))
+    print(f"embodiments: {', '.join(s['embodiments']) or '-'}; operators: {', '.join(s['operators']) or '-'}; "
+          f"participants: {', '.join(s['participants']) or '-'}")
+    if s["channels"]:
+        print()
+        print(table(["channel", "mean", "std", "min", "max"],
+                    [[n, c["mean"], c["std"], c["min"], c["max"]] for n, c in s["channels"].items()]))
+        print("\nbehavior events: " + (", ".join(f"{b} {c}" for b, c in s["behavior_counts"].items() if c) or "none"))
+        print("mode: " + ", ".join(f"{m} {100 * f:.1f}%" for m, f in s["mode_fraction"].items())
+              + f"; human tracked {100 * s['human_tracked_fraction']:.1f}% of frames")
+    if s["uncommitted_files"]:
+        print(f"\nnote: {len(s['uncommitted_files'])} file(s) from an interrupted write are ignored "
+              f"(the next write removes them): {', '.join(s['uncommitted_files'])}")
+    return 0

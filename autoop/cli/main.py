@@ -1,0 +1,45 @@
+"""Entry point of the ``autoop`` command: one parser, one module per command group."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Sequence
+
+from autoop import __version__
+from autoop.cli import data_cmd, schema_cmd
+from autoop.errors import AutoOpError
+from interface import InterfaceError
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="autoop",
+        description="AutoOp: autonomous human-robot interaction by operator imitation.",
+    )
+    parser.add_argument("--version", action="version", version=f"autoop {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    schema_cmd.add_parser(sub)
+    data_cmd.add_parser(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (AutoOpError, InterfaceError) as e:
+        print(f"autoop: error: {e}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:  # output piped into `head` and the like
+        sys.stderr.close()
+        return 0
+    except KeyboardInterrupt:
+        print("autoop: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

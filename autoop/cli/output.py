@@ -1,0 +1,38 @@
+"""Small helpers for CLI output: JSON for scripts, aligned tables for people, progress bars on stderr."""
+
+from __future__ import annotations
+
+import json
+import sys
+from typing import Any, Iterable, Sequence, TypeVar
+
+from tqdm import tqdm
+
+T = TypeVar("T")
+
+
+def print_json(obj: Any) -> None:
+    json.dump(obj, sys.stdout, indent=2)
+    sys.stdout.write("\n")
+
+
+def table(headers: Sequence[str], rows: Iterable[Sequence[Any]]) -> str:
+    rows = [[_fmt(c) for c in r] for r in rows]
+    widths = [max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(headers)]
+    lines = ["  ".join(h.ljust(w) for h, w in zip(headers, widths)), "  ".join("-" * w for w in widths)]
+    lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths)) for r in rows]
+    return "\n".join(lines)
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    if v is None:
+        return "-"
+    return str(v)
+
+
+def progress(items: Iterable[T], desc: str, total: int | None = None, quiet: bool = False) -> Iterable[T]:
+    """A tqdm bar on stderr, hidden when ``quiet`` (e.g. with --json) or when stderr is not a terminal."""
+    return tqdm(items, desc=desc, total=total, file=sys.stderr, disable=quiet or not sys.stderr.isatty(),
+                unit="file", leave=False)

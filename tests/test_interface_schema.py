@@ -178,7 +178,9 @@ def test_binding_rejects_unknown_control_and_modifier():
         Binding("left_stik_y")
     with pytest.raises(UnknownNameError):
         Binding("left_stick_y", modifier="ZZ")
-    assert Binding("left_stick_x", "LB", inverted=True).describe() == "LB + -left_stick_x"
+    assert Binding("left_stick_x", "LB", inverted=True).describe() == "LB + left_stick_x (inverted)"
+    assert Binding("right_stick_x", inverted=True).describe() == "right_stick_x (inverted)"
+    assert Binding("left_stick_y", "LB").describe() == "LB + left_stick_y"
     assert Binding("right_trigger").describe() == "right_trigger"
 
 

@@ -251,12 +251,15 @@ def _check_header(path: Path, header: list[str]) -> dict[str, int]:
             raise CsvImportError(path, f"column {h!r} appears twice in the header", 1, h)
         seen[h] = i
     missing = [c for c in REQUIRED_COLUMNS if c not in seen]
-    if missing:
-        raise CsvImportError(path, f"missing required column(s): {', '.join(missing)}", 1, missing[0])
     unknown = [h for h in header if h not in REQUIRED_COLUMNS and h not in OPTIONAL_COLUMNS]
+    problems = []
+    if missing:
+        problems.append(f"missing required column(s): {', '.join(missing)}")
     if unknown:
-        raise CsvImportError(path, f"unknown column(s) {', '.join(map(repr, unknown))}; "
-                                   "see docs/recording-format.md for the columns", 1, unknown[0])
+        problems.append(f"unknown column(s) {', '.join(map(repr, unknown))}")
+    if problems:
+        raise CsvImportError(path, "; ".join(problems) + " (the columns are listed in docs/recording-format.md)",
+                             1, (missing or unknown)[0])
     return seen
 
 

@@ -186,11 +186,8 @@ class CommandBatch:
         validate_axes(axes)
         mode = self._codes("mode", self.mode, n, len(MODES), np.int8)
         beh = self._codes("behavior", self.behavior, n, NUM_BEHAVIOR_CLASSES, np.int16)
-        for bid in np.unique(beh[beh > 0]):
-            rows = np.flatnonzero(beh == bid)
-            for code in np.unique(mode[rows]):
-                i = int(rows[mode[rows] == code][0])
-                check_behavior_mode(BEHAVIOR_NAMES[bid], MODES[code], f"frame {i}")
+        for i in np.flatnonzero(beh > 0):  # earliest offending frame first
+            check_behavior_mode(BEHAVIOR_NAMES[beh[i]], MODES[mode[i]], f"frame {int(i)}")
         for name, arr in (("t", t), ("axes", axes.astype(np.float32)), ("mode", mode), ("behavior", beh)):
             arr = np.array(arr)
             arr.setflags(write=False)

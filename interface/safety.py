@@ -127,16 +127,11 @@ class SafetyLayer:
 
         if safe:
             target = NEUTRAL
-            walking_done = bool(
-                np.all(np.abs(self._output[self._walk_idx] - NEUTRAL[self._walk_idx]) <= self.config.stand_tolerance)
-            )
-            mode = SAFE_MODE if (walking_done or self._mode == SAFE_MODE) else self._mode
             behavior = None
             suppressed = command.behavior if command is not None else None
         else:
             assert self._latest is not None
             target = self._latest.axes
-            mode = self._latest.mode
             behavior = command.behavior if command is not None else None
             suppressed = None
 
@@ -149,6 +144,12 @@ class SafetyLayer:
             # Snap the last, sub-tolerance remainder so the stand is exactly neutral.
             close = np.abs(self._output - NEUTRAL) <= self.config.stand_tolerance * 1e-3
             self._output[close] = NEUTRAL[close]
+            # Keep walking until the walking channels (as sent this tick) have reached neutral, then stand.
+            walking_done = bool(np.all(
+                np.abs(self._output[self._walk_idx] - NEUTRAL[self._walk_idx]) <= self.config.stand_tolerance))
+            mode = SAFE_MODE if (walking_done or self._mode == SAFE_MODE) else self._mode
+        else:
+            mode = self._latest.mode
         self._mode = mode
         self._last_time = now
         out = CommandFrame(now, np.clip(self._output, LOW, HIGH), mode, behavior)

@@ -319,6 +319,15 @@ def test_deadman_from_stand_mode_stays_stand():
     assert out == safe_stand(1.0 + DT)
 
 
+def test_safe_stand_snaps_sub_tolerance_remainder_to_exact_neutral():
+    layer = SafetyLayer()
+    layer.reset(0.0, CommandFrame(0.0, _axes(head__yaw=5e-7, walk__vx=-5e-7), "stand"))
+    layer.stop()
+    out, st = layer.step(0.0, None)  # dt = 0: no slew budget, only the snap can make it exact
+    assert st.stopped
+    assert out == safe_stand(0.0)
+
+
 # ------------------------------------------------------------------------------------- stop / resume
 
 
@@ -338,7 +347,9 @@ def test_stop_and_resume():
     # The mode stayed walk until vx was neutral.
     first_stand = next(i for i, (o, _) in enumerate(outs) if o.mode == "stand")
     assert all(o.mode == "walk" for o, _ in outs[:first_stand])
-    assert outs[first_stand - 1][0].axes[VX] <= layer.config.stand_tolerance
+    # ... and switched to stand on the very tick vx reached neutral.
+    assert outs[first_stand][0].axes[VX] == 0.0
+    assert outs[first_stand - 1][0].axes[VX] > layer.config.stand_tolerance
     layer.resume()
     out, st = layer.step(_tick(60), CommandFrame(_tick(60), cmd_axes, "walk"))
     assert not st.stopped and not st.safe_stand

@@ -16,10 +16,13 @@ import numpy as np
 
 from interface import MOODS, POSE_DIM, SCHEMA_VERSION, CommandBatch, ValidationError, check_poses
 from interface.errors import UnknownNameError
+from interface.poses import canonical_quat
 from interface.timing import CONTROL_HZ
 
 #: Tolerance (s) on the spacing of the frame grid.
 GRID_TOL: float = 1e-6
+#: A float32 quaternion whose norm is this close to 1 is unit already (float32 rounding of a unit one).
+_F32_UNIT_TOL: float = 4 * float(np.finfo(np.float32).eps)
 
 
 @dataclass(frozen=True)
@@ -101,6 +104,12 @@ class Episode:
             if arr.shape != (n, POSE_DIM):
                 raise ValidationError(name, f"array of shape {arr.shape}", f"expected ({n}, {POSE_DIM})")
             checked = check_poses(arr, name).astype(np.float32)
+            # Keep float32 poses that are unit and canonical already (e.g. read back from a dataset) bit for
+            # bit: normalizing them again in float64 would move some components by one ulp.
+            raw = np.asarray(arr, dtype=np.float64).astype(np.float32)
+            q = raw[:, 3:].astype(np.float64)
+            keep = (np.abs(np.linalg.norm(q, axis=1) - 1.0) <= _F32_UNIT_TOL) & (canonical_quat(q) == q).all(axis=1)
+            checked = np.where(keep[:, None], raw, checked)
             checked.setflags(write=False)
             object.__setattr__(self, name, checked)
         tracked = np.asarray(self.human_tracked)

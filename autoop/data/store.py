@@ -127,8 +127,12 @@ class Dataset:
         return (self.episode(i) for i in range(len(self)))
 
     def stats(self) -> dict[str, Any]:
-        """The contents of ``meta/stats.json``."""
-        return _read_json(self.root / "meta" / "stats.json")
+        """Per-feature stats of the committed episodes (what ``meta/stats.json`` holds once committed).
+
+        Computed from the per-episode stats in ``meta/episodes``, the source of truth, so that a
+        ``stats.json`` left ahead of ``info.json`` by an interrupted append can never leak into a result.
+        """
+        return _dataset_stats(self.episodes)
 
     def _table(self, rel: str) -> pa.Table:
         if self._file_cache is not None and self._file_cache[0] == rel:
@@ -336,16 +340,22 @@ class DatasetWriter:
                                           "refusing to write into it")
         (self.root / "meta").mkdir(parents=True, exist_ok=True)
         self._lock()
-        if (self.root / "meta" / "info.json").exists():
-            ds = Dataset.open(self.root)
-            self._episodes = list(ds.episodes)
-            self._robot_type = ds.info.get("robot_type", "unknown")
-            for rel in ds.uncommitted:  # left by an interrupted append: never counted, safe to remove
-                (self.root / rel).unlink(missing_ok=True)
-        else:
-            self._episodes = []
-            self._robot_type = robot_type or "unknown"
-            self._commit()  # an empty, valid dataset
+        try:
+            if (self.root / "meta" / "info.json").exists():
+                ds = Dataset.open(self.root)
+                self._episodes = list(ds.episodes)
+                self._robot_type = ds.info.get("robot_type", "unknown")
+                for rel in ds.uncommitted:  # left by an interrupted append: never counted, safe to remove
+                    (self.root / rel).unlink(missing_ok=True)
+                if ds.uncommitted:  # its stats.json may count them: rewrite the aggregates
+                    self._commit()
+            else:
+                self._episodes = []
+                self._robot_type = robot_type or "unknown"
+                self._commit()  # an empty, valid dataset
+        except BaseException:
+            self._unlock()
+            raise
 
     def _lock(self) -> None:
         fd = os.open(self.root / "meta" / ".write.lock", os.O_RDWR | os.O_CREAT, 0o644)
@@ -355,6 +365,12 @@ class DatasetWriter:
             os.close(fd)
             raise DatasetError(self.root, "another writer holds this dataset (meta/.write.lock)") from None
         self._lock_fd = fd
+
+    def _unlock(self) -> None:
+        if self._lock_fd is not None:
+            fcntl.flock(self._lock_fd, fcntl.LOCK_UN)
+            os.close(self._lock_fd)
+            self._lock_fd = None
 
     @property
     def num_episodes(self) -> int:
@@ -444,9 +460,7 @@ class DatasetWriter:
         try:
             self.flush()
         finally:
-            fcntl.flock(self._lock_fd, fcntl.LOCK_UN)
-            os.close(self._lock_fd)
-            self._lock_fd = None
+            self._unlock()
 
     def __enter__(self) -> "DatasetWriter":
         return self

@@ -11,7 +11,8 @@ from pathlib import Path
 import pytest
 
 from autoop.cli.main import build_parser, main
-from test_data_csv import make_log, rewrite_cell
+from factories import make_log
+from test_data_csv import rewrite_cell
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -8,41 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from autoop.data.csv_log import CsvImportOptions, read_csv_log, write_csv_log
+from autoop.data.csv_log import CsvImportOptions, read_csv_log
+from factories import make_log
 from autoop.errors import CsvImportError
-from interface import quat_from_yaw, yaw_of
+from interface import yaw_of
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "docs" / "examples" / "session.csv"
-
-
-def make_log(path: Path, n: int = 400, seed: int = 0, **overrides) -> dict:
-    """A jittered ~110 Hz log of known smooth signals: x = 0.3 t, yaw = 0.5 t, walk.vx = 0.2 + 0.1 t."""
-    rng = np.random.default_rng(seed)
-    t = 5.0 + np.cumsum(rng.uniform(0.005, 0.013, n))
-    s = t - t[0]
-    human = np.zeros((n, 7))
-    human[:, 0] = 2.0 + 0.3 * s
-    human[:, 1] = -1.0
-    human[:, 2] = 1.7
-    human[:, 3:] = quat_from_yaw(0.5 * s)
-    robot = np.zeros((n, 7))
-    robot[:, 0] = 0.1 * s
-    robot[:, 2] = 0.35
-    robot[:, 3:] = quat_from_yaw(-0.2 * s)
-    axes = np.zeros((n, 10))
-    axes[:, 0] = 0.2 + 0.1 * s
-    axes[:, 9] = 0.5
-    mode = np.zeros(n, dtype=int)
-    mode[n // 2:] = 1
-    behaviors = np.zeros(n, dtype=int)
-    behaviors[n // 4] = 4  # nod, in walk
-    behaviors[3 * n // 4] = 1  # dance, in stand
-    tracked = np.ones(n, dtype=bool)
-    data = dict(t=t, human_pose=human, robot_pose=robot, axes=axes, modes=mode, behaviors=behaviors,
-                human_tracked=tracked, mood="happy")
-    data.update(overrides)
-    write_csv_log(path, **data)
-    return data
 
 
 def rewrite_cell(path: Path, line: int, column: str, value: str) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from factories import make_episode
 from autoop.data.episode import GRID_TOL, Episode, EpisodeMeta, frames_in, grid_times
 from interface import MOODS, SCHEMA_VERSION, CommandBatch
 from interface.behaviors import behavior
@@ -14,51 +15,6 @@ from interface.modes import MODES
 
 WALK, STAND = MODES.index("walk"), MODES.index("stand")
 NOD, DANCE = behavior("nod").id, behavior("dance").id
-
-
-def _unit_quats(rng: np.random.Generator, n: int) -> np.ndarray:
-    q = rng.normal(size=(n, 4))
-    return q / np.linalg.norm(q, axis=1, keepdims=True)
-
-
-def make_episode(seed: int = 0, n: int = 120, mood: str = "happy", start: float = 3.0, **meta) -> Episode:
-    """A synthetic but valid episode: unit quaternions, axes in range, modes 0/1, legal behavior events,
-    some untracked frames (holding the last tracked pose)."""
-    rng = np.random.default_rng(seed)
-    human = np.empty((n, 7))
-    human[:, :3] = np.cumsum(rng.normal(scale=0.01, size=(n, 3)), axis=0) + [1.0, 0.5, 1.7]
-    human[:, 3:] = _unit_quats(rng, n)
-    tracked = rng.random(n) > 0.15
-    tracked[0] = True
-    for k in range(1, n):  # untracked frames hold the last tracked pose
-        if not tracked[k]:
-            human[k] = human[k - 1]
-    robot = np.empty((n, 7))
-    robot[:, :3] = np.cumsum(rng.normal(scale=0.01, size=(n, 3)), axis=0)
-    robot[:, 2] = 0.4
-    robot[:, 3:] = _unit_quats(rng, n)
-
-    axes = rng.uniform(-1.0, 1.0, size=(n, NUM_CHANNELS))
-    for i, c in enumerate(CHANNELS):
-        if c.kind == "trigger":  # gait.energy: [0, 1]
-            axes[:, i] = rng.uniform(0.0, 1.0, size=n)
-    axes[0] = 0.0
-    if n > 2:
-        axes[1, :] = [c.high for c in CHANNELS]  # boundaries are valid
-        axes[2, :] = [c.low for c in CHANNELS]
-
-    mode = np.zeros(n, dtype=np.int8)
-    mode[n // 3: 2 * n // 3] = STAND
-    beh = np.zeros(n, dtype=np.int16)
-    if n >= 30:
-        beh[5] = NOD  # walk
-        beh[n // 3 + 2] = NOD  # stand
-        beh[n // 2] = DANCE  # stand only
-        assert mode[5] == WALK and mode[n // 3 + 2] == STAND and mode[n // 2] == STAND
-    commands = CommandBatch(grid_times(start, n), axes, mode, beh)
-    fields = dict(mood=mood, embodiment="sim-dog", operator="op1", participant="p7", source="sim")
-    fields.update(meta)
-    return Episode(EpisodeMeta(**fields), human, robot, tracked, commands)
 
 
 def _parts(ep: Episode) -> dict:
@@ -84,7 +40,7 @@ def test_valid_episode_arrays_and_properties():
     assert ep.robot_pose.dtype == np.float32 and ep.robot_pose.shape == (100, 7)
     assert ep.human_tracked.dtype == np.bool_ and (~ep.human_tracked).any()
     assert ep.duration == pytest.approx(2.0)
-    np.testing.assert_array_equal(ep.capture_time, 3.0 + np.arange(100) / 50)
+    np.testing.assert_array_equal(ep.capture_time, 10.0 + np.arange(100) / 50)
     for arr in (ep.human_pose, ep.robot_pose, ep.human_tracked):
         assert not arr.flags.writeable
     # stored quaternions are unit and sign-canonical (w >= 0)

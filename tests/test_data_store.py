@@ -16,6 +16,7 @@ import autoop.data.store as store
 from autoop.data.episode import Episode, EpisodeMeta, grid_times
 from autoop.data.store import Dataset, DatasetWriter, append_episodes
 from autoop.errors import DatasetError
+from factories import make_episode
 from interface import MOODS, SCHEMA_VERSION, CommandBatch
 from interface.behaviors import behavior
 from interface.channels import CHANNELS, NUM_CHANNELS
@@ -35,44 +36,6 @@ DATA0 = "data/chunk-000/file-000.parquet"
 DATA1 = "data/chunk-000/file-001.parquet"
 EPS0 = "meta/episodes/chunk-000/file-000.parquet"
 EPS1 = "meta/episodes/chunk-000/file-001.parquet"
-
-
-def make_episode(rng_seed: int, n: int = 80, mood: str = "happy", start: float = 10.0, **meta) -> Episode:
-    """A synthetic but valid episode (unit quaternions, axes in range, legal events, untracked frames)."""
-    seed = rng_seed
-    rng = np.random.default_rng(seed)
-
-    def quats() -> np.ndarray:
-        q = rng.normal(size=(n, 4))
-        return q / np.linalg.norm(q, axis=1, keepdims=True)
-
-    human = np.empty((n, 7))
-    human[:, :3] = np.cumsum(rng.normal(scale=0.02, size=(n, 3)), axis=0) + [2.0, -1.0, 1.6]
-    human[:, 3:] = quats()
-    tracked = rng.random(n) > 0.2
-    tracked[0] = True
-    for k in range(1, n):
-        if not tracked[k]:
-            human[k] = human[k - 1]
-    robot = np.empty((n, 7))
-    robot[:, :3] = np.cumsum(rng.normal(scale=0.02, size=(n, 3)), axis=0)
-    robot[:, 3:] = quats()
-    axes = rng.uniform(-1.0, 1.0, size=(n, NUM_CHANNELS))
-    for i, c in enumerate(CHANNELS):
-        if c.kind == "trigger":  # gait.energy in [0, 1]
-            axes[:, i] = rng.uniform(0.0, 1.0, size=n)
-    mode = np.zeros(n, dtype=np.int8)
-    mode[n // 2:] = STAND
-    beh = np.zeros(n, dtype=np.int16)
-    if n >= 20:
-        beh[3] = NOD  # walk
-        beh[n // 2 + 1] = NOD  # stand
-        beh[n - 4] = DANCE  # stand only
-    commands = CommandBatch(grid_times(start, n), axes, mode, beh)
-    fields = dict(mood=mood, embodiment="sim-dog", operator=f"op{seed % 3}", participant=f"p{seed}",
-                  source="sim", seed=seed, extra={"seed_note": seed, "nested": {"k": [1, 2.5, "x"]}})
-    fields.update(meta)
-    return Episode(EpisodeMeta(**fields), human, robot, tracked, commands)
 
 
 def some_episodes(first_seed: int = 0, count: int = 3) -> list[Episode]:

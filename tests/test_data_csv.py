@@ -28,10 +28,11 @@ def test_resamples_onto_exact_grid(tmp_path):
     src = make_log(path)
     ep, report = read_csv_log(path)
     t = ep.capture_time
-    assert t[0] == src["t"][0]
+    assert t[0] == 0.0 and ep.meta.extra["time_origin"] == src["t"][0]
     np.testing.assert_allclose(np.diff(t), 0.02, atol=1e-9)
-    assert t[-1] <= src["t"][-1] + 1e-9 and t[-1] + 0.02 > src["t"][-1]
-    s = t - t[0]
+    t_end = src["t"][-1] - src["t"][0]
+    assert t[-1] <= t_end + 1e-9 and t[-1] + 0.02 > t_end
+    s = t
     # linear signals come back exactly (up to float32 storage)
     np.testing.assert_allclose(ep.human_pose[:, 0], 2.0 + 0.3 * s, atol=1e-5)
     np.testing.assert_allclose(ep.commands.axes[:, 0], 0.2 + 0.1 * s, atol=1e-6)
@@ -49,7 +50,7 @@ def test_modes_held_and_events_on_nearest_frame(tmp_path):
     src = make_log(path)
     ep, report = read_csv_log(path)
     t0 = src["t"][0]
-    switch = src["t"][200]  # first stand row
+    switch = src["t"][200] - t0  # first stand row, on the episode clock
     grid = ep.capture_time
     expected_mode = np.where(grid + 1e-9 >= switch, 1, 0)
     np.testing.assert_array_equal(ep.commands.mode, expected_mode)

@@ -15,7 +15,8 @@ Columns (header row required, order free, see ``docs/recording-format.md``):
 Resampling onto ``t0 + k / 50``: positions and channels are interpolated linearly, quaternions by
 slerp (scipy), the mode is held from the last sample at or before the frame, a behavior event goes to
 the nearest frame (to the next free one if two land on the same frame, which the report counts), and a
-frame is tracked only if both samples around it are. Any bad cell (NaN, inf, unparseable, out of range,
+frame is tracked only if both samples around it are. The episode clock starts at 0 on the first row; the
+log's time of that row is kept as ``meta.extra["time_origin"]``. Any bad cell (NaN, inf, unparseable, out of range,
 non-unit quaternion, unknown name) fails with the file, line and column named.
 """
 
@@ -206,7 +207,11 @@ def read_csv_log(path: str | Path, options: CsvImportOptions | None = None) -> t
         raise CsvImportError(path, "the human is never tracked (human_tracked is 0 on every row)")
     _fill_untracked(human, tracked)
 
-    grid = grid_times(t[0], frames_in(t[-1] - t[0]))
+    # The episode clock starts at the first row (LeRobot reads float64 columns back as float32, which keeps
+    # sub-millisecond times only near zero); the log's own start time is kept in meta.extra.
+    origin = float(t[0])
+    t = t - origin
+    grid = grid_times(0.0, frames_in(t[-1]))
     res_human = _resample_poses(t, human, grid)
     res_robot = _resample_poses(t, robot, grid)
     res_axes = np.stack([np.interp(grid, t, axes[:, k]) for k in range(axes.shape[1])], axis=-1)
@@ -218,7 +223,7 @@ def read_csv_log(path: str | Path, options: CsvImportOptions | None = None) -> t
     res_beh = np.zeros(len(grid), dtype=np.int16)
     shifted = 0
     for r, bid, tr in events:
-        k = int(round((tr - t[0]) * CONTROL_HZ))
+        k = int(round((tr - origin) * CONTROL_HZ))
         k0 = k
         while k < len(grid) and res_beh[k] != 0:
             k += 1
@@ -233,7 +238,7 @@ def read_csv_log(path: str | Path, options: CsvImportOptions | None = None) -> t
 
     meta = EpisodeMeta(mood=mood, embodiment=opts.embodiment, operator=opts.operator,
                        participant=opts.participant, source=f"csv:{path.name}",
-                       extra={"csv_rows": n, "clamped": clamped, "behavior_events_shifted": shifted})
+                       extra={"csv_rows": n, "time_origin": origin, "clamped": clamped, "behavior_events_shifted": shifted})
     episode = Episode(meta, res_human, res_robot, res_tracked,
                       CommandBatch(grid, res_axes.astype(np.float32), res_mode, res_beh))
     report = CsvImportReport(

@@ -90,6 +90,7 @@ def build_biped(gains: BipedGains = BipedGains()) -> mujoco.MjSpec:
     """The biped's spec: root body ``torso`` with a free joint, 16 position actuators, feet that collide."""
     spec = mujoco.MjSpec()
     spec.modelname = "bdx"
+    spec.compiler.degree = False  # every angle here is in radians
     body_rgba = [0.93, 0.93, 0.9, 1.0]
     dark = [0.18, 0.19, 0.22, 1.0]
     nocol = dict(contype=0, conaffinity=0)

@@ -1,0 +1,108 @@
+"""Behavior clips of the biped: short animations blended over the locomotion posture.
+
+A clip maps its phase (0..1 over its duration) to offsets of the posture the controller already holds:
+torso pitch/roll and height (through the legs), neck joint angles, and optionally a stepping command
+(``spin`` turns in place, ``stomp`` steps in place with high steps). Offsets fade in and out over
+``BLEND`` seconds, so starting or ending a clip never jumps a joint target.
+
+``jump`` and ``hop`` are crouch-and-extend bounces with the feet kept on the ground: a flight phase is
+beyond this walking controller, and we do not pretend otherwise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from interface import behavior
+
+BLEND = 0.2  # s
+
+
+@dataclass(frozen=True)
+class ClipFrame:
+    """Offsets at one instant (rad, m); ``step`` = (vx, vy, yaw_rate, energy) to step with, or None."""
+
+    torso_pitch: float = 0.0
+    torso_roll: float = 0.0
+    height: float = 0.0
+    neck_pitch: float = 0.0
+    head_pitch: float = 0.0
+    head_yaw: float = 0.0
+    head_roll: float = 0.0
+    step: tuple[float, float, float, float] | None = None
+    swing_height: float | None = None
+
+    def scaled(self, w: float) -> "ClipFrame":
+        return ClipFrame(self.torso_pitch * w, self.torso_roll * w, self.height * w, self.neck_pitch * w,
+                         self.head_pitch * w, self.head_yaw * w, self.head_roll * w, self.step, self.swing_height)
+
+
+def _sin(p: float, cycles: float) -> float:
+    return float(np.sin(2 * np.pi * cycles * p))
+
+
+def _bump(p: float) -> float:
+    return float(np.sin(np.pi * np.clip(p, 0, 1)))
+
+
+CLIPS: dict[str, Callable[[float], ClipFrame]] = {
+    "dance": lambda p: ClipFrame(torso_roll=0.10 * _sin(p, 4), height=-0.02 * (1 + _sin(p, 8)) / 2,
+                                 head_roll=-0.25 * _sin(p, 4), head_pitch=0.15 * _sin(p, 8), head_yaw=0.3 * _sin(p, 2)),
+    "jump": lambda p: ClipFrame(height=-0.05 * _bump(p / 0.6) + 0.025 * _bump((p - 0.6) / 0.25),
+                                torso_pitch=0.12 * _bump(p / 0.6), head_pitch=-0.3 * _bump((p - 0.5) / 0.4)),
+    "spin": lambda p: ClipFrame(head_yaw=0.3 * _bump(p), step=(0.0, 0.0, 1.1, 0.5)),
+    "nod": lambda p: ClipFrame(head_pitch=0.35 * max(0.0, _sin(p, 2))),
+    "head_shake": lambda p: ClipFrame(head_yaw=0.5 * _sin(p, 2.5)),
+    "stomp": lambda p: ClipFrame(torso_pitch=0.08 * _bump(p), head_pitch=0.25 * _bump(p),
+                                 step=(0.0, 0.0, 0.0, 1.0), swing_height=0.07),
+    "sigh": lambda p: ClipFrame(height=-0.03 * _bump(p), torso_pitch=0.1 * _bump(p), head_pitch=0.45 * _bump(p),
+                                neck_pitch=0.2 * _bump(p)),
+    "peek": lambda p: ClipFrame(torso_roll=0.08 * _bump(p), head_pitch=-0.3 * _bump(p / 0.5),
+                                head_yaw=0.5 * _bump((p - 0.4) / 0.6), head_roll=0.2 * _bump(p)),
+    "look_away": lambda p: ClipFrame(head_yaw=0.9 * _bump(p), head_pitch=0.2 * _bump(p)),
+    "wiggle": lambda p: ClipFrame(torso_roll=0.08 * _sin(p, 6), head_roll=0.3 * _sin(p, 6), head_yaw=0.2 * _sin(p, 3)),
+    "hop": lambda p: ClipFrame(height=-0.04 * _bump(p / 0.6) + 0.02 * _bump((p - 0.6) / 0.3),
+                               torso_pitch=0.08 * _bump(p / 0.6)),
+    "huff": lambda p: ClipFrame(torso_pitch=-0.08 * _bump(p / 0.4), head_pitch=-0.45 * _bump(p / 0.4),
+                                neck_pitch=-0.15 * _bump(p / 0.4)),
+    "bow": lambda p: ClipFrame(torso_pitch=0.3 * _bump(p), head_pitch=0.4 * _bump(p), height=-0.02 * _bump(p)),
+    "look_around": lambda p: ClipFrame(head_yaw=0.9 * np.sin(2 * np.pi * p) * _bump(p), head_pitch=-0.1 * _bump(p)),
+    "cower": lambda p: ClipFrame(height=-0.06 * _bump(p), torso_pitch=0.15 * _bump(p), head_pitch=0.6 * _bump(p),
+                                 neck_pitch=0.3 * _bump(p)),
+}
+
+
+class ClipPlayer:
+    """Plays one clip at a time; a clip's start is refused while another plays."""
+
+    def __init__(self) -> None:
+        self.name: str | None = None
+        self.t = 0.0
+        self.duration = 0.0
+
+    def start(self, name: str) -> bool:
+        if self.name is not None:
+            return False
+        if name not in CLIPS:
+            raise KeyError(name)
+        self.name, self.t, self.duration = name, 0.0, behavior(name).duration
+        return True
+
+    def stop(self) -> None:
+        self.name = None
+
+    def frame(self, dt: float) -> ClipFrame:
+        """Advance ``dt`` and return the blended offsets (zero when nothing plays)."""
+        if self.name is None:
+            return ClipFrame()
+        self.t += dt
+        if self.t >= self.duration:
+            self.name = None
+            return ClipFrame()
+        w = min(1.0, self.t / BLEND, (self.duration - self.t) / BLEND)
+        w = w * w * (3 - 2 * w)
+        raw = CLIPS[self.name](self.t / self.duration)
+        return raw.scaled(w)

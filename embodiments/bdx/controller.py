@@ -1,0 +1,271 @@
+"""The biped's motion controller: physical commands in, joint position targets out, at 100 Hz.
+
+Pipeline every tick: footstep/ZMP planning (:mod:`embodiments.locomotion.gait`) -> ZMP preview control of
+the CoM (:mod:`embodiments.locomotion.preview`) -> pelvis placed so the *model's* CoM (computed with MuJoCo
+kinematics on the full body) sits on the planned CoM -> closed-form leg IK -> neck targets from the head
+commands and clips -> balance feedback from the measured torso attitude and CoM on the stance ankles ->
+PD position targets for MuJoCo's actuators. Nothing moves the base but the legs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from embodiments.bdx.clips import ClipFrame, ClipPlayer
+from embodiments.bdx.model import (
+    ANKLE_HEIGHT, HIP_DROP, HIP_Y, LEG_JOINTS, NECK_JOINTS, SHANK, SIDES, THIGH, JOINT_RANGES, joint_names,
+)
+from embodiments.locomotion.gait import GaitConfig, GaitPlanner, StepCommand, wrap
+from embodiments.locomotion.leg_ik import solve_leg
+from embodiments.locomotion.preview import GRAVITY, PreviewController, preview_gains
+
+
+@dataclass(frozen=True)
+class PhysicalCommand:
+    """What the controller is asked to do, in physical units (robot-heading frame)."""
+
+    walk: bool = False
+    vx: float = 0.0
+    vy: float = 0.0
+    yaw_rate: float = 0.0
+    energy: float = 0.0
+    head_pitch: float = 0.0
+    head_yaw: float = 0.0
+    head_roll: float = 0.0
+    head_height: float = 0.0
+    torso_pitch: float = 0.0
+    torso_roll: float = 0.0
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    dt: float = 0.01
+    knee: float = 0.77  # walking crouch, rad
+    neck_rest: float = 0.45  # neck leaning forward at rest, rad
+    velocity_lead: float = 0.02  # s
+    min_knee: float = 0.2
+    attitude_gain: float = 0.6  # ankle offset per rad of torso tilt error
+    com_gain: float = 1.0  # ZMP shift per metre of capture-point error (through the ankles)
+    height_range: tuple[float, float] = (-0.06, 0.03)
+    gait: GaitConfig = field(default_factory=GaitConfig)
+
+
+def _rot(yaw: float, pitch: float = 0.0, roll: float = 0.0) -> np.ndarray:
+    cy, sy = np.cos(yaw), np.sin(yaw)
+    cp, sp = np.cos(pitch), np.sin(pitch)
+    cr, sr = np.cos(roll), np.sin(roll)
+    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    return rz @ ry @ rx
+
+
+class BipedController:
+    """Walk/stand controller of the BDX-like biped (see the module docstring)."""
+
+    def __init__(self, model: mujoco.MjModel, config: ControllerConfig = ControllerConfig()) -> None:
+        self.m = model
+        self.cfg = config
+        self._kin = mujoco.MjData(model)  # kinematics-only scratch data for CoM
+        self._root_q = model.joint("root").qposadr[0]
+        self._root_v = model.joint("root").dofadr[0]
+        self._torso = model.body("torso").id
+        names = joint_names()
+        self.joint_names = names
+        self._qadr = np.array([model.joint(n).qposadr[0] for n in names])
+        self._vadr = np.array([model.joint(n).dofadr[0] for n in names])
+        self._act = np.array([model.actuator(n).id for n in names])
+        lo = np.array([JOINT_RANGES[n.split("_", 1)[1] if n.startswith(SIDES) else n][0] for n in names])
+        hi = np.array([JOINT_RANGES[n.split("_", 1)[1] if n.startswith(SIDES) else n][1] for n in names])
+        self._lo, self._hi = lo, hi
+        self.mass = float(model.body_subtreemass[self._torso])
+        leg = np.sqrt(THIGH**2 + SHANK**2 + 2 * THIGH * SHANK * np.cos(config.knee))
+        self.pelvis_height = ANKLE_HEIGHT + leg + HIP_DROP
+        self.com_height = self._nominal_com_height()
+        self.gains = preview_gains(config.dt, self.com_height)
+        self.gait = GaitPlanner(config.gait, config.dt, self.gains.horizon)
+        self.clips = ClipPlayer()
+        self.command = PhysicalCommand()
+        self._posture = np.zeros(5)  # slewed torso pitch, roll, height, head-height neck offset, spare
+        self._q_prev: np.ndarray | None = None
+        self._com_offset = np.zeros(2)
+        self.preview = PreviewController(self.gains, np.zeros(2))
+        self.q_target = np.zeros(len(names))
+
+    # ------------------------------------------------------------------ set-up
+    def _nominal_com_height(self) -> float:
+        q = self.standing_qpos(np.zeros(3))
+        self._kin.qpos[:] = q
+        mujoco.mj_kinematics(self.m, self._kin)
+        mujoco.mj_comPos(self.m, self._kin)
+        return float(self._kin.subtree_com[self._torso][2])
+
+    def standing_qpos(self, center: np.ndarray) -> np.ndarray:
+        """Full qpos of the robot standing in its crouch at ground pose ``center`` (x, y, yaw)."""
+        q = np.zeros(self.m.nq)
+        q[:] = self.m.qpos0
+        x, y, yaw = center
+        q[self._root_q:self._root_q + 3] = [x, y, self.pelvis_height]
+        q[self._root_q + 3:self._root_q + 7] = [np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]
+        R = _rot(yaw)
+        for side, sign in (("left", 1.0), ("right", -1.0)):
+            hip = np.array([x, y, self.pelvis_height]) + R @ np.array([0, sign * HIP_Y, -HIP_DROP])
+            ankle = np.array([x, y, ANKLE_HEIGHT]) + R @ np.array([0, sign * 0.5 * self.cfg.gait.spacing, 0])
+            sol = solve_leg(hip, R, ankle, R, THIGH, SHANK, self.cfg.min_knee)
+            for j, v in zip(LEG_JOINTS, sol.q):
+                q[self.m.joint(f"{side}_{j}").qposadr[0]] = v
+        q[self.m.joint("neck_pitch").qposadr[0]] = self.cfg.neck_rest
+        q[self.m.joint("head_pitch").qposadr[0]] = -self.cfg.neck_rest
+        return q
+
+    def reset(self, data: mujoco.MjData, center: np.ndarray) -> None:
+        """Put the robot standing at ``center`` and the controller in stand mode."""
+        q = self.standing_qpos(center)
+        data.qpos[:] = q
+        data.qvel[:] = 0
+        mujoco.mj_forward(self.m, data)
+        self.gait.reset(np.asarray(center, dtype=np.float64))
+        com = self._com_of(q)
+        # pelvis -> CoM offset in the ground plane
+        self._com_offset = com[:2] - q[self._root_q:self._root_q + 2]
+        self.preview.reset(self.gait.midpoint_zmp())
+        self.clips.stop()
+        self.command = PhysicalCommand()
+        self._posture[:] = 0
+        self.q_target = q[self._qadr].copy()
+        self._q_prev = self.q_target.copy()
+        data.ctrl[self._act] = self.q_target
+
+    def _com_of(self, qpos: np.ndarray) -> np.ndarray:
+        self._kin.qpos[:] = qpos
+        mujoco.mj_kinematics(self.m, self._kin)
+        mujoco.mj_comPos(self.m, self._kin)
+        return self._kin.subtree_com[self._torso].copy()
+
+    # ------------------------------------------------------------------ commands
+    def set_command(self, cmd: PhysicalCommand) -> None:
+        self.command = cmd
+
+    def start_behavior(self, name: str) -> bool:
+        return self.clips.start(name)
+
+    @property
+    def behavior(self) -> str | None:
+        return self.clips.name
+
+    @property
+    def mode(self) -> str:
+        return "walk" if self.gait.walking else "stand"
+
+    # ------------------------------------------------------------------ the tick
+    def update(self, data: mujoco.MjData) -> None:
+        cfg = self.cfg
+        cmd = self.command
+        clip = self.clips.frame(cfg.dt)
+        walk = cmd.walk
+        step_cmd = StepCommand(cmd.vx, cmd.vy, cmd.yaw_rate, cmd.energy)
+        if clip.step is not None:
+            walk = True
+            step_cmd = StepCommand(*clip.step)
+        self.gait.set_command(step_cmd, walk)
+        if clip.swing_height is not None and self.gait.step is not None:
+            self.gait.step.height = clip.swing_height
+        feet = self.gait.update()
+        com_xy = self.preview.step(self.gait.zmp_preview())
+
+        # posture: torso lean and height only in stand (slewed), plus clip offsets
+        standing = not self.gait.walking
+        lo, hi = cfg.height_range
+        want = np.array([
+            cmd.torso_pitch if standing else 0.0,
+            cmd.torso_roll if standing else 0.0,
+            np.clip(cmd.head_height, lo, hi) if standing else 0.0,
+        ])
+        step = np.array([0.5, 0.5, 0.15]) * cfg.dt
+        self._posture[:3] += np.clip(want - self._posture[:3], -step, step)
+        pitch = self._posture[0] + clip.torso_pitch
+        roll = self._posture[1] + clip.torso_roll
+        height = self._posture[2] + clip.height
+
+        yaw = self._pelvis_yaw(feet.left[3], feet.right[3])
+        R = _rot(yaw, pitch, roll)
+        z = self.pelvis_height + height
+        q = np.zeros(len(self.joint_names))
+        pelvis_xy = com_xy - self._com_offset
+        for _ in range(2):
+            q[:12] = self._legs(np.array([pelvis_xy[0], pelvis_xy[1], z]), R, feet)
+            qfull = self._kin.qpos
+            qfull[self._root_q:self._root_q + 3] = [pelvis_xy[0], pelvis_xy[1], z]
+            qfull[self._root_q + 3:self._root_q + 7] = _quat_of(R)
+            qfull[self._qadr[:12]] = q[:12]
+            qfull[self._qadr[12:]] = self._neck(cmd, clip, standing)
+            com = self._com_of(qfull)
+            self._com_offset = com[:2] - pelvis_xy
+            pelvis_xy = com_xy - self._com_offset
+        q[12:] = self._neck(cmd, clip, standing)
+
+        q[:12] += self._balance(data, R, feet)
+        q = np.clip(q, self._lo, self._hi)
+        qdot = (q - self._q_prev) / cfg.dt if self._q_prev is not None else np.zeros_like(q)
+        self._q_prev = q.copy()
+        self.q_target = q
+        data.ctrl[self._act] = np.clip(q + cfg.velocity_lead * qdot, self._lo, self._hi)
+
+    @staticmethod
+    def _pelvis_yaw(left: float, right: float) -> float:
+        return float(np.arctan2(np.sin(left) + np.sin(right), np.cos(left) + np.cos(right)))
+
+    def _legs(self, pelvis: np.ndarray, R: np.ndarray, feet) -> np.ndarray:
+        out = np.zeros(12)
+        for k, (side, sign) in enumerate((("left", 1.0), ("right", -1.0))):
+            f = feet.left if side == "left" else feet.right
+            hip = pelvis + R @ np.array([0.0, sign * HIP_Y, -HIP_DROP])
+            ankle = np.array([f[0], f[1], f[2] + ANKLE_HEIGHT])
+            sol = solve_leg(hip, R, ankle, _rot(f[3]), THIGH, SHANK, self.cfg.min_knee)
+            out[6 * k:6 * k + 6] = sol.q
+        return out
+
+    def _neck(self, cmd: PhysicalCommand, clip: ClipFrame, standing: bool) -> np.ndarray:
+        cfg = self.cfg
+        # head.height in walk mode moves the neck only: lowering tilts it forward, raising toward upright
+        lowering = min(0.0, cmd.head_height) if not standing else 0.0
+        raising = max(0.0, cmd.head_height) if not standing else 0.0
+        neck = cfg.neck_rest - 10.0 * raising + 12.0 * (-lowering) + clip.neck_pitch
+        head_pitch_total = cmd.head_pitch + clip.head_pitch
+        return np.array([neck, head_pitch_total - neck, cmd.head_yaw + clip.head_yaw, cmd.head_roll + clip.head_roll])
+
+    def _balance(self, data: mujoco.MjData, R_ref: np.ndarray, feet) -> np.ndarray:
+        """Ankle offsets from the measured torso attitude (ankle strategy) on the feet in contact."""
+        out = np.zeros(12)
+        R_meas = data.xmat[self._torso].reshape(3, 3)
+        # tilt error in the pelvis-yaw frame: rotation from reference to measured
+        E = R_ref.T @ R_meas
+        err_pitch = float(np.arctan2(E[0, 2], E[2, 2]))
+        err_roll = float(np.arctan2(-E[1, 2], E[2, 2]))
+        k = self.cfg.attitude_gain
+        for i, side in enumerate(("left", "right")):
+            if feet.support not in ("double", side):
+                continue
+            out[6 * i + 4] += -k * err_pitch
+            out[6 * i + 5] += -k * err_roll
+        return out
+
+    # ------------------------------------------------------------------ measurements
+    def head_angles(self, data: mujoco.MjData) -> tuple[float, float]:
+        """Measured head (yaw, pitch) relative to the torso, rad (+ left, + down)."""
+        q = data.qpos[self._qadr[12:]]
+        return float(q[2]), float(q[0] + q[1])
+
+    def fallen(self, data: mujoco.MjData) -> bool:
+        z = data.qpos[self._root_q + 2]
+        up = data.xmat[self._torso].reshape(3, 3)[2, 2]
+        return bool(z < 0.22 or up < np.cos(0.8))
+
+
+def _quat_of(R: np.ndarray) -> np.ndarray:
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, R.reshape(-1))
+    return q

@@ -1,0 +1,337 @@
+"""Walking pattern: footstep planning from a velocity command, step timing, swing-foot trajectories and
+the ZMP reference over the preview horizon.
+
+Ground-plane poses are ``(x, y, yaw)`` of a foot's ankle point projected to the ground, world frame.
+A step is a double-support phase (the ZMP moves from the previous stance foot to the new one) followed by
+a single-support phase (the other foot swings to its planned landing). Lateral and turning motion is taken
+on the steps of the *leading* foot (left foot when moving or turning left) so that the feet never cross;
+the other foot then closes to the nominal spacing.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+Side = Literal["left", "right"]
+OTHER: dict[str, str] = {"left": "right", "right": "left"}
+SIGN: dict[str, float] = {"left": 1.0, "right": -1.0}
+
+
+@dataclass(frozen=True)
+class GaitConfig:
+    """Gait settings (SI units).
+
+    Attributes:
+        step_time_calm / step_time_energetic: step period at gait.energy 0 and 1 (s).
+        min_step_time: shortest step the planner may choose to reach a commanded speed (s).
+        double_support: fraction of a step with both feet down.
+        spacing: lateral distance between the feet's ankle points (m).
+        max_forward, max_backward, max_lateral, max_turn: per-step limits (m, m, m, rad); lateral and turn
+            limits apply to the leading foot's step.
+        swing_height_calm / swing_height_energetic: peak foot lift (m).
+        zmp_inset: ZMP target this far from the sole centre toward the other foot (m).
+        zmp_forward: ZMP target this far ahead of the ankle (m).
+        start_time, stop_time: double-support time to shift the ZMP when starting and after stopping (s).
+    """
+
+    step_time_calm: float = 0.36
+    step_time_energetic: float = 0.27
+    min_step_time: float = 0.26
+    double_support: float = 0.2
+    spacing: float = 0.13
+    max_forward: float = 0.15
+    max_backward: float = 0.10
+    max_lateral: float = 0.08
+    max_turn: float = 0.35
+    swing_height_calm: float = 0.035
+    swing_height_energetic: float = 0.05
+    zmp_inset: float = 0.012
+    zmp_forward: float = 0.01
+    start_time: float = 0.35
+    stop_time: float = 0.5
+
+
+def se2_compose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Pose ``b`` (expressed in frame ``a``) in the world: a (+) b."""
+    c, s = np.cos(a[2]), np.sin(a[2])
+    return np.array([a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], a[2] + b[2]])
+
+
+def wrap(a: float) -> float:
+    return float((a + np.pi) % (2 * np.pi) - np.pi)
+
+
+@dataclass(frozen=True)
+class StepCommand:
+    """Velocity command the planner works from: m/s, m/s, rad/s, and gait energy in [0, 1]."""
+
+    vx: float = 0.0
+    vy: float = 0.0
+    yaw_rate: float = 0.0
+    energy: float = 0.0
+
+
+@dataclass
+class FootTargets:
+    """Where the feet and the ZMP should be now. Foot poses are ankle points: (x, y, z, yaw) per side."""
+
+    left: np.ndarray
+    right: np.ndarray
+    zmp: np.ndarray
+    support: str  # "double", "left" or "right" (the stance foot in single support)
+    phase: float  # progress of the swing in [0, 1] (0 in double support)
+
+
+@dataclass
+class _Step:
+    stance: str
+    duration: float
+    swing_from: np.ndarray
+    swing_to: np.ndarray
+    height: float
+
+
+class GaitPlanner:
+    """Footsteps, timing, swing trajectories and the ZMP reference. Call :meth:`update` every ``dt``."""
+
+    def __init__(self, config: GaitConfig, dt: float, horizon: int) -> None:
+        self.cfg = config
+        self.dt = dt
+        self.horizon = horizon
+        self.reset(np.zeros(3))
+
+    # ------------------------------------------------------------------ state
+    def reset(self, center: np.ndarray) -> None:
+        """Stand with the feet parallel about ``center`` (x, y, yaw)."""
+        half = 0.5 * self.cfg.spacing
+        self.feet = {s: se2_compose(center, np.array([0.0, SIGN[s] * half, 0.0])) for s in ("left", "right")}
+        self.walking = False
+        self.stop_requested = False
+        self.step: _Step | None = None
+        self.t_step = 0.0
+        self._zmp_from = self.midpoint_zmp()  # ZMP at the start of the current transition
+        self._transition = 0.0  # remaining time of a stand <-> walk ZMP shift
+        self._transition_total = 0.0
+        self._stand_zmp = self.midpoint_zmp()
+        self.command = StepCommand()
+        self.steps_taken = 0
+
+    def midpoint_zmp(self) -> np.ndarray:
+        return 0.5 * (self._sole_zmp("left", self.feet["left"], inset=False)
+                      + self._sole_zmp("right", self.feet["right"], inset=False))
+
+    def _sole_zmp(self, side: str, foot: np.ndarray, inset: bool = True) -> np.ndarray:
+        off = np.array([self.cfg.zmp_forward, -SIGN[side] * self.cfg.zmp_inset if inset else 0.0, 0.0])
+        return se2_compose(foot, off)[:2]
+
+    # ------------------------------------------------------------------ planning
+    def step_time(self, cmd: StepCommand) -> float:
+        c = self.cfg
+        t = c.step_time_calm + cmd.energy * (c.step_time_energetic - c.step_time_calm)
+        limit = c.max_forward if cmd.vx >= 0 else c.max_backward
+        if abs(cmd.vx) > 1e-6:
+            t = min(t, 0.95 * limit / abs(cmd.vx))
+        return float(max(t, c.min_step_time))
+
+    def plan_landing(self, stance_side: str, stance: np.ndarray, cmd: StepCommand, duration: float,
+                     square_up: bool = False) -> np.ndarray:
+        """Landing pose of the swing foot (the side opposite ``stance_side``)."""
+        swing = OTHER[stance_side]
+        sign = SIGN[swing]
+        if square_up:
+            return se2_compose(stance, np.array([0.0, sign * self.cfg.spacing, 0.0]))
+        c = self.cfg
+        dx = cmd.vx * duration
+        leading_lat = (cmd.vy > 0) == (swing == "left")
+        leading_turn = (cmd.yaw_rate > 0) == (swing == "left")
+        dy = 2.0 * cmd.vy * duration if leading_lat else 0.0
+        dth = 2.0 * cmd.yaw_rate * duration if leading_turn else 0.0
+        # scale into the per-step ellipsoid
+        fx = c.max_forward if dx >= 0 else c.max_backward
+        e = (dx / fx) ** 2 + (dy / c.max_lateral) ** 2 + (dth / c.max_turn) ** 2
+        if e > 1.0:
+            k = 1.0 / np.sqrt(e)
+            dx, dy, dth = dx * k, dy * k, dth * k
+        # the foot turns by dth about the midpoint between the feet, then steps
+        mid = se2_compose(stance, np.array([0.0, sign * 0.5 * c.spacing, 0.0]))
+        mid = se2_compose(mid, np.array([dx, dy, dth]))
+        return se2_compose(mid, np.array([0.0, sign * 0.5 * c.spacing, 0.0]))
+
+    def _new_step(self, stance_side: str, cmd: StepCommand, square_up: bool) -> _Step:
+        duration = self.step_time(cmd)
+        swing = OTHER[stance_side]
+        to = self.plan_landing(stance_side, self.feet[stance_side], cmd, duration, square_up)
+        c = self.cfg
+        height = c.swing_height_calm + cmd.energy * (c.swing_height_energetic - c.swing_height_calm)
+        return _Step(stance_side, duration, self.feet[swing].copy(), to, height)
+
+    # ------------------------------------------------------------------ commands
+    def set_command(self, cmd: StepCommand, walk: bool) -> None:
+        """Velocity command and whether to keep stepping (walk mode) or come to a stand."""
+        self.command = cmd
+        if walk and not self.walking:
+            self._start()
+        self.stop_requested = not walk
+
+    def _start(self) -> None:
+        cmd = self.command
+        # first swing foot: the leading one when moving sideways or turning, else the right foot
+        lead_left = cmd.vy > 1e-3 or (abs(cmd.vy) <= 1e-3 and cmd.yaw_rate > 1e-3)
+        stance = "right" if lead_left else "left"
+        self.walking = True
+        self.stop_requested = False
+        self._zmp_from = self._current_zmp_ref()
+        self.step = self._new_step(stance, cmd, square_up=False)
+        # a longer first double support shifts the ZMP onto the stance foot
+        self.t_step = 0.0
+        self._transition = self._transition_total = self.cfg.start_time
+
+    # ------------------------------------------------------------------ timing
+    def _ds_time(self, step: _Step) -> float:
+        return self.cfg.double_support * step.duration
+
+    def _current_zmp_ref(self) -> np.ndarray:
+        return self._zmp_at(0.0)[0]
+
+    def update(self) -> FootTargets:
+        """Advance ``dt`` and return the targets for the new time."""
+        if self.walking and self.step is not None:
+            if self._transition > 0:
+                self._transition = max(0.0, self._transition - self.dt)
+            else:
+                self.t_step += self.dt
+                if self.t_step >= self.step.duration - 1e-9:
+                    self._land()
+        elif self._transition > 0:
+            self._transition = max(0.0, self._transition - self.dt)
+        return self.targets()
+
+    def _land(self) -> None:
+        step = self.step
+        assert step is not None
+        swing = OTHER[step.stance]
+        self.feet[swing] = step.swing_to.copy()
+        self.steps_taken += 1
+        squared = self._is_square(step)
+        if self.stop_requested and squared:
+            self.walking = False
+            self.step = None
+            self._zmp_from = self._sole_zmp(swing, self.feet[swing])
+            self._transition = self._transition_total = self.cfg.stop_time
+            self._stand_zmp = self.midpoint_zmp()
+            return
+        self._zmp_from = self._sole_zmp(step.stance, self.feet[step.stance])
+        self.step = self._new_step(swing, self.command, square_up=self.stop_requested)
+        self.t_step = 0.0
+
+    def _is_square(self, step: _Step) -> bool:
+        rel = self._relative(self.feet[step.stance], self.feet[OTHER[step.stance]])
+        return abs(rel[0]) < 1e-3 and abs(abs(rel[1]) - self.cfg.spacing) < 1e-3 and abs(rel[2]) < 1e-3
+
+    @staticmethod
+    def _relative(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        c, s = np.cos(a[2]), np.sin(a[2])
+        d = b[:2] - a[:2]
+        return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], wrap(b[2] - a[2])])
+
+    # ------------------------------------------------------------------ references
+    def targets(self) -> FootTargets:
+        feet3 = {s: np.array([f[0], f[1], 0.0, f[2]]) for s, f in self.feet.items()}
+        support, phase = "double", 0.0
+        if self.walking and self.step is not None and self._transition <= 0:
+            step = self.step
+            ds = self._ds_time(step)
+            if self.t_step >= ds:
+                phase = min(1.0, (self.t_step - ds) / (step.duration - ds))
+                support = step.stance
+                feet3[OTHER[step.stance]] = self._swing_pose(step, phase)
+        zmp = self._zmp_at(0.0)[0]
+        return FootTargets(feet3["left"], feet3["right"], zmp, support, phase)
+
+    @staticmethod
+    def _swing_pose(step: _Step, phase: float) -> np.ndarray:
+        s = phase**3 * (10 - 15 * phase + 6 * phase**2)  # minimum-jerk
+        a, b = step.swing_from, step.swing_to
+        yaw = a[2] + s * wrap(b[2] - a[2])
+        z = step.height * 0.5 * (1.0 - np.cos(2.0 * np.pi * phase))
+        return np.array([a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1]), z, yaw])
+
+    def zmp_preview(self) -> np.ndarray:
+        """ZMP reference at now and the next ``horizon`` samples, ``(horizon + 1, 2)``."""
+        return self._zmp_at(0.0, self.horizon + 1)
+
+    def _zmp_at(self, t0: float, n: int = 1) -> np.ndarray:
+        """Piecewise-linear ZMP reference sampled at ``t0 + k dt`` for k < n, assuming the current command
+        holds: the current step, then planned steps, then (if stopping) the stand midpoint."""
+        out = np.empty((n, 2))
+        times = t0 + self.dt * np.arange(n)
+        segments = self._segments(times[-1] + 1e-9)
+        k = 0
+        for start, end, p0, p1 in segments:
+            while k < n and times[k] < end - 1e-12:
+                if times[k] >= start - 1e-12:
+                    dur = end - start
+                    a = 0.0 if dur <= 0 else np.clip((times[k] - start) / dur, 0.0, 1.0)
+                    s = a * a * (3 - 2 * a)
+                    out[k] = p0 + s * (p1 - p0)
+                k += 1
+        if k < n:
+            out[k:] = segments[-1][3]
+        return out
+
+    def _segments(self, until: float) -> list[tuple[float, float, np.ndarray, np.ndarray]]:
+        """(start, end, zmp_start, zmp_end) segments from now, times relative to now."""
+        segs: list[tuple[float, float, np.ndarray, np.ndarray]] = []
+        if not self.walking or self.step is None:
+            p_end = self._stand_zmp
+            if self._transition > 0:
+                done = self._transition_total - self._transition
+                start = -done
+                segs.append((start, start + self._transition_total, self._zmp_from, p_end))
+            segs.append((segs[-1][1] if segs else 0.0, until + 1.0, p_end, p_end))
+            return segs
+        t = 0.0
+        step = self.step
+        feet = {s: f.copy() for s, f in self.feet.items()}
+        zmp_from = self._zmp_from
+        if self._transition > 0:
+            done = self._transition_total - self._transition
+            p1 = self._sole_zmp(step.stance, feet[step.stance])
+            segs.append((-done, self._transition, zmp_from, p1))
+            t = self._transition
+            zmp_from = p1
+            t_into = 0.0
+            ds = 0.0  # the start transition replaces this step's double support
+        else:
+            t_into = self.t_step
+            ds = self._ds_time(step)
+        stopping = self.stop_requested
+        while t < until:
+            stance_p = self._sole_zmp(step.stance, feet[step.stance])
+            start = t - t_into
+            if ds > 0:
+                segs.append((start, start + ds, zmp_from, stance_p))
+            segs.append((start + ds, start + step.duration, stance_p, stance_p))
+            t = start + step.duration
+            # land and plan the next step
+            swing = OTHER[step.stance]
+            feet[swing] = step.swing_to.copy()
+            squared = abs(self._relative(feet[step.stance], feet[swing])[0]) < 1e-3 and \
+                abs(abs(self._relative(feet[step.stance], feet[swing])[1]) - self.cfg.spacing) < 1e-3 and \
+                abs(self._relative(feet[step.stance], feet[swing])[2]) < 1e-3
+            if stopping and squared:
+                mid = 0.5 * (self._sole_zmp("left", feet["left"], inset=False)
+                             + self._sole_zmp("right", feet["right"], inset=False))
+                segs.append((t, t + self.cfg.stop_time, stance_p, mid))
+                segs.append((t + self.cfg.stop_time, until + 1.0, mid, mid))
+                return segs
+            duration = self.step_time(self.command)
+            to = self.plan_landing(swing, feet[swing], self.command, duration, square_up=stopping)
+            step = _Step(swing, duration, feet[step.stance].copy(), to, step.height)
+            zmp_from = stance_p
+            t_into = 0.0
+            ds = self._ds_time(step)
+        return segs

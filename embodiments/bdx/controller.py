@@ -50,6 +50,7 @@ class ControllerConfig:
     attitude_gain: float = 0.6  # ankle offset per rad of torso tilt error
     com_gain: float = 1.0  # ZMP shift per metre of capture-point error (through the ankles)
     height_range: tuple[float, float] = (-0.06, 0.03)
+    swing_on_measured: bool = False
     gait: GaitConfig = field(default_factory=GaitConfig)
 
 
@@ -206,6 +207,9 @@ class BipedController:
             self._com_offset = com[:2] - pelvis_xy
             pelvis_xy = com_xy - self._com_offset
         q[12:] = self._neck(cmd, clip, standing)
+        if cfg.swing_on_measured and feet.support != "double":
+            measured = (data.qpos[self._root_q:self._root_q + 3].copy(), data.xmat[self._torso].reshape(3, 3).copy())
+            q[:12] = self._legs(np.array([pelvis_xy[0], pelvis_xy[1], z]), R, feet, measured)
 
         q[:12] += self._balance(data, R, feet)
         q = np.clip(q, self._lo, self._hi)
@@ -218,13 +222,19 @@ class BipedController:
     def _pelvis_yaw(left: float, right: float) -> float:
         return float(np.arctan2(np.sin(left) + np.sin(right), np.cos(left) + np.cos(right)))
 
-    def _legs(self, pelvis: np.ndarray, R: np.ndarray, feet) -> np.ndarray:
+    def _legs(self, pelvis: np.ndarray, R: np.ndarray, feet, measured: tuple[np.ndarray, np.ndarray] | None = None
+              ) -> np.ndarray:
+        """Leg angles for the pelvis pose; a swinging leg uses the ``measured`` pelvis pose when given, so the
+        foot lands where planned in the world even while the body is off its plan."""
         out = np.zeros(12)
         for k, (side, sign) in enumerate((("left", 1.0), ("right", -1.0))):
             f = feet.left if side == "left" else feet.right
-            hip = pelvis + R @ np.array([0.0, sign * HIP_Y, -HIP_DROP])
+            P, Rp = pelvis, R
+            if measured is not None and feet.support not in ("double", side):
+                P, Rp = measured
+            hip = P + Rp @ np.array([0.0, sign * HIP_Y, -HIP_DROP])
             ankle = np.array([f[0], f[1], f[2] + ANKLE_HEIGHT])
-            sol = solve_leg(hip, R, ankle, _rot(f[3]), THIGH, SHANK, self.cfg.min_knee)
+            sol = solve_leg(hip, Rp, ankle, _rot(f[3]), THIGH, SHANK, self.cfg.min_knee)
             out[6 * k:6 * k + 6] = sol.q
         return out
 

@@ -1,5 +1,23 @@
 """Robot adapters: one per embodiment, each mapping operator-interface commands to a MuJoCo controller.
 
-The adapter contract and the registry arrive with the embodiment issues; this package exists so that the
-distribution's layout is fixed from the start.
+    import embodiments
+    embodiments.names()              # ['bdx', ...]
+    robot = embodiments.make("bdx")
+    obs = robot.reset(seed=0)
+
+The contract is in :mod:`embodiments.contract`; the generic MuJoCo pieces in
+:mod:`embodiments.mujoco_adapter`; each robot in its own subpackage. Robots in other packages register
+through the ``autoop.embodiments`` entry-point group (see :mod:`embodiments.registry`).
 """
+
+from embodiments.capabilities import Capabilities, ChannelMap
+from embodiments.contract import AppliedCommand, Embodiment, EpisodeMetrics, Observation
+from embodiments.registry import REGISTRY, get, make, names, register
+
+# Built-in robots register on import.
+from embodiments.bdx.adapter import Bdx  # noqa: E402
+
+__all__ = [
+    "AppliedCommand", "Bdx", "Capabilities", "ChannelMap", "Embodiment", "EpisodeMetrics", "Observation",
+    "REGISTRY", "get", "make", "names", "register",
+]

@@ -10,6 +10,7 @@ PD position targets for MuJoCo's actuators. Nothing moves the base but the legs.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Mapping
 
 import mujoco
 import numpy as np
@@ -89,7 +90,7 @@ class BipedController:
         self.gains = preview_gains(config.dt, self.com_height)
         self.gait = GaitPlanner(config.gait, config.dt, self.gains.horizon)
         self.clips = ClipPlayer()
-        self.command = PhysicalCommand()
+        self.cmd = PhysicalCommand()
         self._posture = np.zeros(5)  # slewed torso pitch, roll, height, head-height neck offset, spare
         self._q_prev: np.ndarray | None = None
         self._com_offset = np.zeros(2)
@@ -134,7 +135,7 @@ class BipedController:
         self._com_offset = com[:2] - q[self._root_q:self._root_q + 2]
         self.preview.reset(self.gait.midpoint_zmp())
         self.clips.stop()
-        self.command = PhysicalCommand()
+        self.cmd = PhysicalCommand()
         self._posture[:] = 0
         self.q_target = q[self._qadr].copy()
         self._q_prev = self.q_target.copy()
@@ -147,8 +148,21 @@ class BipedController:
         return self._kin.subtree_com[self._torso].copy()
 
     # ------------------------------------------------------------------ commands
+    @property
+    def dt(self) -> float:
+        return self.cfg.dt
+
     def set_command(self, cmd: PhysicalCommand) -> None:
-        self.command = cmd
+        self.cmd = cmd
+
+    def command_from(self, mode: str, physical: Mapping[str, float]) -> None:
+        """The adapter's entry point: interface mode and physical targets keyed by channel name."""
+        p = physical
+        self.cmd = PhysicalCommand(
+            walk=mode == "walk", vx=p["walk.vx"], vy=p["walk.vy"], yaw_rate=p["walk.yaw_rate"],
+            energy=p["gait.energy"], head_pitch=p["head.pitch"], head_yaw=p["head.yaw"], head_roll=p["head.roll"],
+            head_height=p["head.height"], torso_pitch=p["torso.pitch"], torso_roll=p["torso.roll"],
+        )
 
     def start_behavior(self, name: str) -> bool:
         return self.clips.start(name)
@@ -164,7 +178,7 @@ class BipedController:
     # ------------------------------------------------------------------ the tick
     def update(self, data: mujoco.MjData) -> None:
         cfg = self.cfg
-        cmd = self.command
+        cmd = self.cmd
         clip = self.clips.frame(cfg.dt)
         walk = cmd.walk
         step_cmd = StepCommand(cmd.vx, cmd.vy, cmd.yaw_rate, cmd.energy)

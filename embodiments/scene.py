@@ -103,7 +103,7 @@ def _add_human(world: mujoco.MjsBody, visual: bool) -> None:
         return
     skin = [0.93, 0.78, 0.66, 1.0]
     cloth = [0.25, 0.32, 0.45, 1.0]
-    kw = dict(contype=0, conaffinity=0, group=2)
+    kw = dict(contype=0, conaffinity=0, group=2, density=0.0)
     head.add_geom(name="human_head", type=mujoco.mjtGeom.mjGEOM_ELLIPSOID, size=[0.1, 0.08, 0.115], rgba=skin, **kw)
     head.add_geom(name="human_hat", type=mujoco.mjtGeom.mjGEOM_CYLINDER, pos=[0, 0, 0.11], size=[0.11, 0.02],
                   rgba=[0.9, 0.2, 0.15, 1.0], **kw)

@@ -70,6 +70,10 @@ class MujocoEmbodiment(Embodiment):
         self.ctrl_every = int(round(self.controller.dt / dt))
         if self.ctrl_every < 1 or abs(self.ctrl_every * dt - self.controller.dt) > 1e-9:
             raise ValueError(f"controller period {self.controller.dt} s is not a multiple of the physics step {dt} s")
+        self._joint_adr = (
+            np.array([self.model.joint(n).qposadr[0] for n in self.controller.joint_names]),
+            np.array([self.model.joint(n).dofadr[0] for n in self.controller.joint_names]),
+        )
         self._renderer: mujoco.Renderer | None = None
         self.reset(0)
 
@@ -254,8 +258,7 @@ class MujocoEmbodiment(Embodiment):
         d = self.data
         ctrl = self.controller
         names = ctrl.joint_names
-        qadr = [self.model.joint(n).qposadr[0] for n in names]
-        vadr = [self.model.joint(n).dofadr[0] for n in names]
+        qadr, vadr = self._joint_adr
         tracked = self._human_pose is not None and self.scene_config.capture_volume.contains(self._human_pose[:2])
         return Observation(
             t=self.t,

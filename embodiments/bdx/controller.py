@@ -52,6 +52,7 @@ class ControllerConfig:
     com_gain: float = 1.0  # ZMP shift per metre of capture-point error (through the ankles)
     height_range: tuple[float, float] = (-0.06, 0.03)
     swing_on_measured: bool = False
+    com_iterations: int = 1  # pelvis <- CoM corrections a tick (the offset is warm-started from the last tick)
     gait: GaitConfig = field(default_factory=GaitConfig)
 
 
@@ -210,7 +211,7 @@ class BipedController:
         z = self.pelvis_height + height
         q = np.zeros(len(self.joint_names))
         pelvis_xy = com_xy - self._com_offset
-        for _ in range(2):
+        for _ in range(self.cfg.com_iterations):
             q[:12] = self._legs(np.array([pelvis_xy[0], pelvis_xy[1], z]), R, feet)
             qfull = self._kin.qpos
             qfull[self._root_q:self._root_q + 3] = [pelvis_xy[0], pelvis_xy[1], z]

@@ -118,6 +118,7 @@ class GaitPlanner:
         self._stand_zmp = self.midpoint_zmp()
         self.command = StepCommand()
         self.steps_taken = 0
+        self._preview = np.tile(self._stand_zmp, (self.horizon + 1, 1))
 
     def midpoint_zmp(self) -> np.ndarray:
         return 0.5 * (self._sole_zmp("left", self.feet["left"], inset=False)
@@ -248,8 +249,8 @@ class GaitPlanner:
                 phase = min(1.0, (self.t_step - ds) / (step.duration - ds))
                 support = step.stance
                 feet3[OTHER[step.stance]] = self._swing_pose(step, phase)
-        zmp = self._zmp_at(0.0)[0]
-        return FootTargets(feet3["left"], feet3["right"], zmp, support, phase)
+        self._preview = self._zmp_at(0.0, self.horizon + 1)
+        return FootTargets(feet3["left"], feet3["right"], self._preview[0].copy(), support, phase)
 
     @staticmethod
     def _swing_pose(step: _Step, phase: float) -> np.ndarray:
@@ -260,26 +261,25 @@ class GaitPlanner:
         return np.array([a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1]), z, yaw])
 
     def zmp_preview(self) -> np.ndarray:
-        """ZMP reference at now and the next ``horizon`` samples, ``(horizon + 1, 2)``."""
-        return self._zmp_at(0.0, self.horizon + 1)
+        """ZMP reference at now and the next ``horizon`` samples, ``(horizon + 1, 2)``, as of the last
+        :meth:`update` (or :meth:`targets`)."""
+        return self._preview
 
     def _zmp_at(self, t0: float, n: int = 1) -> np.ndarray:
-        """Piecewise-linear ZMP reference sampled at ``t0 + k dt`` for k < n, assuming the current command
+        """Piecewise-smooth ZMP reference sampled at ``t0 + k dt`` for k < n, assuming the current command
         holds: the current step, then planned steps, then (if stopping) the stand midpoint."""
-        out = np.empty((n, 2))
         times = t0 + self.dt * np.arange(n)
         segments = self._segments(times[-1] + 1e-9)
-        k = 0
-        for start, end, p0, p1 in segments:
-            while k < n and times[k] < end - 1e-12:
-                if times[k] >= start - 1e-12:
-                    dur = end - start
-                    a = 0.0 if dur <= 0 else np.clip((times[k] - start) / dur, 0.0, 1.0)
-                    s = a * a * (3 - 2 * a)
-                    out[k] = p0 + s * (p1 - p0)
-                k += 1
-        if k < n:
-            out[k:] = segments[-1][3]
+        out = np.empty((n, 2))
+        out[:] = segments[-1][3]
+        for start, end, p0, p1 in reversed(segments):
+            sel = times < end - 1e-12
+            if not sel.any():
+                continue
+            dur = end - start
+            a = np.zeros(int(sel.sum())) if dur <= 0 else np.clip((times[sel] - start) / dur, 0.0, 1.0)
+            s = a * a * (3 - 2 * a)
+            out[sel] = p0 + s[:, None] * (p1 - p0)
         return out
 
     def _segments(self, until: float) -> list[tuple[float, float, np.ndarray, np.ndarray]]:

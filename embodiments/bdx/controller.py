@@ -52,6 +52,8 @@ class ControllerConfig:
     com_gain: float = 1.0  # ZMP shift per metre of capture-point error (through the ankles)
     height_range: tuple[float, float] = (-0.06, 0.03)
     swing_on_measured: bool = False
+    com_kp: float = 0.5  # pelvis shift per metre of measured CoM error
+    com_kd: float = 0.05  # pelvis shift per m/s of measured CoM velocity error
     com_iterations: int = 1  # pelvis <- CoM corrections a tick (the offset is warm-started from the last tick)
     gait: GaitConfig = field(default_factory=GaitConfig)
 
@@ -95,6 +97,8 @@ class BipedController:
         self._posture = np.zeros(5)  # slewed torso pitch, roll, height, head-height neck offset, spare
         self._q_prev: np.ndarray | None = None
         self._com_offset = np.zeros(2)
+        self._com_m_prev: np.ndarray | None = None
+        self._com_v = np.zeros(2)
         self.preview = PreviewController(self.gains, np.zeros(2))
         self.q_target = np.zeros(len(names))
 
@@ -140,6 +144,8 @@ class BipedController:
         self._posture[:] = 0
         self.q_target = q[self._qadr].copy()
         self._q_prev = self.q_target.copy()
+        self._com_m_prev = None
+        self._com_v = np.zeros(2)
         data.ctrl[self._act] = self.q_target
 
     def _com_of(self, qpos: np.ndarray) -> np.ndarray:
@@ -222,6 +228,9 @@ class BipedController:
             self._com_offset = com[:2] - pelvis_xy
             pelvis_xy = com_xy - self._com_offset
         q[12:] = self._neck(cmd, clip, standing)
+        fb = self._com_feedback(data, com_xy)
+        if np.any(fb):
+            q[:12] = self._legs(np.array([pelvis_xy[0] + fb[0], pelvis_xy[1] + fb[1], z]), R, feet)
         if cfg.swing_on_measured and feet.support != "double":
             measured = (data.qpos[self._root_q:self._root_q + 3].copy(), data.xmat[self._torso].reshape(3, 3).copy())
             q[:12] = self._legs(np.array([pelvis_xy[0], pelvis_xy[1], z]), R, feet, measured)
@@ -232,6 +241,18 @@ class BipedController:
         self._q_prev = q.copy()
         self.q_target = q
         data.ctrl[self._act] = np.clip(q + cfg.velocity_lead * qdot, self._lo, self._hi)
+
+    def _com_feedback(self, data: mujoco.MjData, com_ref: np.ndarray) -> np.ndarray:
+        """Pelvis shift (m) from the measured CoM's position and velocity error against the plan."""
+        com_m = data.subtree_com[self._torso][:2].copy()
+        if self._com_m_prev is None:
+            self._com_m_prev = com_m
+        v = (com_m - self._com_m_prev) / self.cfg.dt
+        self._com_m_prev = com_m
+        self._com_v = 0.6 * self._com_v + 0.4 * v
+        err = com_m - com_ref
+        err_v = self._com_v - self.preview.state[1]
+        return -(self.cfg.com_kp * err + self.cfg.com_kd * err_v)
 
     @staticmethod
     def _pelvis_yaw(left: float, right: float) -> float:
@@ -274,8 +295,8 @@ class BipedController:
         for i, side in enumerate(("left", "right")):
             if feet.support not in ("double", side):
                 continue
-            out[6 * i + 4] += -k * err_pitch
-            out[6 * i + 5] += -k * err_roll
+            out[6 * i + 4] += k * err_pitch
+            out[6 * i + 5] += k * err_roll
         return out
 
     # ------------------------------------------------------------------ measurements

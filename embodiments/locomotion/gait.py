@@ -45,7 +45,7 @@ class GaitConfig:
     max_forward: float = 0.15
     max_backward: float = 0.10
     max_lateral: float = 0.08
-    max_turn: float = 0.35
+    max_turn: float = 0.45
     swing_height_calm: float = 0.035
     swing_height_energetic: float = 0.05
     zmp_inset: float = 0.012
@@ -135,6 +135,10 @@ class GaitPlanner:
         limit = c.max_forward if cmd.vx >= 0 else c.max_backward
         if abs(cmd.vx) > 1e-6:
             t = min(t, 0.95 * limit / abs(cmd.vx))
+        if abs(cmd.vy) > 1e-6:  # the leading foot takes twice the per-step share
+            t = min(t, 0.95 * c.max_lateral / (2.0 * abs(cmd.vy)))
+        if abs(cmd.yaw_rate) > 1e-6:
+            t = min(t, 0.95 * c.max_turn / (2.0 * abs(cmd.yaw_rate)))
         return float(max(t, c.min_step_time))
 
     def plan_landing(self, stance_side: str, stance: np.ndarray, cmd: StepCommand, duration: float,
@@ -220,7 +224,7 @@ class GaitPlanner:
         if self.stop_requested and squared:
             self.walking = False
             self.step = None
-            self._zmp_from = self._sole_zmp(swing, self.feet[swing])
+            self._zmp_from = self._sole_zmp(step.stance, self.feet[step.stance])  # as the preview planned it
             self._transition = self._transition_total = self.cfg.stop_time
             self._stand_zmp = self.midpoint_zmp()
             return

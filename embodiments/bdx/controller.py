@@ -19,7 +19,7 @@ from embodiments.bdx.clips import ClipFrame, ClipPlayer
 from embodiments.bdx.model import (
     ANKLE_HEIGHT, HIP_DROP, HIP_Y, LEG_JOINTS, NECK_JOINTS, SHANK, SIDES, THIGH, JOINT_RANGES, joint_names,
 )
-from embodiments.locomotion.gait import GaitConfig, GaitPlanner, StepCommand, wrap
+from embodiments.locomotion.gait import OTHER, GaitConfig, GaitPlanner, StepCommand, wrap
 from embodiments.locomotion.leg_ik import solve_leg
 from embodiments.locomotion.preview import GRAVITY, PreviewController, preview_gains
 
@@ -48,13 +48,18 @@ class ControllerConfig:
     neck_rest: float = 0.45  # neck leaning forward at rest, rad
     velocity_lead: float = 0.02  # s
     min_knee: float = 0.2
-    attitude_gain: float = 0.6  # ankle offset per rad of torso tilt error
+    attitude_gain: float = 1.2  # ankle offset per rad of torso tilt error
     com_gain: float = 1.0  # ZMP shift per metre of capture-point error (through the ankles)
     height_range: tuple[float, float] = (-0.06, 0.03)
     swing_on_measured: bool = False
     com_kp: float = 0.5  # pelvis shift per metre of measured CoM error
     com_kd: float = 0.05  # pelvis shift per m/s of measured CoM velocity error
-    com_iterations: int = 1  # pelvis <- CoM corrections a tick (the offset is warm-started from the last tick)
+    com_iterations: int = 1
+    rigid_reanchor: bool = True  # move the plan rigidly onto the measured stance foot at each landing
+    reanchor_max: float = 0.05  # largest plan shift a landing may apply (m)
+    reanchor: bool = False  # plan each step from the measured feet (tried: more falls)
+    walking_clip_body: float = 0.33  # share of a clip's torso motion kept while walking
+    walk_neck_lower: float = 0.35  # extra neck lean (rad) head.height may ask for while walking  # pelvis <- CoM corrections a tick (the offset is warm-started from the last tick)
     gait: GaitConfig = field(default_factory=GaitConfig)
 
 
@@ -78,6 +83,7 @@ class BipedController:
         self._root_q = model.joint("root").qposadr[0]
         self._root_v = model.joint("root").dofadr[0]
         self._torso = model.body("torso").id
+        self._foot_bodies = {s: model.body(f"{s}_foot").id for s in SIDES}
         names = joint_names()
         self.joint_names = names
         self._qadr = np.array([model.joint(n).qposadr[0] for n in names])
@@ -195,7 +201,11 @@ class BipedController:
         self.gait.set_command(step_cmd, walk)
         if clip.swing_height is not None and self.gait.step is not None:
             self.gait.step.height = clip.swing_height
-        feet = self.gait.update()
+        steps_before = self.gait.steps_taken
+        feet = self.gait.update(self._measured_feet(data) if cfg.reanchor else None)
+        if cfg.rigid_reanchor and self.gait.steps_taken != steps_before:
+            self._reanchor_rigid(data)
+            feet = self.gait.targets()
         com_xy = self.preview.step(self.gait.zmp_preview())
 
         # posture: torso lean and height only in stand (slewed), plus clip offsets
@@ -208,9 +218,11 @@ class BipedController:
         ])
         step = np.array([0.5, 0.5, 0.15]) * cfg.dt
         self._posture[:3] += np.clip(want - self._posture[:3], -step, step)
-        pitch = self._posture[0] + clip.torso_pitch
-        roll = self._posture[1] + clip.torso_roll
-        height = self._posture[2] + clip.height
+        # while stepping, clips move the torso a third as much: the head carries the expression
+        body = 1.0 if standing else cfg.walking_clip_body
+        pitch = self._posture[0] + body * clip.torso_pitch
+        roll = self._posture[1] + body * clip.torso_roll
+        height = self._posture[2] + body * clip.height
 
         yaw = self._pelvis_yaw(feet.left[3], feet.right[3])
         R = _rot(yaw, pitch, roll)
@@ -254,6 +266,34 @@ class BipedController:
         err_v = self._com_v - self.preview.state[1]
         return -(self.cfg.com_kp * err + self.cfg.com_kd * err_v)
 
+    def _reanchor_rigid(self, data: mujoco.MjData) -> None:
+        """At a landing, move the plan rigidly so the foot that carried the last single support sits where
+        it really is; the CoM plan moves with it. Only the plan's drift from the world is corrected: the
+        geometry between feet, CoM and ZMP stays as planned."""
+        g = self.gait
+        if g.step is None:  # just stopped: the feet that stood last are both planted
+            anchor = "left"
+        else:
+            anchor = g.step.stance if g.step is None else OTHER[g.step.stance]
+        planned = g.feet[anchor]
+        measured = self._measured_feet(data)[anchor]
+        dyaw = wrap(measured[2] - planned[2])
+        c, s = np.cos(dyaw), np.sin(dyaw)
+        rotated = np.array([c * planned[0] - s * planned[1], s * planned[0] + c * planned[1]])
+        T = np.array([measured[0] - rotated[0], measured[1] - rotated[1], dyaw])
+        if np.hypot(T[0], T[1]) > self.cfg.reanchor_max or abs(dyaw) > 0.3:
+            return
+        g.transform(T)
+        self.preview.transform(T)
+
+    def _measured_feet(self, data: mujoco.MjData) -> dict[str, np.ndarray]:
+        out = {}
+        for side, body in self._foot_bodies.items():
+            R = data.xmat[body].reshape(3, 3)
+            p = data.xpos[body]
+            out[side] = np.array([p[0], p[1], np.arctan2(R[1, 0], R[0, 0])])
+        return out
+
     @staticmethod
     def _pelvis_yaw(left: float, right: float) -> float:
         return float(np.arctan2(np.sin(left) + np.sin(right), np.cos(left) + np.cos(right)))
@@ -279,7 +319,8 @@ class BipedController:
         # head.height in walk mode moves the neck only: lowering tilts it forward, raising toward upright
         lowering = min(0.0, cmd.head_height) if not standing else 0.0
         raising = max(0.0, cmd.head_height) if not standing else 0.0
-        neck = cfg.neck_rest - 10.0 * raising + 12.0 * (-lowering) + clip.neck_pitch
+        neck = cfg.neck_rest + min(cfg.walk_neck_lower, 8.0 * (-lowering)) - min(cfg.neck_rest, 10.0 * raising) \
+            + clip.neck_pitch
         head_pitch_total = cmd.head_pitch + clip.head_pitch
         return np.array([neck, head_pitch_total - neck, cmd.head_yaw + clip.head_yaw, cmd.head_roll + clip.head_roll])
 

@@ -31,6 +31,10 @@ class GaitConfig:
         spacing: lateral distance between the feet's ankle points (m).
         max_forward, max_backward, max_lateral, max_turn: per-step limits (m, m, m, rad); lateral and turn
             limits apply to the leading foot's step.
+        max_accel: largest change of the stepping velocity (m/s, m/s, rad/s) from one step to the next;
+            the planner ramps toward a new command at this rate.
+        limit_norm: a step mixing forward, lateral and turning motion is scaled into the unit ball of this
+            p-norm of the per-axis fractions (2: ellipsoid; 1: diamond, more cautious for mixed commands).
         swing_height_calm / swing_height_energetic: peak foot lift (m).
         zmp_inset: ZMP target this far from the sole centre toward the other foot (m).
         zmp_forward: ZMP target this far ahead of the ankle (m).
@@ -46,6 +50,8 @@ class GaitConfig:
     max_backward: float = 0.10
     max_lateral: float = 0.08
     max_turn: float = 0.45
+    max_accel: tuple[float, float, float] = (0.1, 0.06, 0.35)  # per-step change of (vx, vy, yaw_rate)
+    limit_norm: float = 2.0  # p of the p-norm that combines the per-step limits (2: ellipsoid, 1: diamond)
     swing_height_calm: float = 0.035
     swing_height_energetic: float = 0.05
     zmp_inset: float = 0.012
@@ -117,6 +123,7 @@ class GaitPlanner:
         self._transition_total = 0.0
         self._stand_zmp = self.midpoint_zmp()
         self.command = StepCommand()
+        self._gait_cmd = StepCommand()  # the ramped command the current step was planned with
         self.steps_taken = 0
         self._preview = np.tile(self._stand_zmp, (self.horizon + 1, 1))
 
@@ -156,16 +163,28 @@ class GaitPlanner:
         dth = 2.0 * cmd.yaw_rate * duration if leading_turn else 0.0
         # scale into the per-step ellipsoid
         fx = c.max_forward if dx >= 0 else c.max_backward
-        e = (dx / fx) ** 2 + (dy / c.max_lateral) ** 2 + (dth / c.max_turn) ** 2
+        p = c.limit_norm
+        e = abs(dx / fx) ** p + abs(dy / c.max_lateral) ** p + abs(dth / c.max_turn) ** p
         if e > 1.0:
-            k = 1.0 / np.sqrt(e)
+            k = e ** (-1.0 / p)
             dx, dy, dth = dx * k, dy * k, dth * k
         # the foot turns by dth about the midpoint between the feet, then steps
         mid = se2_compose(stance, np.array([0.0, sign * 0.5 * c.spacing, 0.0]))
         mid = se2_compose(mid, np.array([dx, dy, dth]))
         return se2_compose(mid, np.array([0.0, sign * 0.5 * c.spacing, 0.0]))
 
+    def ramp(self, current: StepCommand, target: StepCommand) -> StepCommand:
+        """One step's worth of change from ``current`` toward ``target`` (energy follows at once)."""
+        a = self.cfg.max_accel
+        return StepCommand(
+            current.vx + float(np.clip(target.vx - current.vx, -a[0], a[0])),
+            current.vy + float(np.clip(target.vy - current.vy, -a[1], a[1])),
+            current.yaw_rate + float(np.clip(target.yaw_rate - current.yaw_rate, -a[2], a[2])),
+            target.energy,
+        )
+
     def _new_step(self, stance_side: str, cmd: StepCommand, square_up: bool) -> _Step:
+        cmd = self._gait_cmd = self.ramp(self._gait_cmd, cmd)
         duration = self.step_time(cmd)
         swing = OTHER[stance_side]
         to = self.plan_landing(stance_side, self.feet[stance_side], cmd, duration, square_up)
@@ -188,6 +207,7 @@ class GaitPlanner:
         stance = "right" if lead_left else "left"
         self.walking = True
         self.stop_requested = False
+        self._gait_cmd = StepCommand(energy=cmd.energy)
         self._zmp_from = self._current_zmp_ref()
         self.step = self._new_step(stance, cmd, square_up=False)
         # a longer first double support shifts the ZMP onto the stance foot
@@ -201,26 +221,33 @@ class GaitPlanner:
     def _current_zmp_ref(self) -> np.ndarray:
         return self._zmp_at(0.0)[0]
 
-    def update(self) -> FootTargets:
-        """Advance ``dt`` and return the targets for the new time."""
+    def update(self, measured_feet: dict[str, np.ndarray] | None = None) -> FootTargets:
+        """Advance ``dt`` and return the targets for the new time.
+
+        ``measured_feet`` (side -> measured (x, y, yaw) of the ankle points) re-anchors the plan at each
+        landing, so that a foot that slipped is planned from where it really is.
+        """
         if self.walking and self.step is not None:
             if self._transition > 0:
                 self._transition = max(0.0, self._transition - self.dt)
             else:
                 self.t_step += self.dt
                 if self.t_step >= self.step.duration - 1e-9:
-                    self._land()
+                    self._land(measured_feet)
         elif self._transition > 0:
             self._transition = max(0.0, self._transition - self.dt)
         return self.targets()
 
-    def _land(self) -> None:
+    def _land(self, measured: dict[str, np.ndarray] | None = None) -> None:
         step = self.step
         assert step is not None
         swing = OTHER[step.stance]
         self.feet[swing] = step.swing_to.copy()
+        squared = self._is_square(step)  # on the plan
+        if measured is not None:
+            for side in ("left", "right"):
+                self.feet[side] = np.asarray(measured[side], dtype=np.float64).copy()
         self.steps_taken += 1
-        squared = self._is_square(step)
         if self.stop_requested and squared:
             self.walking = False
             self.step = None
@@ -232,15 +259,34 @@ class GaitPlanner:
         self.step = self._new_step(swing, self.command, square_up=self.stop_requested)
         self.t_step = 0.0
 
-    def _is_square(self, step: _Step) -> bool:
+    def _is_square(self, step: _Step, tol: float = 1e-3) -> bool:
         rel = self._relative(self.feet[step.stance], self.feet[OTHER[step.stance]])
-        return abs(rel[0]) < 1e-3 and abs(abs(rel[1]) - self.cfg.spacing) < 1e-3 and abs(rel[2]) < 1e-3
+        return abs(rel[0]) < tol and abs(abs(rel[1]) - self.cfg.spacing) < tol and abs(rel[2]) < tol
 
     @staticmethod
     def _relative(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         c, s = np.cos(a[2]), np.sin(a[2])
         d = b[:2] - a[:2]
         return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], wrap(b[2] - a[2])])
+
+    def transform(self, T: np.ndarray) -> None:
+        """Move the whole plan rigidly by the ground-plane transform ``T`` = (dx, dy, dyaw) about the world
+        origin: feet, the current step's swing endpoints and the ZMP anchors (keeps the plan consistent
+        when the robot as a whole has slid or turned away from it)."""
+        c, s = np.cos(T[2]), np.sin(T[2])
+
+        def pose(p: np.ndarray) -> np.ndarray:
+            return np.array([c * p[0] - s * p[1] + T[0], s * p[0] + c * p[1] + T[1], p[2] + T[2]])
+
+        def point(p: np.ndarray) -> np.ndarray:
+            return np.array([c * p[0] - s * p[1] + T[0], s * p[0] + c * p[1] + T[1]])
+
+        self.feet = {k: pose(v) for k, v in self.feet.items()}
+        if self.step is not None:
+            self.step.swing_from = pose(self.step.swing_from)
+            self.step.swing_to = pose(self.step.swing_to)
+        self._zmp_from = point(self._zmp_from)
+        self._stand_zmp = point(self._stand_zmp)
 
     # ------------------------------------------------------------------ references
     def targets(self) -> FootTargets:
@@ -313,6 +359,7 @@ class GaitPlanner:
             t_into = self.t_step
             ds = self._ds_time(step)
         stopping = self.stop_requested
+        gait_cmd = self._gait_cmd
         while t < until:
             stance_p = self._sole_zmp(step.stance, feet[step.stance])
             start = t - t_into
@@ -332,8 +379,9 @@ class GaitPlanner:
                 segs.append((t, t + self.cfg.stop_time, stance_p, mid))
                 segs.append((t + self.cfg.stop_time, until + 1.0, mid, mid))
                 return segs
-            duration = self.step_time(self.command)
-            to = self.plan_landing(swing, feet[swing], self.command, duration, square_up=stopping)
+            gait_cmd = self.ramp(gait_cmd, self.command)
+            duration = self.step_time(gait_cmd)
+            to = self.plan_landing(swing, feet[swing], gait_cmd, duration, square_up=stopping)
             step = _Step(swing, duration, feet[step.stance].copy(), to, step.height)
             zmp_from = stance_p
             t_into = 0.0

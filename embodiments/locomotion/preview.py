@@ -78,6 +78,14 @@ class PreviewController:
             self.state[1] = com_vel_xy
         self._err_sum = np.zeros(2)
 
+    def transform(self, T: np.ndarray) -> None:
+        """Move the CoM state rigidly by the ground-plane transform ``T`` = (dx, dy, dyaw) about the origin."""
+        c, s = np.cos(T[2]), np.sin(T[2])
+        R = np.array([[c, -s], [s, c]])
+        self.state = self.state @ R.T
+        self.state[0] += T[:2]
+        self._err_sum = R @ self._err_sum
+
     @property
     def zmp(self) -> np.ndarray:
         return (self.g.C @ self.state)[0]

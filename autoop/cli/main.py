@@ -7,7 +7,7 @@ import sys
 from typing import Sequence
 
 from autoop import __version__
-from autoop.cli import data_cmd, schema_cmd
+from autoop.cli import data_cmd, embodiment_cmd, schema_cmd
 from autoop.errors import AutoOpError
 from interface import InterfaceError
 
@@ -22,6 +22,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
     schema_cmd.add_parser(sub)
     data_cmd.add_parser(sub)
+    embodiment_cmd.add_parser(sub)
     return parser
 
 

@@ -55,6 +55,9 @@ class ControllerConfig:
     com_kp: float = 0.5  # pelvis shift per metre of measured CoM error
     com_kd: float = 0.05  # pelvis shift per m/s of measured CoM velocity error
     com_iterations: int = 1
+    step_gain: float = 0.0  # landing shift per metre of DCM error (capture-point stepping; tried 0.3-1: more falls)
+    step_adjust_until: float = 0.6  # swing phase after which the landing is fixed
+    step_adjust_max: float = 0.06  # largest landing shift (m)
     rigid_reanchor: bool = True  # move the plan rigidly onto the measured stance foot at each landing
     reanchor_max: float = 0.05  # largest plan shift a landing may apply (m)
     reanchor: bool = False  # plan each step from the measured feet (tried: more falls)
@@ -206,6 +209,7 @@ class BipedController:
         if cfg.rigid_reanchor and self.gait.steps_taken != steps_before:
             self._reanchor_rigid(data)
             feet = self.gait.targets()
+        self._adjust_landing(data, feet)
         com_xy = self.preview.step(self.gait.zmp_preview())
 
         # posture: torso lean and height only in stand (slewed), plus clip offsets
@@ -265,6 +269,33 @@ class BipedController:
         err = com_m - com_ref
         err_v = self._com_v - self.preview.state[1]
         return -(self.cfg.com_kp * err + self.cfg.com_kd * err_v)
+
+    def _adjust_landing(self, data: mujoco.MjData, feet) -> None:
+        """Capture-point stepping: move the swing foot's landing by the error of the measured divergent
+        component of motion (DCM) against the plan, during the first part of the swing."""
+        g = self.gait
+        k = self.cfg.step_gain
+        if k <= 0 or g.step is None or feet.support == "double" or feet.phase > self.cfg.step_adjust_until:
+            return
+        omega = np.sqrt(GRAVITY / self.com_height)
+        com_m = data.subtree_com[self._torso][:2]
+        xi_m = com_m + self._com_v / omega
+        xi_p = self.preview.state[0] + self.preview.state[1] / omega
+        err = np.clip(k * (xi_m - xi_p), -self.cfg.step_adjust_max, self.cfg.step_adjust_max)
+        nominal = g.step.nominal_to
+        target = nominal.copy()
+        target[:2] += err
+        # keep the feet from crossing: the swing foot stays on its side of the stance foot
+        stance = g.feet[g.step.stance]
+        sign = 1.0 if g.step.stance == "right" else -1.0
+        c, s = np.cos(stance[2]), np.sin(stance[2])
+        lateral = -s * (target[0] - stance[0]) + c * (target[1] - stance[1])
+        min_gap = 0.105
+        if sign * lateral < min_gap:
+            shift = (min_gap - sign * lateral) * sign
+            target[0] += -s * shift
+            target[1] += c * shift
+        g.step.swing_to = target
 
     def _reanchor_rigid(self, data: mujoco.MjData) -> None:
         """At a landing, move the plan rigidly so the foot that carried the last single support sits where

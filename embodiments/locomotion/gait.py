@@ -98,6 +98,11 @@ class _Step:
     swing_from: np.ndarray
     swing_to: np.ndarray
     height: float
+    nominal_to: np.ndarray | None = None  # the landing as planned, before balance adjustments
+
+    def __post_init__(self) -> None:
+        if self.nominal_to is None:
+            self.nominal_to = self.swing_to.copy()
 
 
 class GaitPlanner:
@@ -242,8 +247,8 @@ class GaitPlanner:
         step = self.step
         assert step is not None
         swing = OTHER[step.stance]
+        squared = self._is_square(step)  # on the plan (before balance adjustments of the landing)
         self.feet[swing] = step.swing_to.copy()
-        squared = self._is_square(step)  # on the plan
         if measured is not None:
             for side in ("left", "right"):
                 self.feet[side] = np.asarray(measured[side], dtype=np.float64).copy()
@@ -260,7 +265,8 @@ class GaitPlanner:
         self.t_step = 0.0
 
     def _is_square(self, step: _Step, tol: float = 1e-3) -> bool:
-        rel = self._relative(self.feet[step.stance], self.feet[OTHER[step.stance]])
+        """Whether the step's planned landing squares the feet up."""
+        rel = self._relative(self.feet[step.stance], step.nominal_to)
         return abs(rel[0]) < tol and abs(abs(rel[1]) - self.cfg.spacing) < tol and abs(rel[2]) < tol
 
     @staticmethod
@@ -285,6 +291,7 @@ class GaitPlanner:
         if self.step is not None:
             self.step.swing_from = pose(self.step.swing_from)
             self.step.swing_to = pose(self.step.swing_to)
+            self.step.nominal_to = pose(self.step.nominal_to)
         self._zmp_from = point(self._zmp_from)
         self._stand_zmp = point(self._stand_zmp)
 

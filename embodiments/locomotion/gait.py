@@ -151,7 +151,9 @@ class GaitPlanner:
             t = min(t, 0.95 * c.max_lateral / (2.0 * abs(cmd.vy)))
         if abs(cmd.yaw_rate) > 1e-6:
             t = min(t, 0.95 * c.max_turn / (2.0 * abs(cmd.yaw_rate)))
-        return float(max(t, c.min_step_time))
+        t = max(t, c.min_step_time)
+        # a whole number of ticks, so that steps land exactly when the previewed reference says they do
+        return float(max(1, np.floor(t / self.dt + 1e-9)) * self.dt)
 
     def plan_landing(self, stance_side: str, stance: np.ndarray, cmd: StepCommand, duration: float,
                      square_up: bool = False) -> np.ndarray:
@@ -221,7 +223,7 @@ class GaitPlanner:
 
     # ------------------------------------------------------------------ timing
     def _ds_time(self, step: _Step) -> float:
-        return self.cfg.double_support * step.duration
+        return float(np.round(self.cfg.double_support * step.duration / self.dt) * self.dt)
 
     def _current_zmp_ref(self) -> np.ndarray:
         return self._zmp_at(0.0)[0]
@@ -235,6 +237,9 @@ class GaitPlanner:
         if self.walking and self.step is not None:
             if self._transition > 0:
                 self._transition = max(0.0, self._transition - self.dt)
+                if self._transition <= 0:  # the start shift replaced this step's double support
+                    self.t_step = self._ds_time(self.step)
+                    self._zmp_from = self._sole_zmp(self.step.stance, self.feet[self.step.stance])
             else:
                 self.t_step += self.dt
                 if self.t_step >= self.step.duration - 1e-9:
@@ -354,25 +359,25 @@ class GaitPlanner:
         step = self.step
         feet = {s: f.copy() for s, f in self.feet.items()}
         zmp_from = self._zmp_from
+        floor = -np.inf  # segments already cover times before this
         if self._transition > 0:
             done = self._transition_total - self._transition
             p1 = self._sole_zmp(step.stance, feet[step.stance])
             segs.append((-done, self._transition, zmp_from, p1))
-            t = self._transition
+            t = floor = self._transition
             zmp_from = p1
-            t_into = 0.0
-            ds = 0.0  # the start transition replaces this step's double support
+            t_into = self._ds_time(step)  # the start shift replaces this step's double support
         else:
             t_into = self.t_step
-            ds = self._ds_time(step)
         stopping = self.stop_requested
         gait_cmd = self._gait_cmd
         while t < until:
+            ds = self._ds_time(step)
             stance_p = self._sole_zmp(step.stance, feet[step.stance])
             start = t - t_into
-            if ds > 0:
+            if ds > 0 and start >= floor - 1e-12:
                 segs.append((start, start + ds, zmp_from, stance_p))
-            segs.append((start + ds, start + step.duration, stance_p, stance_p))
+            segs.append((max(start + ds, floor), start + step.duration, stance_p, stance_p))
             t = start + step.duration
             # land and plan the next step
             swing = OTHER[step.stance]
@@ -392,5 +397,4 @@ class GaitPlanner:
             step = _Step(swing, duration, feet[step.stance].copy(), to, step.height)
             zmp_from = stance_p
             t_into = 0.0
-            ds = self._ds_time(step)
         return segs

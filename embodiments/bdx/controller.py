@@ -54,6 +54,7 @@ class ControllerConfig:
     swing_on_measured: bool = False
     com_kp: float = 0.5  # pelvis shift per metre of measured CoM error
     com_kd: float = 0.05  # pelvis shift per m/s of measured CoM velocity error
+    com_ki: float = 0.0  # pelvis shift per metre-second of integrated CoM error (tried 0.5-2: no help)
     com_iterations: int = 1
     step_gain: float = 0.0  # landing shift per metre of DCM error (capture-point stepping; tried 0.3-1: more falls)
     step_adjust_until: float = 0.6  # swing phase after which the landing is fixed
@@ -108,6 +109,7 @@ class BipedController:
         self._com_offset = np.zeros(2)
         self._com_m_prev: np.ndarray | None = None
         self._com_v = np.zeros(2)
+        self._com_int = np.zeros(2)
         self.preview = PreviewController(self.gains, np.zeros(2))
         self.q_target = np.zeros(len(names))
 
@@ -155,6 +157,7 @@ class BipedController:
         self._q_prev = self.q_target.copy()
         self._com_m_prev = None
         self._com_v = np.zeros(2)
+        self._com_int = np.zeros(2)
         data.ctrl[self._act] = self.q_target
 
     def _com_of(self, qpos: np.ndarray) -> np.ndarray:
@@ -268,7 +271,8 @@ class BipedController:
         self._com_v = 0.6 * self._com_v + 0.4 * v
         err = com_m - com_ref
         err_v = self._com_v - self.preview.state[1]
-        return -(self.cfg.com_kp * err + self.cfg.com_kd * err_v)
+        self._com_int = np.clip(self._com_int + err * self.cfg.dt, -0.2, 0.2)
+        return -(self.cfg.com_kp * err + self.cfg.com_kd * err_v + self.cfg.com_ki * self._com_int)
 
     def _adjust_landing(self, data: mujoco.MjData, feet) -> None:
         """Capture-point stepping: move the swing foot's landing by the error of the measured divergent

@@ -42,8 +42,8 @@ class GaitConfig:
     """
 
     step_time_calm: float = 0.36
-    step_time_energetic: float = 0.27
-    min_step_time: float = 0.26
+    step_time_energetic: float = 0.30
+    min_step_time: float = 0.30
     double_support: float = 0.2
     spacing: float = 0.13
     max_forward: float = 0.15
@@ -51,7 +51,7 @@ class GaitConfig:
     max_lateral: float = 0.08
     max_turn: float = 0.45
     max_accel: tuple[float, float, float] = (0.1, 0.06, 0.35)  # per-step change of (vx, vy, yaw_rate)
-    limit_norm: float = 2.0  # p of the p-norm that combines the per-step limits (2: ellipsoid, 1: diamond)
+    limit_norm: float = 1.0  # p of the p-norm that combines the per-step limits (2: ellipsoid, 1: diamond)
     swing_height_calm: float = 0.035
     swing_height_energetic: float = 0.05
     zmp_inset: float = 0.012

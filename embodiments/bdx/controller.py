@@ -43,27 +43,42 @@ class PhysicalCommand:
 
 @dataclass(frozen=True)
 class ControllerConfig:
+    """Settings of the biped controller (SI units).
+
+    Attributes:
+        dt: controller period (s).
+        knee: knee angle of the walking crouch (rad); sets the pelvis height.
+        neck_rest: forward lean of the neck at rest (rad).
+        velocity_lead: joint targets lead the IK solution by this much of its velocity (s).
+        min_knee: the leg IK keeps the knee above this (rad).
+        attitude_gain: stance-ankle offset per rad of torso attitude error (ankle strategy).
+        com_kp, com_kd: pelvis shift per metre of measured CoM error and per m/s of its velocity error.
+        height_range: stand-mode pelvis height offsets head.height may ask for (m).
+        step_gain, step_adjust_until, step_adjust_max: capture-point landing adjustment (off by default:
+            gains 0.3-1.0 added falls on the random sequences).
+        rigid_reanchor, reanchor_max: move the plan rigidly onto the measured stance foot at each landing,
+            by at most ``reanchor_max`` metres.
+        walking_clip_body: share of a clip's torso motion kept while walking.
+        walk_neck_lower: extra neck lean (rad) head.height may ask for while walking.
+        gait: footstep and timing settings.
+    """
+
     dt: float = 0.01
-    knee: float = 0.77  # walking crouch, rad
-    neck_rest: float = 0.45  # neck leaning forward at rest, rad
-    velocity_lead: float = 0.02  # s
+    knee: float = 0.77
+    neck_rest: float = 0.45
+    velocity_lead: float = 0.02
     min_knee: float = 0.2
-    attitude_gain: float = 1.2  # ankle offset per rad of torso tilt error
-    com_gain: float = 1.0  # ZMP shift per metre of capture-point error (through the ankles)
+    attitude_gain: float = 1.2
+    com_kp: float = 0.5
+    com_kd: float = 0.05
     height_range: tuple[float, float] = (-0.06, 0.03)
-    swing_on_measured: bool = False
-    com_kp: float = 0.5  # pelvis shift per metre of measured CoM error
-    com_kd: float = 0.05  # pelvis shift per m/s of measured CoM velocity error
-    com_ki: float = 0.0  # pelvis shift per metre-second of integrated CoM error (tried 0.5-2: no help)
-    com_iterations: int = 1
-    step_gain: float = 0.0  # landing shift per metre of DCM error (capture-point stepping; tried 0.3-1: more falls)
-    step_adjust_until: float = 0.6  # swing phase after which the landing is fixed
-    step_adjust_max: float = 0.06  # largest landing shift (m)
-    rigid_reanchor: bool = True  # move the plan rigidly onto the measured stance foot at each landing
-    reanchor_max: float = 0.05  # largest plan shift a landing may apply (m)
-    reanchor: bool = False  # plan each step from the measured feet (tried: more falls)
-    walking_clip_body: float = 0.33  # share of a clip's torso motion kept while walking
-    walk_neck_lower: float = 0.35  # extra neck lean (rad) head.height may ask for while walking  # pelvis <- CoM corrections a tick (the offset is warm-started from the last tick)
+    step_gain: float = 0.0
+    step_adjust_until: float = 0.6
+    step_adjust_max: float = 0.06
+    rigid_reanchor: bool = True
+    reanchor_max: float = 0.05
+    walking_clip_body: float = 0.33
+    walk_neck_lower: float = 0.35
     gait: GaitConfig = field(default_factory=GaitConfig)
 
 
@@ -109,7 +124,6 @@ class BipedController:
         self._com_offset = np.zeros(2)
         self._com_m_prev: np.ndarray | None = None
         self._com_v = np.zeros(2)
-        self._com_int = np.zeros(2)
         self.preview = PreviewController(self.gains, np.zeros(2))
         self.q_target = np.zeros(len(names))
 
@@ -157,7 +171,6 @@ class BipedController:
         self._q_prev = self.q_target.copy()
         self._com_m_prev = None
         self._com_v = np.zeros(2)
-        self._com_int = np.zeros(2)
         data.ctrl[self._act] = self.q_target
 
     def _com_of(self, qpos: np.ndarray) -> np.ndarray:
@@ -208,7 +221,7 @@ class BipedController:
         if clip.swing_height is not None and self.gait.step is not None:
             self.gait.step.height = clip.swing_height
         steps_before = self.gait.steps_taken
-        feet = self.gait.update(self._measured_feet(data) if cfg.reanchor else None)
+        feet = self.gait.update()
         if cfg.rigid_reanchor and self.gait.steps_taken != steps_before:
             self._reanchor_rigid(data)
             feet = self.gait.targets()
@@ -235,24 +248,18 @@ class BipedController:
         R = _rot(yaw, pitch, roll)
         z = self.pelvis_height + height
         q = np.zeros(len(self.joint_names))
-        pelvis_xy = com_xy - self._com_offset
-        for _ in range(self.cfg.com_iterations):
-            q[:12] = self._legs(np.array([pelvis_xy[0], pelvis_xy[1], z]), R, feet)
-            qfull = self._kin.qpos
-            qfull[self._root_q:self._root_q + 3] = [pelvis_xy[0], pelvis_xy[1], z]
-            qfull[self._root_q + 3:self._root_q + 7] = _quat_of(R)
-            qfull[self._qadr[:12]] = q[:12]
-            qfull[self._qadr[12:]] = self._neck(cmd, clip, standing)
-            com = self._com_of(qfull)
-            self._com_offset = com[:2] - pelvis_xy
-            pelvis_xy = com_xy - self._com_offset
         q[12:] = self._neck(cmd, clip, standing)
-        fb = self._com_feedback(data, com_xy)
-        if np.any(fb):
-            q[:12] = self._legs(np.array([pelvis_xy[0] + fb[0], pelvis_xy[1] + fb[1], z]), R, feet)
-        if cfg.swing_on_measured and feet.support != "double":
-            measured = (data.qpos[self._root_q:self._root_q + 3].copy(), data.xmat[self._torso].reshape(3, 3).copy())
-            q[:12] = self._legs(np.array([pelvis_xy[0], pelvis_xy[1], z]), R, feet, measured)
+        # pelvis so the model's CoM sits on the planned CoM (offset from the last tick's posture), moved by
+        # the feedback on the measured CoM
+        pelvis = np.empty(3)
+        pelvis[:2] = com_xy - self._com_offset + self._com_feedback(data, com_xy)
+        pelvis[2] = z
+        q[:12] = self._legs(pelvis, R, feet)
+        qfull = self._kin.qpos
+        qfull[self._root_q:self._root_q + 3] = pelvis
+        qfull[self._root_q + 3:self._root_q + 7] = _quat_of(R)
+        qfull[self._qadr] = q
+        self._com_offset = self._com_of(qfull)[:2] - pelvis[:2]
 
         q[:12] += self._balance(data, R, feet)
         q = np.clip(q, self._lo, self._hi)
@@ -271,8 +278,7 @@ class BipedController:
         self._com_v = 0.6 * self._com_v + 0.4 * v
         err = com_m - com_ref
         err_v = self._com_v - self.preview.state[1]
-        self._com_int = np.clip(self._com_int + err * self.cfg.dt, -0.2, 0.2)
-        return -(self.cfg.com_kp * err + self.cfg.com_kd * err_v + self.cfg.com_ki * self._com_int)
+        return -(self.cfg.com_kp * err + self.cfg.com_kd * err_v)
 
     def _adjust_landing(self, data: mujoco.MjData, feet) -> None:
         """Capture-point stepping: move the swing foot's landing by the error of the measured divergent
@@ -300,6 +306,7 @@ class BipedController:
             target[0] += -s * shift
             target[1] += c * shift
         g.step.swing_to = target
+        g.replanned()
 
     def _reanchor_rigid(self, data: mujoco.MjData) -> None:
         """At a landing, move the plan rigidly so the foot that carried the last single support sits where
@@ -333,17 +340,13 @@ class BipedController:
     def _pelvis_yaw(left: float, right: float) -> float:
         return float(np.arctan2(np.sin(left) + np.sin(right), np.cos(left) + np.cos(right)))
 
-    def _legs(self, pelvis: np.ndarray, R: np.ndarray, feet, measured: tuple[np.ndarray, np.ndarray] | None = None
-              ) -> np.ndarray:
-        """Leg angles for the pelvis pose; a swinging leg uses the ``measured`` pelvis pose when given, so the
-        foot lands where planned in the world even while the body is off its plan."""
+    def _legs(self, pelvis: np.ndarray, R: np.ndarray, feet) -> np.ndarray:
+        """Leg joint angles (left then right) for the pelvis pose and the feet targets."""
         out = np.zeros(12)
         for k, (side, sign) in enumerate((("left", 1.0), ("right", -1.0))):
             f = feet.left if side == "left" else feet.right
-            P, Rp = pelvis, R
-            if measured is not None and feet.support not in ("double", side):
-                P, Rp = measured
-            hip = P + Rp @ np.array([0.0, sign * HIP_Y, -HIP_DROP])
+            Rp = R
+            hip = pelvis + Rp @ np.array([0.0, sign * HIP_Y, -HIP_DROP])
             ankle = np.array([f[0], f[1], f[2] + ANKLE_HEIGHT])
             sol = solve_leg(hip, Rp, ankle, _rot(f[3]), THIGH, SHANK, self.cfg.min_knee)
             out[6 * k:6 * k + 6] = sol.q

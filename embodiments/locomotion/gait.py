@@ -11,6 +11,7 @@ the other foot then closes to the nominal spacing.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import math
 from typing import Literal
 
 import numpy as np
@@ -62,7 +63,7 @@ class GaitConfig:
 
 def se2_compose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Pose ``b`` (expressed in frame ``a``) in the world: a (+) b."""
-    c, s = np.cos(a[2]), np.sin(a[2])
+    c, s = math.cos(a[2]), math.sin(a[2])
     return np.array([a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], a[2] + b[2]])
 
 
@@ -129,6 +130,9 @@ class GaitPlanner:
         self._stand_zmp = self.midpoint_zmp()
         self.command = StepCommand()
         self._gait_cmd = StepCommand()  # the ramped command the current step was planned with
+        self._clock = 0.0  # seconds since reset
+        self._version = 0  # bumped whenever the plan changes; keys the cache of ZMP segments
+        self._cache: tuple[int, float, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
         self.steps_taken = 0
         self._preview = np.tile(self._stand_zmp, (self.horizon + 1, 1))
 
@@ -183,14 +187,15 @@ class GaitPlanner:
     def ramp(self, current: StepCommand, target: StepCommand) -> StepCommand:
         """One step's worth of change from ``current`` toward ``target`` (energy follows at once)."""
         a = self.cfg.max_accel
-        return StepCommand(
-            current.vx + float(np.clip(target.vx - current.vx, -a[0], a[0])),
-            current.vy + float(np.clip(target.vy - current.vy, -a[1], a[1])),
-            current.yaw_rate + float(np.clip(target.yaw_rate - current.yaw_rate, -a[2], a[2])),
-            target.energy,
-        )
+
+        def toward(x: float, y: float, limit: float) -> float:
+            return x + min(max(y - x, -limit), limit)
+
+        return StepCommand(toward(current.vx, target.vx, a[0]), toward(current.vy, target.vy, a[1]),
+                           toward(current.yaw_rate, target.yaw_rate, a[2]), target.energy)
 
     def _new_step(self, stance_side: str, cmd: StepCommand, square_up: bool) -> _Step:
+        self._version += 1
         cmd = self._gait_cmd = self.ramp(self._gait_cmd, cmd)
         duration = self.step_time(cmd)
         swing = OTHER[stance_side]
@@ -202,12 +207,15 @@ class GaitPlanner:
     # ------------------------------------------------------------------ commands
     def set_command(self, cmd: StepCommand, walk: bool) -> None:
         """Velocity command and whether to keep stepping (walk mode) or come to a stand."""
+        if cmd != self.command or (not walk) != self.stop_requested or walk != self.walking:
+            self._version += 1
         self.command = cmd
         if walk and not self.walking:
             self._start()
         self.stop_requested = not walk
 
     def _start(self) -> None:
+        self._version += 1
         cmd = self.command
         # first swing foot: the leading one when moving sideways or turning, else the right foot
         lead_left = cmd.vy > 1e-3 or (abs(cmd.vy) <= 1e-3 and cmd.yaw_rate > 1e-3)
@@ -220,6 +228,7 @@ class GaitPlanner:
         # a longer first double support shifts the ZMP onto the stance foot
         self.t_step = 0.0
         self._transition = self._transition_total = self.cfg.start_time
+        self._version += 1
 
     # ------------------------------------------------------------------ timing
     def _ds_time(self, step: _Step) -> float:
@@ -234,6 +243,7 @@ class GaitPlanner:
         ``measured_feet`` (side -> measured (x, y, yaw) of the ankle points) re-anchors the plan at each
         landing, so that a foot that slipped is planned from where it really is.
         """
+        self._clock += self.dt
         if self.walking and self.step is not None:
             if self._transition > 0:
                 self._transition = max(0.0, self._transition - self.dt)
@@ -251,6 +261,7 @@ class GaitPlanner:
     def _land(self, measured: dict[str, np.ndarray] | None = None) -> None:
         step = self.step
         assert step is not None
+        self._version += 1
         swing = OTHER[step.stance]
         squared = self._is_square(step)  # on the plan (before balance adjustments of the landing)
         self.feet[swing] = step.swing_to.copy()
@@ -292,6 +303,7 @@ class GaitPlanner:
         def point(p: np.ndarray) -> np.ndarray:
             return np.array([c * p[0] - s * p[1] + T[0], s * p[0] + c * p[1] + T[1]])
 
+        self._version += 1
         self.feet = {k: pose(v) for k, v in self.feet.items()}
         if self.step is not None:
             self.step.swing_from = pose(self.step.swing_from)
@@ -327,22 +339,33 @@ class GaitPlanner:
         :meth:`update` (or :meth:`targets`)."""
         return self._preview
 
+    def replanned(self) -> None:
+        """Tell the planner that its current step was changed from outside (e.g. a landing adjustment)."""
+        self._version += 1
+
     def _zmp_at(self, t0: float, n: int = 1) -> np.ndarray:
         """Piecewise-smooth ZMP reference sampled at ``t0 + k dt`` for k < n, assuming the current command
-        holds: the current step, then planned steps, then (if stopping) the stand midpoint."""
+        holds: the current step, then planned steps, then (if stopping) the stand midpoint. The segments
+        are planned again only when the plan changed (a command, a landing, a start or stop)."""
         times = t0 + self.dt * np.arange(n)
-        segments = self._segments(times[-1] + 1e-9)
-        out = np.empty((n, 2))
-        out[:] = segments[-1][3]
-        for start, end, p0, p1 in reversed(segments):
-            sel = times < end - 1e-12
-            if not sel.any():
-                continue
-            dur = end - start
-            a = np.zeros(int(sel.sum())) if dur <= 0 else np.clip((times[sel] - start) / dur, 0.0, 1.0)
-            s = a * a * (3 - 2 * a)
-            out[sel] = p0 + s[:, None] * (p1 - p0)
-        return out
+        until = float(times[-1])
+        c = self._cache
+        if c is None or c[0] != self._version or c[1] < self._clock + until:
+            segments = self._segments(until + 0.5)
+            starts = np.array([sg[0] for sg in segments]) + self._clock
+            ends = np.array([sg[1] for sg in segments]) + self._clock
+            p0 = np.array([sg[2] for sg in segments])
+            p1 = np.array([sg[3] for sg in segments])
+            covered = float(ends[-1]) if self.walking else np.inf
+            c = self._cache = (self._version, covered, starts, ends, p0, p1)
+        _, _, starts, ends, p0, p1 = c
+        t = times + self._clock
+        # the first segment whose end lies after each sample (segments are contiguous and ordered)
+        idx = np.minimum(np.searchsorted(ends - 1e-9, t, side="right"), len(ends) - 1)
+        dur = ends[idx] - starts[idx]
+        a = np.where(dur > 0, np.clip((t - starts[idx]) / np.where(dur > 0, dur, 1.0), 0.0, 1.0), 0.0)
+        s = a * a * (3 - 2 * a)
+        return p0[idx] + s[:, None] * (p1[idx] - p0[idx])
 
     def _segments(self, until: float) -> list[tuple[float, float, np.ndarray, np.ndarray]]:
         """(start, end, zmp_start, zmp_end) segments from now, times relative to now."""

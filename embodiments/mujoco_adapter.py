@@ -16,7 +16,6 @@ from typing import Any, Mapping
 import mujoco
 import numpy as np
 
-from embodiments.capabilities import Capabilities
 from embodiments.contract import AppliedCommand, Embodiment, EpisodeMetrics, Observation
 from embodiments.motion import MotionController
 from embodiments.scene import HumanMocap, SceneConfig, build_scene

@@ -9,7 +9,7 @@ from factories import make_episode
 from autoop.data.episode import GRID_TOL, Episode, EpisodeMeta, frames_in, grid_times
 from interface import MOODS, SCHEMA_VERSION, CommandBatch
 from interface.behaviors import behavior
-from interface.channels import CHANNELS, NUM_CHANNELS
+from interface.channels import NUM_CHANNELS
 from interface.errors import UnknownNameError, ValidationError
 from interface.modes import MODES
 

@@ -13,13 +13,12 @@ import pyarrow.parquet as pq
 import pytest
 
 import autoop.data.store as store
-from autoop.data.episode import Episode, EpisodeMeta, grid_times
+from autoop.data.episode import Episode
 from autoop.data.store import Dataset, DatasetWriter, append_episodes
 from autoop.errors import DatasetError
 from factories import make_episode
-from interface import MOODS, SCHEMA_VERSION, CommandBatch
+from interface import MOODS, SCHEMA_VERSION
 from interface.behaviors import behavior
-from interface.channels import CHANNELS, NUM_CHANNELS
 from interface.modes import MODES
 
 WALK, STAND = MODES.index("walk"), MODES.index("stand")

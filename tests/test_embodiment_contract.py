@@ -7,7 +7,7 @@ import pytest
 
 import embodiments
 from embodiments.contract import Embodiment
-from interface import CommandFrame, UnknownNameError, ValidationError, quat_from_yaw, yaw_of
+from interface import UnknownNameError, ValidationError, quat_from_yaw, yaw_of
 from interface.timing import CONTROL_HZ
 
 NAMES = embodiments.names()

@@ -17,7 +17,7 @@ import numpy as np
 
 from embodiments.bdx.clips import ClipFrame, ClipPlayer
 from embodiments.bdx.model import (
-    ANKLE_HEIGHT, HIP_DROP, HIP_Y, LEG_JOINTS, NECK_JOINTS, SHANK, SIDES, THIGH, JOINT_RANGES, joint_names,
+    ANKLE_HEIGHT, HIP_DROP, HIP_Y, LEG_JOINTS, SHANK, SIDES, THIGH, joint_names, joint_range,
 )
 from embodiments.locomotion.gait import OTHER, GaitConfig, GaitPlanner, StepCommand, wrap
 from embodiments.locomotion.leg_ik import solve_leg
@@ -108,8 +108,8 @@ class BipedController:
         self._qadr = np.array([model.joint(n).qposadr[0] for n in names])
         self._vadr = np.array([model.joint(n).dofadr[0] for n in names])
         self._act = np.array([model.actuator(n).id for n in names])
-        lo = np.array([JOINT_RANGES[n.split("_", 1)[1] if n.startswith(SIDES) else n][0] for n in names])
-        hi = np.array([JOINT_RANGES[n.split("_", 1)[1] if n.startswith(SIDES) else n][1] for n in names])
+        lo = np.array([joint_range(n)[0] for n in names])
+        hi = np.array([joint_range(n)[1] for n in names])
         self._lo, self._hi = lo, hi
         self.mass = float(model.body_subtreemass[self._torso])
         leg = np.sqrt(THIGH**2 + SHANK**2 + 2 * THIGH * SHANK * np.cos(config.knee))

@@ -66,6 +66,11 @@ JOINT_RANGES: dict[str, tuple[float, float]] = {
 }
 
 
+def joint_range(joint: str) -> tuple[float, float]:
+    """Range (rad) of an actuated joint by its full name (``left_knee``, ``head_yaw``...)."""
+    return JOINT_RANGES[joint.split("_", 1)[1] if joint.startswith(SIDES) else joint]
+
+
 def joint_names() -> tuple[str, ...]:
     """Actuated joints in actuator order: left leg, right leg, neck."""
     return tuple(f"{s}_{j}" for s in SIDES for j in LEG_JOINTS) + NECK_JOINTS
@@ -79,7 +84,7 @@ def _position_actuator(spec: mujoco.MjSpec, joint: str, kp: float, kd: float, to
     act.biasprm[0] = 0.0
     act.biasprm[1] = -kp
     act.biasprm[2] = -kd
-    lo, hi = JOINT_RANGES[joint.split("_", 1)[1] if joint.startswith(SIDES) else joint]
+    lo, hi = joint_range(joint)
     act.ctrllimited = True
     act.ctrlrange = [lo, hi]
     act.forcelimited = True
@@ -148,7 +153,7 @@ def _look_xyaxes(eye: list[float], target: list[float]) -> list[float]:
 
 
 def _joint(body: mujoco.MjsBody, name: str, axis: list[float], gains: BipedGains) -> None:
-    lo, hi = JOINT_RANGES[name.split("_", 1)[1] if name.startswith(SIDES) else name]
+    lo, hi = joint_range(name)
     body.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=axis, range=[lo, hi], limited=True,
                    armature=gains.armature, damping=gains.damping)
 

@@ -10,7 +10,7 @@ the other foot then closes to the nominal spacing.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 import math
 from typing import Literal
 

@@ -196,3 +196,15 @@ def test_reset_pose_and_observation_frames(robot):
     assert abs(float(yaw_of(obs.root_pose[3:])) - 0.7) < 0.02
     assert obs.t == 0.0 and obs.mode == "stand"
     assert len(obs.joint_names) == len(obs.joint_pos) == len(obs.joint_vel)
+
+
+def test_assist_is_off_by_default_and_measured_when_on():
+    off = embodiments.make(NAMES[0])
+    off.reset(12)
+    drive(off, {"walk.vx": 0.6}, "walk", 1.0)
+    assert off.metrics().assist_peak == 0.0
+    on = embodiments.make(NAMES[0], assist=True)
+    on.reset(12)
+    drive(on, {"walk.vx": 0.6}, "walk", 1.0)
+    m = on.metrics()
+    assert 0.0 < m.assist_mean <= m.assist_peak < 1.0  # a fraction of body weight, recorded every step

@@ -7,15 +7,24 @@ import pytest
 
 import embodiments
 from embodiments.contract import Embodiment
+from embodiments.g1.policy import G1PolicyMissing
 from interface import UnknownNameError, ValidationError, quat_from_yaw, yaw_of
 from interface.timing import CONTROL_HZ
 
 NAMES = embodiments.names()
 
 
+def make(name: str, **kw) -> Embodiment:
+    """An embodiment, or a skip that says why it cannot be built here (e.g. G1 without its policy)."""
+    try:
+        return embodiments.make(name, **kw)
+    except G1PolicyMissing as e:
+        pytest.skip(str(e))
+
+
 @pytest.fixture(scope="module", params=NAMES)
 def robot(request) -> Embodiment:
-    r = embodiments.make(request.param)
+    r = make(request.param)
     yield r
     r.close()
 
@@ -135,7 +144,7 @@ def test_bad_commands_are_refused_with_clear_errors(robot):
 
 
 def test_same_seed_same_rollout():
-    a, b = embodiments.make(NAMES[0]), embodiments.make(NAMES[0])
+    a, b = make(NAMES[0]), make(NAMES[0])
     for r in (a, b):
         r.reset(7)
         drive(r, {"walk.vx": 0.6, "walk.yaw_rate": 0.3, "head.yaw": 0.4}, "walk", 1.5)
@@ -147,13 +156,15 @@ def test_deadman_brings_the_robot_to_a_stand(robot):
     robot.reset(8)
     drive(robot, {"walk.vx": 0.8}, "walk", 1.5)
     assert robot.observe().mode == "walk"
-    statuses = []
+    statuses, positions = [], []
     for _ in range(int(2.5 * CONTROL_HZ)):  # commands stop arriving: step() without apply()
         obs = robot.step()
         statuses.append(robot._last_applied.safety.deadman)
+        positions.append(obs.root_pose[:2])
     assert statuses[-1] and robot._last_applied.frame.mode == "stand"
     assert obs.mode == "stand" and not obs.fallen
-    assert np.linalg.norm(obs.velocity[:2]) < 0.08
+    drift = np.linalg.norm(positions[-1] - positions[-CONTROL_HZ])  # over the last second
+    assert drift < 0.08, f"still moving {drift:.3f} m/s after the dead man engaged"
     assert robot.metrics().deadman_steps > 0
 
 
@@ -199,11 +210,11 @@ def test_reset_pose_and_observation_frames(robot):
 
 
 def test_assist_is_off_by_default_and_measured_when_on():
-    off = embodiments.make(NAMES[0])
+    off = make(NAMES[0])
     off.reset(12)
     drive(off, {"walk.vx": 0.6}, "walk", 1.0)
     assert off.metrics().assist_peak == 0.0
-    on = embodiments.make(NAMES[0], assist=True)
+    on = make(NAMES[0], assist=True)
     on.reset(12)
     drive(on, {"walk.vx": 0.6}, "walk", 1.0)
     m = on.metrics()

@@ -1,0 +1,80 @@
+"""G1 behavior clips: arm and waist offsets (rad) over the walking policy, blended in and out.
+
+The policy keeps the legs balanced; the clips move only the waist (within the same safe ranges as the head
+channels) and the arms, so they never ask the legs for anything the policy was not trained on.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from interface import behavior
+
+BLEND = 0.25  # s
+
+
+def _sin(p: float, cycles: float) -> float:
+    return float(np.sin(2 * np.pi * cycles * p))
+
+
+def _bump(p: float) -> float:
+    return float(np.sin(np.pi * np.clip(p, 0.0, 1.0)))
+
+
+def _both(joint: str, value: float, mirror: float = 1.0) -> dict[str, float]:
+    return {f"left_{joint}_joint": value, f"right_{joint}_joint": mirror * value}
+
+
+CLIPS: dict[str, Callable[[float], dict[str, float]]] = {
+    "dance": lambda p: {"waist_roll_joint": 0.1 * _sin(p, 4), "waist_yaw_joint": 0.25 * _sin(p, 2),
+                        **_both("shoulder_roll", 0.6 * (1 + _sin(p, 4)) / 2, -1.0), **_both("elbow", 0.6 * _bump(p))},
+    "jump": lambda p: {**_both("shoulder_pitch", -1.2 * _bump(p)), "waist_pitch_joint": -0.1 * _bump(p)},
+    "nod": lambda p: {"waist_pitch_joint": 0.15 * max(0.0, _sin(p, 2))},
+    "head_shake": lambda p: {"waist_yaw_joint": 0.3 * _sin(p, 2.5)},
+    "stomp": lambda p: {**_both("shoulder_pitch", 0.4 * _bump(p)), "waist_pitch_joint": 0.1 * _bump(p)},
+    "sigh": lambda p: {"waist_pitch_joint": 0.25 * _bump(p), **_both("shoulder_roll", -0.1 * _bump(p), -1.0)},
+    "peek": lambda p: {"waist_roll_joint": 0.12 * _bump(p), "waist_yaw_joint": 0.3 * _bump(p)},
+    "look_away": lambda p: {"waist_yaw_joint": 0.45 * _bump(p)},
+    "wiggle": lambda p: {"waist_roll_joint": 0.1 * _sin(p, 6), **_both("shoulder_roll", 0.3 * _bump(p), -1.0)},
+    "hop": lambda p: {**_both("shoulder_pitch", -0.8 * _bump(p))},
+    "huff": lambda p: {"waist_pitch_joint": -0.1 * _bump(p / 0.4), **_both("elbow", 0.8 * _bump(p / 0.4))},
+    "bow": lambda p: {"waist_pitch_joint": 0.3 * _bump(p), **_both("shoulder_pitch", 0.3 * _bump(p))},
+    "look_around": lambda p: {"waist_yaw_joint": 0.45 * np.sin(2 * np.pi * p) * _bump(p)},
+    "cower": lambda p: {"waist_pitch_joint": 0.25 * _bump(p), **_both("elbow", 1.0 * _bump(p)),
+                        **_both("shoulder_pitch", -0.5 * _bump(p))},
+}
+#: Behaviors G1 does not play, and why.
+UNSUPPORTED = {"spin": "turning in place is a walking command for this policy; a clip cannot ask for it"}
+
+
+class G1ClipPlayer:
+    """One clip at a time; returns joint-name -> offset, blended at the ends."""
+
+    def __init__(self) -> None:
+        self.name: str | None = None
+        self.t = 0.0
+        self.duration = 0.0
+
+    def start(self, name: str) -> bool:
+        if self.name is not None:
+            return False
+        if name not in CLIPS:
+            raise KeyError(name)
+        self.name, self.t, self.duration = name, 0.0, behavior(name).duration
+        return True
+
+    def stop(self) -> None:
+        self.name = None
+
+    def frame(self, dt: float) -> dict[str, float]:
+        if self.name is None:
+            return {}
+        self.t += dt
+        if self.t >= self.duration:
+            self.name = None
+            return {}
+        w = min(1.0, self.t / BLEND, (self.duration - self.t) / BLEND)
+        w = w * w * (3 - 2 * w)
+        return {k: w * v for k, v in CLIPS[self.name](self.t / self.duration).items()}

@@ -26,6 +26,8 @@ class G1ControllerConfig:
     """Safe waist ranges (rad) the head channels map into, the arms' rest pose, and the stand-mode hold
     (velocity command per metre / rad of error from the anchor, per m/s of velocity, and its limit)."""
 
+    cmd_accel: tuple[float, float, float] = (1.0, 1.0, 2.0)
+    waist_rate: float = 0.8  # rad/s: the policy never saw a moving upper body, so the waist moves slowly
     hold_kp: float = 1.0
     hold_kd: float = 0.3
     hold_yaw_kp: float = 1.0
@@ -33,7 +35,7 @@ class G1ControllerConfig:
     hold_settle_speed: float = 0.12
 
     waist_yaw: float = 0.5
-    waist_pitch: tuple[float, float] = (-0.15, 0.3)
+    waist_pitch: tuple[float, float] = (-0.06, 0.1)
     waist_roll: float = 0.15
     elbow_rest: float = 0.4
     shoulder_roll_rest: float = 0.15
@@ -72,7 +74,9 @@ class G1Controller:
         self.clips = G1ClipPlayer()
         self._mode = "stand"
         self._cmd = np.zeros(3)
+        self._cmd_out = np.zeros(3)
         self._waist = np.zeros(3)
+        self._waist_out = np.zeros(3)
         self._action = np.zeros(12)
         self._t = 0.0
         self._anchor: np.ndarray | None = None
@@ -96,7 +100,9 @@ class G1Controller:
         self.clips.stop()
         self._action[:] = 0
         self._cmd[:] = 0
+        self._cmd_out[:] = 0
         self._waist[:] = 0
+        self._waist_out[:] = 0
         self._mode = "stand"
         self._t = 0.0
         self._anchor = np.array([x, y, yaw])
@@ -162,16 +168,25 @@ class G1Controller:
         hold = self._hold(data)
         if self._mode == "stand":
             self._cmd = hold
+        # the policy's command changes no faster than cmd_accel (m/s^2, m/s^2, rad/s^2): a mode switch
+        # to stand would otherwise drop it to zero at once
+        step = np.asarray(self.cfg.cmd_accel) * self.dt
+        self._cmd_out = self._cmd_out + np.clip(self._cmd - self._cmd_out, -step, step)
         q = data.qpos[self._qadr]
         dq = data.qvel[self._vadr]
         quat = data.qpos[self._root_q + 3:self._root_q + 7]
         ang_vel = data.qvel[self._root_v + 3:self._root_v + 6]
-        obs = observation(self.policy.facts, ang_vel, quat, self._cmd, q[:12], dq[:12], self._action, self._t)
+        obs = observation(self.policy.facts, ang_vel, quat, self._cmd_out, q[:12], dq[:12], self._action, self._t)
         self._action = self.policy.act(obs)
         target = self.rest.copy()
         target[:12] = self.policy.facts.default_angles + self.policy.facts.action_scale * self._action
         offsets = self.clips.frame(self.dt)
-        target[12:15] = self._waist + np.array([offsets.get(j, 0.0) for j in WAIST_JOINTS])
+        c = self.cfg
+        want = np.clip(self._waist + np.array([offsets.get(j, 0.0) for j in WAIST_JOINTS]),
+                       [-c.waist_yaw, -c.waist_roll, c.waist_pitch[0]], [c.waist_yaw, c.waist_roll, c.waist_pitch[1]])
+        step = self.cfg.waist_rate * self.dt
+        self._waist_out = self._waist_out + np.clip(want - self._waist_out, -step, step)
+        target[12:15] = self._waist_out
         for j in ARM_JOINTS:
             if j in offsets:
                 target[ALL_JOINTS.index(j)] += offsets[j]

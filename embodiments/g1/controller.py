@@ -33,6 +33,7 @@ class G1ControllerConfig:
     hold_yaw_kp: float = 1.0
     hold_limit: float = 0.3
     hold_settle_speed: float = 0.12
+    hold_settle_time: float = 0.8
 
     waist_yaw: float = 0.5
     waist_pitch: tuple[float, float] = (-0.06, 0.1)
@@ -80,6 +81,7 @@ class G1Controller:
         self._action = np.zeros(12)
         self._t = 0.0
         self._anchor: np.ndarray | None = None
+        self._stand_time = 0.0
         self._vel = np.zeros(2)
         self._prev_xy: np.ndarray | None = None
 
@@ -113,7 +115,8 @@ class G1Controller:
     def command(self, mode: str, physical: Mapping[str, float]) -> None:
         ranges = self.policy.facts.command_ranges
         if mode == "stand" and self._mode == "walk":
-            self._anchor = None  # set once the robot has slowed down
+            self._anchor = None  # set once the robot has slowed down (or after hold_settle_time)
+            self._stand_time = 0.0
         self._mode = mode
         if mode == "walk":
             self._cmd = np.array([
@@ -152,7 +155,8 @@ class G1Controller:
             self._vel = 0.7 * self._vel + 0.3 * (xy - self._prev_xy) / self.dt
         self._prev_xy = xy
         if self._anchor is None:
-            if np.linalg.norm(self._vel) > self.cfg.hold_settle_speed:
+            self._stand_time += self.dt
+            if self._stand_time < self.cfg.hold_settle_time and np.linalg.norm(self._vel) > self.cfg.hold_settle_speed:
                 return np.zeros(3)
             self._anchor = np.array([xy[0], xy[1], yaw])
         c, s = np.cos(yaw), np.sin(yaw)

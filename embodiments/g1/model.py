@@ -68,8 +68,8 @@ class G1Gains:
 
     leg_kp: tuple[float, ...] = (100, 100, 100, 150, 40, 40) * 2
     leg_kd: tuple[float, ...] = (2, 2, 2, 4, 2, 2) * 2
-    waist_kp: float = 200.0
-    waist_kd: float = 5.0
+    waist_kp: float = 600.0  # the upper body weighs ~15 kg: 200 Nm/rad sagged 0.06 rad in pitch
+    waist_kd: float = 10.0
     arm_kp: float = 40.0
     arm_kd: float = 1.0
     armature: float = 0.01

@@ -122,6 +122,16 @@ def _add_human(world: mujoco.MjsBody, visual: bool) -> None:
                       fromto=[0, 2.2 * y, 1.35, 0, 2.4 * y, 0.85], size=[0.045, 0, 0], rgba=cloth, **kw)
 
 
+def look_at_xyaxes(eye: list[float], target: list[float]) -> list[float]:
+    """Camera x and y axes (MuJoCo ``xyaxes``) for a camera at ``eye`` looking at ``target``, z up."""
+    forward = np.asarray(target, dtype=float) - np.asarray(eye, dtype=float)
+    forward /= np.linalg.norm(forward)
+    x = np.cross(forward, [0.0, 0.0, 1.0])
+    x /= np.linalg.norm(x)
+    y = np.cross(x, forward)
+    return [*x.tolist(), *y.tolist()]
+
+
 class HumanMocap:
     """Sets the person's mocap bodies from a world head pose each step."""
 

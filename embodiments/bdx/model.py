@@ -21,6 +21,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from embodiments.scene import look_at_xyaxes
+
 HIP_Y = 0.065
 HIP_DROP = 0.04
 THIGH = 0.16
@@ -138,18 +140,8 @@ def build_biped(gains: BipedGains = BipedGains()) -> mujoco.MjSpec:
             _position_actuator(spec, j, gains.leg_kp, gains.leg_kd, torque)
     # a stage view that follows the robot: behind-left of its start heading, looking ahead over it
     torso.add_camera(name="track", mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM, pos=[-1.6, -2.0, 1.2],
-                     xyaxes=_look_xyaxes([-1.6, -2.0, 1.2], [0.6, 0.0, 0.35]), fovy=55)
+                     xyaxes=look_at_xyaxes([-1.6, -2.0, 1.2], [0.6, 0.0, 0.35]), fovy=55)
     return spec
-
-
-def _look_xyaxes(eye: list[float], target: list[float]) -> list[float]:
-    """Camera x and y axes (MuJoCo ``xyaxes``) for a camera at ``eye`` looking at ``target``, z up."""
-    forward = np.asarray(target, dtype=float) - np.asarray(eye, dtype=float)
-    forward /= np.linalg.norm(forward)
-    x = np.cross(forward, [0.0, 0.0, 1.0])
-    x /= np.linalg.norm(x)
-    y = np.cross(x, forward)
-    return [*x.tolist(), *y.tolist()]
 
 
 def _joint(body: mujoco.MjsBody, name: str, axis: list[float], gains: BipedGains) -> None:

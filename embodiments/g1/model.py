@@ -17,6 +17,8 @@ from pathlib import Path
 
 import mujoco
 
+from embodiments.scene import look_at_xyaxes
+
 URDF_RELATIVE = "robots/g1_description/urdf/g1_29dof_rev_1_0.urdf"
 FOOT_BODIES = ("left_ankle_roll_link", "right_ankle_roll_link")
 
@@ -117,11 +119,6 @@ def build_g1(gains: G1Gains = G1Gains()) -> mujoco.MjSpec:
         act.forcelimited = True
         act.forcerange = [-limits[name], limits[name]]
     spec.body("pelvis").add_camera(name="track", mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM, pos=[-2.4, -3.0, 1.2],
-                                   xyaxes=_look([-2.4, -3.0, 1.2], [0.8, 0.0, -0.3]), fovy=55)
+                                   xyaxes=look_at_xyaxes([-2.4, -3.0, 1.2], [0.8, 0.0, -0.3]), fovy=55)
     return spec
 
-
-def _look(eye: list[float], target: list[float]) -> list[float]:
-    from embodiments.bdx.model import _look_xyaxes
-
-    return _look_xyaxes(eye, target)

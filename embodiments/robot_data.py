@@ -102,12 +102,23 @@ def build_urdf_robot(robot: UrdfRobot) -> mujoco.MjSpec:
             j.armature = robot.armature
     for name, effort in limits.items():
         kp, kd = robot.gains.get(name, robot.default_gain)
-        act = spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-        act.gaintype = mujoco.mjtGain.mjGAIN_FIXED
-        act.biastype = mujoco.mjtBias.mjBIAS_AFFINE
-        act.gainprm[0] = kp
-        act.biasprm[1] = -kp
-        act.biasprm[2] = -kd
-        act.forcelimited = True
-        act.forcerange = [-effort, effort]
+        add_pd_actuator(spec, name, kp, kd, effort)
     return spec
+
+
+def add_pd_actuator(spec: mujoco.MjSpec, joint: str, kp: float, kd: float, torque: float,
+                    ctrlrange: tuple[float, float] | None = None) -> mujoco.MjsActuator:
+    """A position actuator on ``joint``: torque = kp (target - q) - kd dq, limited to +-``torque`` Nm."""
+    act = spec.add_actuator(name=joint, target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+    act.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+    act.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+    act.gainprm[0] = kp
+    act.biasprm[0] = 0.0
+    act.biasprm[1] = -kp
+    act.biasprm[2] = -kd
+    act.forcelimited = True
+    act.forcerange = [-torque, torque]
+    if ctrlrange is not None:
+        act.ctrllimited = True
+        act.ctrlrange = list(ctrlrange)
+    return act

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from embodiments.robot_data import add_pd_actuator
 from embodiments.scene import look_at_xyaxes
 
 HIP_Y = 0.065
@@ -78,21 +79,6 @@ def joint_names() -> tuple[str, ...]:
     return tuple(f"{s}_{j}" for s in SIDES for j in LEG_JOINTS) + NECK_JOINTS
 
 
-def _position_actuator(spec: mujoco.MjSpec, joint: str, kp: float, kd: float, torque: float) -> None:
-    act = spec.add_actuator(name=joint, target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-    act.gaintype = mujoco.mjtGain.mjGAIN_FIXED
-    act.biastype = mujoco.mjtBias.mjBIAS_AFFINE
-    act.gainprm[0] = kp
-    act.biasprm[0] = 0.0
-    act.biasprm[1] = -kp
-    act.biasprm[2] = -kd
-    lo, hi = joint_range(joint)
-    act.ctrllimited = True
-    act.ctrlrange = [lo, hi]
-    act.forcelimited = True
-    act.forcerange = [-torque, torque]
-
-
 def build_biped(gains: BipedGains = BipedGains()) -> mujoco.MjSpec:
     """The biped's spec: root body ``torso`` with a free joint, 16 position actuators, feet that collide."""
     spec = mujoco.MjSpec()
@@ -134,10 +120,10 @@ def build_biped(gains: BipedGains = BipedGains()) -> mujoco.MjSpec:
 
     for j in joint_names():
         if j in NECK_JOINTS:
-            _position_actuator(spec, j, gains.neck_kp, gains.neck_kd, gains.neck_torque)
+            add_pd_actuator(spec, j, gains.neck_kp, gains.neck_kd, gains.neck_torque, joint_range(j))
         else:
             torque = gains.ankle_torque if "ankle" in j else gains.hip_knee_torque
-            _position_actuator(spec, j, gains.leg_kp, gains.leg_kd, torque)
+            add_pd_actuator(spec, j, gains.leg_kp, gains.leg_kd, torque, joint_range(j))
     # a stage view that follows the robot: behind-left of its start heading, looking ahead over it
     torso.add_camera(name="track", mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM, pos=[-1.6, -2.0, 1.2],
                      xyaxes=look_at_xyaxes([-1.6, -2.0, 1.2], [0.6, 0.0, 0.35]), fovy=55)

@@ -16,7 +16,7 @@ from typing import Callable
 
 import numpy as np
 
-from interface import behavior
+from embodiments.behavior_player import ClipPlayer
 
 BLEND = 0.2  # s
 
@@ -75,34 +75,6 @@ CLIPS: dict[str, Callable[[float], ClipFrame]] = {
 }
 
 
-class ClipPlayer:
-    """Plays one clip at a time; a clip's start is refused while another plays."""
-
-    def __init__(self) -> None:
-        self.name: str | None = None
-        self.t = 0.0
-        self.duration = 0.0
-
-    def start(self, name: str) -> bool:
-        if self.name is not None:
-            return False
-        if name not in CLIPS:
-            raise KeyError(name)
-        self.name, self.t, self.duration = name, 0.0, behavior(name).duration
-        return True
-
-    def stop(self) -> None:
-        self.name = None
-
-    def frame(self, dt: float) -> ClipFrame:
-        """Advance ``dt`` and return the blended offsets (zero when nothing plays)."""
-        if self.name is None:
-            return ClipFrame()
-        self.t += dt
-        if self.t >= self.duration:
-            self.name = None
-            return ClipFrame()
-        w = min(1.0, self.t / BLEND, (self.duration - self.t) / BLEND)
-        w = w * w * (3 - 2 * w)
-        raw = CLIPS[self.name](self.t / self.duration)
-        return raw.scaled(w)
+def player() -> ClipPlayer[ClipFrame]:
+    """The biped's behavior player."""
+    return ClipPlayer(CLIPS, BLEND)

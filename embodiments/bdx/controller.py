@@ -15,7 +15,7 @@ from typing import Mapping
 import mujoco
 import numpy as np
 
-from embodiments.bdx.clips import ClipFrame, ClipPlayer
+from embodiments.bdx.clips import ClipFrame, player
 from embodiments.bdx.model import (
     ANKLE_HEIGHT, HIP_DROP, HIP_Y, LEG_JOINTS, SHANK, SIDES, THIGH, joint_names, joint_range,
 )
@@ -117,7 +117,7 @@ class BipedController:
         self.com_height = self._nominal_com_height()
         self.gains = preview_gains(config.dt, self.com_height)
         self.gait = GaitPlanner(config.gait, config.dt, self.gains.horizon)
-        self.clips = ClipPlayer()
+        self.clips = player()
         self.cmd = PhysicalCommand()
         self._posture = np.zeros(5)  # slewed torso pitch, roll, height, head-height neck offset, spare
         self._q_prev: np.ndarray | None = None
@@ -211,7 +211,8 @@ class BipedController:
     def update(self, data: mujoco.MjData) -> None:
         cfg = self.cfg
         cmd = self.cmd
-        clip = self.clips.frame(cfg.dt)
+        raw, weight = self.clips.frame(cfg.dt)
+        clip = raw.scaled(weight) if raw is not None else ClipFrame()
         walk = cmd.walk
         step_cmd = StepCommand(cmd.vx, cmd.vy, cmd.yaw_rate, cmd.energy)
         if clip.step is not None:

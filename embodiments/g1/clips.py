@@ -10,7 +10,7 @@ from typing import Callable
 
 import numpy as np
 
-from interface import behavior
+from embodiments.behavior_player import ClipPlayer
 
 BLEND = 0.25  # s
 
@@ -49,32 +49,6 @@ CLIPS: dict[str, Callable[[float], dict[str, float]]] = {
 UNSUPPORTED = {"spin": "turning in place is a walking command for this policy; a clip cannot ask for it"}
 
 
-class G1ClipPlayer:
-    """One clip at a time; returns joint-name -> offset, blended at the ends."""
-
-    def __init__(self) -> None:
-        self.name: str | None = None
-        self.t = 0.0
-        self.duration = 0.0
-
-    def start(self, name: str) -> bool:
-        if self.name is not None:
-            return False
-        if name not in CLIPS:
-            raise KeyError(name)
-        self.name, self.t, self.duration = name, 0.0, behavior(name).duration
-        return True
-
-    def stop(self) -> None:
-        self.name = None
-
-    def frame(self, dt: float) -> dict[str, float]:
-        if self.name is None:
-            return {}
-        self.t += dt
-        if self.t >= self.duration:
-            self.name = None
-            return {}
-        w = min(1.0, self.t / BLEND, (self.duration - self.t) / BLEND)
-        w = w * w * (3 - 2 * w)
-        return {k: w * v for k, v in CLIPS[self.name](self.t / self.duration).items()}
+def player() -> ClipPlayer[dict[str, float]]:
+    """G1's behavior player: joint name -> offset (rad)."""
+    return ClipPlayer(CLIPS, BLEND)

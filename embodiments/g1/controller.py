@@ -16,7 +16,7 @@ from typing import Mapping
 import mujoco
 import numpy as np
 
-from embodiments.g1.clips import G1ClipPlayer
+from embodiments.g1.clips import player
 from embodiments.g1.model import ALL_JOINTS, ARM_JOINTS, LEG_JOINTS, WAIST_JOINTS
 from embodiments.g1.policy import G1Policy, observation
 
@@ -72,7 +72,7 @@ class G1Controller:
         for side, sign in (("left", 1.0), ("right", -1.0)):
             self.rest[ALL_JOINTS.index(f"{side}_elbow_joint")] = config.elbow_rest
             self.rest[ALL_JOINTS.index(f"{side}_shoulder_roll_joint")] = sign * config.shoulder_roll_rest
-        self.clips = G1ClipPlayer()
+        self.clips = player()
         self._mode = "stand"
         self._cmd = np.zeros(3)
         self._cmd_out = np.zeros(3)
@@ -184,7 +184,8 @@ class G1Controller:
         self._action = self.policy.act(obs)
         target = self.rest.copy()
         target[:12] = self.policy.facts.default_angles + self.policy.facts.action_scale * self._action
-        offsets = self.clips.frame(self.dt)
+        raw, weight = self.clips.frame(self.dt)
+        offsets = {k: weight * v for k, v in raw.items()} if raw is not None else {}
         c = self.cfg
         want = np.clip(self._waist + np.array([offsets.get(j, 0.0) for j in WAIST_JOINTS]),
                        [-c.waist_yaw, -c.waist_roll, c.waist_pitch[0]], [c.waist_yaw, c.waist_roll, c.waist_pitch[1]])

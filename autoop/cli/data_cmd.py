@@ -37,6 +37,30 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     imp.add_argument("--json", action="store_true", help="print the import report as JSON")
     imp.set_defaults(func=run_import)
 
+    col = dsub.add_parser(
+        "collect", help="collect simulated operator sessions in MuJoCo",
+        description="Closed-loop collection: a simulated person, the scripted operator of each mood and a robot "
+                    "in MuJoCo. Resumable: repeat the same command after an interrupt and finished episodes are kept.",
+    )
+    col.add_argument("--out", type=Path, required=True, help="dataset directory")
+    col.add_argument("--minutes", default="default=8,angry=6,sad=8,shy=7,happy=8",
+                     help="minutes per mood, e.g. default=8,angry=6 (default: the paper's Table I)")
+    col.add_argument("--seed", type=int, default=0, help="seeds jobs, participants and the train/test split")
+    col.add_argument("--episode-seconds", type=float, default=60.0, help="length of one episode, s")
+    col.add_argument("--embodiment", default="bdx", help="robot to record on")
+    col.add_argument("--participants", type=int, default=6, help="distinct simulated participants")
+    col.add_argument("--workers", type=int, default=None, help="processes (default: the available cores)")
+    col.add_argument("--json", action="store_true", help="print the collection report as JSON")
+    col.set_defaults(func=run_collect)
+
+    plot = dsub.add_parser("plot", help="PNG pictures of a dataset per mood",
+                           description="Per-mood x-y trajectories, channel histograms, behavior counts, distance and "
+                                       "facing-angle distributions, and a table of per-mood statistics.")
+    plot.add_argument("dataset", type=Path, help="dataset directory")
+    plot.add_argument("--out", type=Path, required=True, help="folder for the PNG files")
+    plot.add_argument("--json", action="store_true", help="print the per-mood statistics as JSON")
+    plot.set_defaults(func=run_plot)
+
     info = dsub.add_parser("info", help="describe a dataset",
                            description="Episodes, minutes per mood, fps, per-channel stats, behavior counts.")
     info.add_argument("dataset", type=Path, help="dataset directory")
@@ -70,6 +94,45 @@ def run_import(args: argparse.Namespace) -> int:
     return 0
 
 
+def run_collect(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from autoop.hri.collect import CollectConfig, collect, parse_minutes
+
+    cfg = CollectConfig(parse_minutes(args.minutes), seed=args.seed, episode_seconds=args.episode_seconds,
+                        embodiment=args.embodiment, participants=args.participants)
+
+    def bar(results, total):
+        import sys
+
+        return tqdm(results, total=total, desc="collecting episodes", unit="episode", file=sys.stderr,
+                    disable=args.json)
+
+    report = collect(args.out, cfg, workers=args.workers, progress=bar)
+    if args.json:
+        print_json(report.__dict__)
+    else:
+        print(f"{report.dataset}: {report.collected} new episode(s), {report.already_done} already there, "
+              f"{report.planned} planned; falls: {len(report.falls)}")
+    return 0
+
+
+def run_plot(args: argparse.Namespace) -> int:
+    from autoop.data.plot import mood_stats, plot_dataset
+
+    ds = Dataset.open(args.dataset)
+    files = plot_dataset(ds, args.out)
+    stats = mood_stats(ds)
+    if args.json:
+        print_json({"files": [str(f) for f in files], "moods": stats})
+    else:
+        keys = ["episodes", "minutes", "mean_distance_m", "mean_facing_angle_deg", "mean_head_pitch",
+                "mean_speed_m_s", "walk_fraction", "behaviors_per_minute"]
+        print(table(["mood", *keys], [[m, *(s[k] for k in keys)] for m, s in stats.items()]))
+        print("\n".join(str(f) for f in files))
+    return 0
+
+
 def dataset_summary(ds: Dataset) -> dict[str, Any]:
     """Everything ``autoop data info`` reports, as one dict."""
     fps = ds.fps
@@ -95,6 +158,9 @@ def dataset_summary(ds: Dataset) -> dict[str, Any]:
         "mode_fraction": {m: 0.0 for m in MODES},
         "human_tracked_fraction": None,
         "uncommitted_files": ds.uncommitted,
+        "falls": sum(1 for e in ds.episodes if e.meta.extra.get("fell")),
+        "falls_per_mood": {m: sum(1 for e in ds.episodes if e.meta.mood == m and e.meta.extra.get("fell")) for m in MOODS},
+        "splits": {s: sum(1 for e in ds.episodes if e.meta.extra.get("split") == s) for s in ("train", "test")},
     }
     if len(ds) == 0:
         return summary
@@ -130,6 +196,10 @@ def run_info(args: argparse.Namespace) -> int:
         print("\nbehavior events: " + (", ".join(f"{b} {c}" for b, c in s["behavior_counts"].items() if c) or "none"))
         print("mode: " + ", ".join(f"{m} {100 * f:.1f}%" for m, f in s["mode_fraction"].items())
               + f"; human tracked {100 * s['human_tracked_fraction']:.1f}% of frames")
+    if any(s["splits"].values()):
+        print(f"split: {s['splits']['train']} train / {s['splits']['test']} test episodes")
+    print(f"robot falls: {s['falls']}" + (f" ({', '.join(f'{m} {n}' for m, n in s['falls_per_mood'].items() if n)})"
+                                         if s["falls"] else ""))
     if s["uncommitted_files"]:
         print(f"\nnote: {len(s['uncommitted_files'])} file(s) from an interrupted write are ignored "
               f"(the next write removes them): {', '.join(s['uncommitted_files'])}")

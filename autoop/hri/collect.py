@@ -1,0 +1,239 @@
+"""Closed-loop collection of simulated operator sessions in MuJoCo, written as an AutoOp dataset.
+
+Each episode: a simulated participant (:mod:`autoop.hri.human`) moves in the capture volume, the scripted
+operator of one mood (:mod:`autoop.hri.operator`) sees the person in the robot-heading frame and drives the
+robot (an embodiment, ``bdx`` by default) through its adapter; robot poses come from the simulation, as
+mocap would give them. Recorded: the operator's commands (what it pressed, before the robot's safety layer),
+the person's head pose (the last tracked one while outside the volume, flagged), the robot's root pose.
+
+Jobs are planned from the minutes per mood and the seed alone, so a collection is reproducible and
+resumable: finished episodes are written one by one, and a rerun skips the jobs already in the dataset.
+The 75/25 train/test split is by episode, drawn per mood from the seed, and stored with each episode
+(``meta.extra["split"]``). A fall ends its episode; see :data:`FALL_MARGIN`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import multiprocessing as mp
+import os
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Callable, Iterable, Mapping
+
+import numpy as np
+
+from autoop.data.episode import Episode, EpisodeMeta
+from autoop.data.store import Dataset, DatasetWriter
+from autoop.errors import AutoOpError
+from autoop.hri.human import Participant, SimulatedHuman, sample_participants
+from autoop.hri.operator import OperatorStyle, ScriptedOperator
+from interface import MOODS, CommandBatch, quat_from_yaw, to_heading_frame
+from interface.timing import DT
+
+#: Seconds cut before a fall: the robot tipping over is not something the operator commanded, the
+#: seconds before it are ordinary driving and are kept (the episode's meta says it ended in a fall).
+FALL_MARGIN = 1.0
+
+
+@dataclass(frozen=True)
+class CollectConfig:
+    """What to collect.
+
+    Attributes:
+        minutes: mood -> minutes of data.
+        seed: seeds everything (jobs, participants, splits).
+        episode_seconds: length of one episode (the last of a mood may be shorter).
+        embodiment: robot to record on.
+        participants: number of distinct simulated participants.
+        test_fraction: share of each mood's episodes in the test split.
+    """
+
+    minutes: Mapping[str, float]
+    seed: int = 0
+    episode_seconds: float = 60.0
+    embodiment: str = "bdx"
+    participants: int = 6
+    test_fraction: float = 0.25
+
+    def __post_init__(self) -> None:
+        for mood, m in self.minutes.items():
+            if mood not in MOODS:
+                raise AutoOpError(f"unknown mood {mood!r} in --minutes; known: {', '.join(MOODS)}")
+            if not (m >= 0 and math.isfinite(m)):
+                raise AutoOpError(f"minutes for {mood} must be a non-negative number, got {m!r}")
+        if self.episode_seconds < 5:
+            raise AutoOpError("episode_seconds must be at least 5")
+
+    def fingerprint(self) -> str:
+        doc = json.dumps({**asdict(self), "minutes": dict(sorted(self.minutes.items()))}, sort_keys=True)
+        return hashlib.sha256(doc.encode()).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class Job:
+    index: int
+    mood: str
+    seed: int
+    seconds: float
+    participant: Participant
+    split: str
+
+
+def parse_minutes(text: str) -> dict[str, float]:
+    """``default=8,angry=6`` -> {"default": 8.0, "angry": 6.0}."""
+    out: dict[str, float] = {}
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        if "=" not in part:
+            raise AutoOpError(f"--minutes: expected mood=minutes, got {part!r}")
+        mood, value = part.split("=", 1)
+        try:
+            out[mood.strip()] = float(value)
+        except ValueError:
+            raise AutoOpError(f"--minutes: {value!r} for {mood} is not a number") from None
+    return out
+
+
+def plan_jobs(cfg: CollectConfig) -> list[Job]:
+    """Every episode of the collection, deterministic in the config."""
+    people = sample_participants(cfg.participants, cfg.seed)
+    root = np.random.SeedSequence(cfg.seed)
+    jobs: list[Job] = []
+    for m_index, mood in enumerate(MOODS):
+        total = cfg.minutes.get(mood, 0.0) * 60.0
+        if total <= 0:
+            continue
+        n = max(1, math.ceil(total / cfg.episode_seconds - 1e-9))
+        lengths = [cfg.episode_seconds] * (n - 1) + [total - cfg.episode_seconds * (n - 1)]
+        rng = np.random.default_rng(root.spawn(len(MOODS))[m_index].generate_state(2))
+        n_test = int(math.floor(cfg.test_fraction * n + 0.5)) if n > 1 else 0
+        n_test = max(n_test, 1) if n > 1 and cfg.test_fraction > 0 else n_test
+        test = set(rng.permutation(n)[:n_test].tolist())
+        seeds = rng.integers(0, 2**31 - 1, size=n)
+        for k in range(n):
+            jobs.append(Job(len(jobs), mood, int(seeds[k]), float(lengths[k]),
+                            people[int(rng.integers(len(people)))], "test" if k in test else "train"))
+    return jobs
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    job: int
+    episode: Episode
+    fell: bool
+    fall_time: float | None
+
+
+def run_job(job: Job, cfg: CollectConfig) -> EpisodeResult:
+    """One closed-loop episode in MuJoCo."""
+    import embodiments
+
+    rng = np.random.default_rng(job.seed)
+    robot = embodiments.make(cfg.embodiment)
+    try:
+        start_yaw = float(rng.uniform(-np.pi, np.pi))
+        obs = robot.reset(job.seed, root_pose=np.concatenate([[0.0, 0.0, 0.0], quat_from_yaw(start_yaw)]))
+        volume = robot.scene_config.capture_volume
+        human = SimulatedHuman(job.participant, volume, rng)
+        head = human.reset()
+        robot.set_human(head)
+        operator = ScriptedOperator(job.mood, robot.capabilities(), rng, _operator_style(rng))
+        n = int(round(job.seconds / DT))
+        frames, human_poses, robot_poses, tracked = [], [], [], []
+        last_tracked = head.copy()
+        fell, fall_time = False, None
+        for k in range(n):
+            t = k * DT
+            inside = volume.contains(head[:2])
+            if inside:
+                last_tracked = head.copy()
+            local = to_heading_frame(head, obs.root_pose) if inside else None
+            frame = operator.act(t, local, obs.velocity, obs.mode)
+            frames.append(frame)
+            human_poses.append(last_tracked)
+            robot_poses.append(obs.root_pose.copy())
+            tracked.append(inside)
+            robot.apply(frame)
+            obs = robot.step()
+            head = human.step(DT, obs.root_pose)
+            robot.set_human(head)
+            if obs.fallen:
+                fell, fall_time = True, (k + 1) * DT
+                break
+    finally:
+        robot.close()
+    keep = len(frames)
+    if fell:
+        keep = max(1, keep - int(round(FALL_MARGIN / DT)))
+    commands = CommandBatch.from_frames(frames[:keep])
+    meta = EpisodeMeta(
+        mood=job.mood, embodiment=cfg.embodiment, operator=f"scripted-{job.mood}", participant=job.participant.id,
+        source="sim", seed=job.seed,
+        extra={"job": job.index, "split": job.split, "fell": fell, "fall_time": fall_time,
+               "collection": cfg.fingerprint(), "participant_style": asdict(job.participant),
+               "planned_seconds": job.seconds},
+    )
+    episode = Episode(meta, np.array(human_poses[:keep]), np.array(robot_poses[:keep]),
+                      np.array(tracked[:keep], dtype=bool), commands)
+    return EpisodeResult(job.index, episode, fell, fall_time)
+
+
+def _operator_style(rng: np.random.Generator) -> OperatorStyle:
+    return OperatorStyle(reaction_delay=float(rng.uniform(0.15, 0.3)), smoothing=float(rng.uniform(0.12, 0.25)),
+                         noise=float(rng.uniform(0.02, 0.05)))
+
+
+def _run(args: tuple[Job, CollectConfig]) -> EpisodeResult:
+    return run_job(*args)
+
+
+@dataclass
+class CollectReport:
+    dataset: str
+    planned: int
+    already_done: int
+    collected: int
+    falls: list[dict] = field(default_factory=list)
+    seconds_per_mood: dict[str, float] = field(default_factory=dict)
+
+
+def collect(out: str | Path, cfg: CollectConfig, workers: int | None = None,
+            progress: Callable[[Iterable[EpisodeResult], int], Iterable[EpisodeResult]] | None = None) -> CollectReport:
+    """Collect every planned episode not yet in ``out``; finished episodes are written as they complete."""
+    out = Path(out)
+    jobs = plan_jobs(cfg)
+    done: set[int] = set()
+    if (out / "meta" / "info.json").exists():
+        ds = Dataset.open(out)
+        for e in ds.episodes:
+            if e.meta.extra.get("collection") != cfg.fingerprint():
+                raise AutoOpError(f"{out} holds episodes of another collection (other minutes, seed or settings); "
+                                  "collect into a new directory or repeat the same command to resume")
+            done.add(int(e.meta.extra["job"]))
+    todo = [j for j in jobs if j.index not in done]
+    report = CollectReport(str(out), len(jobs), len(done), 0)
+    workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
+    with DatasetWriter(out, robot_type=cfg.embodiment) as writer:
+        if workers == 1:
+            results: Iterable[EpisodeResult] = (run_job(j, cfg) for j in todo)
+            pool = None
+        else:
+            pool = mp.get_context("spawn").Pool(workers)
+            results = pool.imap_unordered(_run, [(j, cfg) for j in todo])
+        try:
+            it = progress(results, len(todo)) if progress else results
+            for r in it:
+                writer.add(r.episode)
+                writer.flush()  # one episode at a time: an interrupt loses only the episodes in flight
+                report.collected += 1
+                mood = r.episode.meta.mood
+                report.seconds_per_mood[mood] = report.seconds_per_mood.get(mood, 0.0) + r.episode.duration
+                if r.fell:
+                    report.falls.append({"job": r.job, "mood": mood, "fall_time": r.fall_time})
+        finally:
+            if pool is not None:
+                pool.terminate()
+                pool.join()
+    return report

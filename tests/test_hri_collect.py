@@ -1,0 +1,84 @@
+"""Closed-loop collection: round trip through the loader, reproducible split, resume after an interrupt."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from autoop.cli.main import main
+from autoop.data.store import Dataset
+from autoop.errors import AutoOpError
+from autoop.hri.collect import CollectConfig, collect, parse_minutes, plan_jobs
+
+TINY = CollectConfig({"default": 0.2, "angry": 0.1, "sad": 0.1, "shy": 0.1, "happy": 0.1}, seed=5, episode_seconds=6.0)
+
+
+def test_plan_is_reproducible_and_split_75_25():
+    a, b = plan_jobs(TINY), plan_jobs(TINY)
+    assert a == b
+    assert [j.mood for j in a].count("default") == 2
+    assert sum(j.seconds for j in a if j.mood == "default") == pytest.approx(12.0)
+    big = CollectConfig({"default": 8, "angry": 6}, seed=1)
+    jobs = plan_jobs(big)
+    test = [j for j in jobs if j.split == "test"]
+    assert len(test) == pytest.approx(0.25 * len(jobs), abs=1)
+    assert {j.split for j in jobs if j.mood == "angry"} == {"train", "test"}
+    other = plan_jobs(CollectConfig({"default": 8, "angry": 6}, seed=2))
+    assert [j.split for j in jobs] != [j.split for j in other]
+
+
+def test_minutes_parsing_and_bad_input():
+    assert parse_minutes("default=8, angry=6") == {"default": 8.0, "angry": 6.0}
+    with pytest.raises(AutoOpError, match="expected mood=minutes"):
+        parse_minutes("default8")
+    with pytest.raises(AutoOpError, match="unknown mood 'grumpy'"):
+        CollectConfig({"grumpy": 1.0})
+
+
+def test_collection_round_trips_and_resumes(tmp_path):
+    out = tmp_path / "ds"
+
+    def interrupt_after_two(results, total):
+        for k, r in enumerate(results):
+            if k == 2:
+                raise KeyboardInterrupt
+            yield r
+
+    with pytest.raises(KeyboardInterrupt):
+        collect(out, TINY, workers=1, progress=interrupt_after_two)
+    partial = Dataset.open(out)
+    assert len(partial) == 2  # finished episodes survived the interrupt
+    report = collect(out, TINY, workers=1)
+    assert report.already_done == 2 and report.collected == len(plan_jobs(TINY)) - 2
+    ds = Dataset.open(out)
+    jobs = sorted(int(e.meta.extra["job"]) for e in ds.episodes)
+    assert jobs == list(range(len(plan_jobs(TINY))))  # every job once, none twice
+    for i, e in enumerate(ds.episodes):
+        ep = ds.episode(i)
+        assert ep.meta.source == "sim" and ep.meta.operator == f"scripted-{ep.meta.mood}"
+        assert ep.meta.extra["split"] in ("train", "test") and ep.meta.participant.startswith("p")
+        assert np.isfinite(ep.robot_pose).all() and ep.robot_pose[:, 2].min() > 0.2  # from the simulation
+        assert not ep.meta.extra["fell"] or len(ep) < e.meta.extra["planned_seconds"] * 50
+    with pytest.raises(AutoOpError, match="another collection"):
+        collect(out, CollectConfig({"default": 0.2}, seed=6, episode_seconds=6.0), workers=1)
+
+
+def test_cli_collect_and_info_and_plot(tmp_path, capsys):
+    out = tmp_path / "ds"
+    code = main(["data", "collect", "--out", str(out), "--minutes", "default=0.1,sad=0.1", "--episode-seconds", "6",
+                 "--seed", "2", "--workers", "1", "--json"])
+    assert code == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["collected"] == 2
+    assert main(["data", "info", str(out), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["episodes"] == 2 and info["fps"] == 50 and "falls" in info
+    assert main(["data", "plot", str(out), "--out", str(tmp_path / "plots"), "--json"]) == 0
+    plots = json.loads(capsys.readouterr().out)
+    assert {p.split("/")[-1] for p in plots["files"]} == {"trajectories.png", "channels.png", "behaviors.png",
+                                                            "distance.png", "facing.png"}
+    assert set(plots["moods"]) == {"default", "sad"}
+    for f in plots["files"]:
+        assert (tmp_path / "plots" / f.split("/")[-1]).stat().st_size > 1000

@@ -194,7 +194,7 @@ class ScriptedOperator:
             self._switch("stand", t)
         elif self.mode == "stand" and pol.distance is None and rng.random() < pol.walk_rate * DT:
             self._switch("walk", t)
-        if self.mood == "shy" and self.mode == "walk" and rng.random() < 0.12 * DT * 10:
+        if self.mood == "shy" and self.mode == "walk" and rng.random() < 0.12 * DT:
             self._pause_until = t + rng.uniform(1.0, 3.0)  # shy: stops often
         if t < self._pause_until:
             self._switch("stand", t, rate=5.0)
@@ -239,6 +239,8 @@ class ScriptedOperator:
                 yaw_rate = float(np.clip(1.6 * bearing, -0.8, 0.8))
         else:
             speed = 0.0
+        # an expert knows the robot: no full speed while turning hard
+        speed *= float(np.clip(1.0 - 0.7 * abs(yaw_rate) / 0.8, 0.3, 1.0))
         out[channel_index("walk.vx")] = self._norm("walk.vx", speed)
         out[channel_index("walk.yaw_rate")] = self._norm("walk.yaw_rate", yaw_rate)
         return out

@@ -28,6 +28,7 @@ class GaitConfig:
     Attributes:
         step_time_calm / step_time_energetic: step period at gait.energy 0 and 1 (s).
         min_step_time: shortest step the planner may choose to reach a commanded speed (s).
+        step_time_hysteresis: a new step keeps the last one's period unless they differ by more than this (s).
         double_support: fraction of a step with both feet down.
         spacing: lateral distance between the feet's ankle points (m).
         max_forward, max_backward, max_lateral, max_turn: per-step limits (m, m, m, rad); lateral and turn
@@ -45,6 +46,7 @@ class GaitConfig:
     step_time_calm: float = 0.36
     step_time_energetic: float = 0.30
     min_step_time: float = 0.30
+    step_time_hysteresis: float = 0.02
     double_support: float = 0.2
     spacing: float = 0.13
     max_forward: float = 0.15
@@ -129,6 +131,7 @@ class GaitPlanner:
         self._transition_total = 0.0
         self._stand_zmp = self.midpoint_zmp()
         self.command = StepCommand()
+        self._requested = StepCommand()
         self._gait_cmd = StepCommand()  # the ramped command the current step was planned with
         self._clock = 0.0  # seconds since reset
         self._version = 0  # bumped whenever the plan changes; keys the cache of ZMP segments
@@ -145,7 +148,15 @@ class GaitPlanner:
         return se2_compose(foot, off)[:2]
 
     # ------------------------------------------------------------------ planning
-    def step_time(self, cmd: StepCommand) -> float:
+    def step_time(self, cmd: StepCommand, previous: float | None = None) -> float:
+        """Step period (whole ticks) for ``cmd``; within ``step_time_hysteresis`` of ``previous`` the previous
+        period is kept, so a noisy command does not make the rhythm jitter by a tick every step."""
+        t = self._raw_step_time(cmd)
+        if previous is not None and abs(t - previous) <= self.cfg.step_time_hysteresis + 1e-9:
+            return previous
+        return t
+
+    def _raw_step_time(self, cmd: StepCommand) -> float:
         c = self.cfg
         t = c.step_time_calm + cmd.energy * (c.step_time_energetic - c.step_time_calm)
         limit = c.max_forward if cmd.vx >= 0 else c.max_backward
@@ -197,7 +208,7 @@ class GaitPlanner:
     def _new_step(self, stance_side: str, cmd: StepCommand, square_up: bool) -> _Step:
         self._version += 1
         cmd = self._gait_cmd = self.ramp(self._gait_cmd, cmd)
-        duration = self.step_time(cmd)
+        duration = self.step_time(cmd, self.step.duration if self.step is not None else None)
         swing = OTHER[stance_side]
         to = self.plan_landing(stance_side, self.feet[stance_side], cmd, duration, square_up)
         c = self.cfg
@@ -206,17 +217,24 @@ class GaitPlanner:
 
     # ------------------------------------------------------------------ commands
     def set_command(self, cmd: StepCommand, walk: bool) -> None:
-        """Velocity command and whether to keep stepping (walk mode) or come to a stand."""
-        if cmd != self.command or (not walk) != self.stop_requested or walk != self.walking:
+        """Velocity command and whether to keep stepping (walk mode) or come to a stand.
+
+        While walking, a new velocity is latched at the next step boundary: re-planning the previewed steps
+        on every tick of a noisy command makes the ZMP reference (and the step timing) jitter.
+        """
+        self._requested = cmd
+        if not self.walking and cmd != self.command:
+            self.command = cmd
             self._version += 1
-        self.command = cmd
+        if (not walk) != self.stop_requested or walk != self.walking:
+            self._version += 1
         if walk and not self.walking:
             self._start()
         self.stop_requested = not walk
 
     def _start(self) -> None:
         self._version += 1
-        cmd = self.command
+        cmd = self.command = self._requested
         # first swing foot: the leading one when moving sideways or turning, else the right foot
         lead_left = cmd.vy > 1e-3 or (abs(cmd.vy) <= 1e-3 and cmd.yaw_rate > 1e-3)
         stance = "right" if lead_left else "left"
@@ -277,6 +295,7 @@ class GaitPlanner:
             self._stand_zmp = self.midpoint_zmp()
             return
         self._zmp_from = self._sole_zmp(step.stance, self.feet[step.stance])
+        self.command = self._requested  # latch the newest command at the step boundary
         self.step = self._new_step(swing, self.command, square_up=self.stop_requested)
         self.t_step = 0.0
 
@@ -415,7 +434,7 @@ class GaitPlanner:
                 segs.append((t + self.cfg.stop_time, until + 1.0, mid, mid))
                 return segs
             gait_cmd = self.ramp(gait_cmd, self.command)
-            duration = self.step_time(gait_cmd)
+            duration = self.step_time(gait_cmd, step.duration)
             to = self.plan_landing(swing, feet[swing], gait_cmd, duration, square_up=stopping)
             step = _Step(swing, duration, feet[step.stance].copy(), to, step.height)
             zmp_from = stance_p

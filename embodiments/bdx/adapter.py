@@ -21,7 +21,7 @@ CAPABILITIES = Capabilities(
     channels=(
         ChannelMap("walk.vx", True, -0.3, 0.5, "m/s", "forward speed of the root (footsteps)"),
         ChannelMap("walk.vy", True, -0.15, 0.15, "m/s", "sideways speed (leading-foot side steps)"),
-        ChannelMap("walk.yaw_rate", True, -0.8, 0.8, "rad/s", "turning rate (footstep yaw)"),
+        ChannelMap("walk.yaw_rate", True, -0.7, 0.7, "rad/s", "turning rate (footstep yaw)"),
         ChannelMap("head.pitch", True, -0.5, 0.6, "rad", "neck_pitch + head_pitch (total head pitch on the torso)"),
         ChannelMap("head.yaw", True, -1.0, 1.0, "rad", "head_yaw joint"),
         ChannelMap("head.roll", True, -0.4, 0.4, "rad", "head_roll joint"),

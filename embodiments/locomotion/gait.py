@@ -44,15 +44,15 @@ class GaitConfig:
     """
 
     step_time_calm: float = 0.36
-    step_time_energetic: float = 0.30
-    min_step_time: float = 0.30
+    step_time_energetic: float = 0.33
+    min_step_time: float = 0.33
     step_time_hysteresis: float = 0.02
     double_support: float = 0.2
     spacing: float = 0.13
     max_forward: float = 0.15
     max_backward: float = 0.10
     max_lateral: float = 0.08
-    max_turn: float = 0.45
+    max_turn: float = 0.5
     max_accel: tuple[float, float, float] = (0.1, 0.06, 0.35)  # per-step change of (vx, vy, yaw_rate)
     limit_norm: float = 1.0  # p of the p-norm that combines the per-step limits (2: ellipsoid, 1: diamond)
     swing_height_calm: float = 0.035

@@ -29,7 +29,7 @@ CAPABILITIES = Capabilities(
                    "neck lean in walk mode", note="in walk mode the neck reaches about -0.04..+0.01 m"),
         ChannelMap("torso.pitch", True, -0.25, 0.25, "rad", "pelvis pitch through the legs (stand mode)"),
         ChannelMap("torso.roll", True, -0.12, 0.12, "rad", "pelvis roll through the legs (stand mode)"),
-        ChannelMap("gait.energy", True, 0.0, 1.0, "1", "step period 0.36 -> 0.27 s, swing height 3.5 -> 5 cm"),
+        ChannelMap("gait.energy", True, 0.0, 1.0, "1", "step period 0.36 -> 0.33 s, swing height 3.5 -> 5 cm"),
     ),
     behaviors=tuple(b.name for b in CATALOG if b.name in CLIPS),
     unsupported_behaviors={b.name: "no clip" for b in CATALOG if b.name not in CLIPS},

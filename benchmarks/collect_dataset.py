@@ -23,7 +23,7 @@ def main() -> None:
     ap.add_argument("--minutes", default="default=8,angry=6,sad=8,shy=7,happy=8")
     args = ap.parse_args()
 
-    from autoop.data.plot import mood_stats
+    from autoop.data.plot import episodes_by_mood, mood_stats
     from autoop.data.store import Dataset
     from autoop.hri.collect import CollectConfig, collect, parse_minutes
 
@@ -41,7 +41,7 @@ def main() -> None:
     print(f"## collection ({args.workers} workers, seed {args.seed})\n")
     print("| episodes | simulated minutes | wall (s) | real-time factor | falls |\n|---|---|---|---|---|")
     print(f"| {len(ds)} | {sim / 60:.1f} | {wall:.0f} | {sim / wall:.1f}x | {len(report.falls)} |")
-    stats = mood_stats(ds)
+    stats = mood_stats(episodes_by_mood(ds))
     keys = ["episodes", "minutes", "mean_distance_m", "mean_facing_angle_deg", "mean_head_pitch", "mean_speed_m_s",
             "walk_fraction", "behaviors_per_minute"]
     print("\n## per mood\n")

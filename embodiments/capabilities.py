@@ -12,7 +12,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from interface import CATALOG, CHANNEL_NAMES, CHANNELS, UnknownNameError, channel
+from interface import CATALOG, CHANNEL_NAMES, UnknownNameError, channel
 
 
 @dataclass(frozen=True)
@@ -149,5 +149,3 @@ class Capabilities:
             "height": self.height,
         }
 
-
-assert len(CHANNELS) == 10

@@ -16,7 +16,7 @@ from typing import Any, Callable, Iterator
 import numpy as np
 
 from embodiments.contract import Embodiment
-from interface import CHANNEL_NAMES, CommandFrame, behavior, channel_index
+from interface import CommandFrame, UnknownNameError, behavior
 from interface.timing import CONTROL_HZ, DT
 
 Segment = tuple[float, dict[str, float], str, str | None]  # seconds, axes, mode, behavior at its start
@@ -197,13 +197,12 @@ def run_check(robot: Embodiment, seed: int = 0, only: list[str] | None = None, r
               on_frame: Callable[[Embodiment], None] | None = None,
               progress: Callable[[Iterator[Probe]], Iterator[Probe]] | None = None) -> dict[str, Any]:
     """Every probe (or those named in ``only``); returns the JSON-ready report."""
-    selected = [p for p in probes(robot, seed, random_seconds) if only is None or p.name in only]
+    every = probes(robot, seed, random_seconds)
+    selected = [p for p in every if only is None or p.name in only]
     if only:
-        unknown = set(only) - {p.name for p in probes(robot, seed, random_seconds)}
+        unknown = set(only) - {p.name for p in every}
         if unknown:
-            from interface import UnknownNameError
-
-            raise UnknownNameError("probe", sorted(unknown)[0], [p.name for p in probes(robot, seed, random_seconds)])
+            raise UnknownNameError("probe", sorted(unknown)[0], [p.name for p in every])
     results = []
     it: Iterator[Probe] = iter(selected)
     if progress is not None:
@@ -224,5 +223,3 @@ def run_check(robot: Embodiment, seed: int = 0, only: list[str] | None = None, r
         "capabilities": robot.capabilities().to_dict(),
     }
 
-
-assert CHANNEL_NAMES and channel_index("walk.vx") == 0

@@ -118,11 +118,11 @@ def run_collect(args: argparse.Namespace) -> int:
 
 
 def run_plot(args: argparse.Namespace) -> int:
-    from autoop.data.plot import mood_stats, plot_dataset
+    from autoop.data.plot import episodes_by_mood, mood_stats, plot_dataset
 
-    ds = Dataset.open(args.dataset)
-    files = plot_dataset(ds, args.out)
-    stats = mood_stats(ds)
+    per = episodes_by_mood(Dataset.open(args.dataset))
+    files = plot_dataset(per, args.out)
+    stats = mood_stats(per)
     if args.json:
         print_json({"files": [str(f) for f in files], "moods": stats})
     else:

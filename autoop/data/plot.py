@@ -14,20 +14,25 @@ from typing import Any
 
 import numpy as np
 
+from autoop.data.episode import Episode
 from autoop.data.store import Dataset
 from interface import BEHAVIOR_NAMES, CHANNEL_NAMES, MOODS, to_heading_frame
 
 
-def mood_stats(ds: Dataset) -> dict[str, dict[str, Any]]:
+def episodes_by_mood(ds: Dataset) -> dict[str, list[Episode]]:
+    """Every episode of the dataset, loaded once, grouped by mood (moods without episodes left out)."""
+    out: dict[str, list[Episode]] = {}
+    for i, e in enumerate(ds.episodes):
+        out.setdefault(e.meta.mood, []).append(ds.episode(i))
+    return {m: out[m] for m in MOODS if m in out}
+
+
+def mood_stats(per: dict[str, list[Episode]]) -> dict[str, dict[str, Any]]:
     """Per-mood numbers that tell the moods apart (tracked frames only for the person-relative ones)."""
     out: dict[str, dict[str, Any]] = {}
-    for mood in MOODS:
-        eps = [i for i, e in enumerate(ds.episodes) if e.meta.mood == mood]
-        if not eps:
-            continue
+    for mood, eps in per.items():
         dist, facing, speed, pitch, events, seconds, walk = [], [], [], [], 0, 0.0, []
-        for i in eps:
-            ep = ds.episode(i)
+        for ep in eps:
             local = to_heading_frame(ep.human_pose.astype(np.float64), ep.robot_pose.astype(np.float64))
             tr = ep.human_tracked
             dist.append(np.hypot(local[tr, 0], local[tr, 1]))
@@ -52,8 +57,8 @@ def mood_stats(ds: Dataset) -> dict[str, dict[str, Any]]:
     return out
 
 
-def plot_dataset(ds: Dataset, out: str | Path) -> list[Path]:
-    """Write the PNG files; returns their paths."""
+def plot_dataset(per: dict[str, list[Episode]], out: str | Path) -> list[Path]:
+    """Write the PNG files from :func:`episodes_by_mood`; returns their paths."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -61,8 +66,7 @@ def plot_dataset(ds: Dataset, out: str | Path) -> list[Path]:
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    moods = [m for m in MOODS if any(e.meta.mood == m for e in ds.episodes)]
-    per: dict[str, list] = {m: [ds.episode(i) for i, e in enumerate(ds.episodes) if e.meta.mood == m] for m in moods}
+    moods = list(per)
     files = []
 
     fig, axes = plt.subplots(1, len(moods), figsize=(4 * len(moods), 4), squeeze=False)

@@ -116,6 +116,7 @@ class ScriptedOperator:
         self.caps = capabilities
         self.rng = rng
         self.style = style
+        self._unsupported = np.array([not c.supported for c in capabilities.channels])
         for b in self.policy.behaviors:
             if mood not in behavior(b).moods:
                 raise ValueError(f"{mood} operator presses {b}, which the catalog does not give {mood}")
@@ -162,9 +163,7 @@ class ScriptedOperator:
         axes = self._sticks + self._noise
         axes = np.clip(axes, LOW, HIGH)
         axes[np.abs(axes) < self.style.dead_zone] = 0.0
-        for name in CHANNEL_NAMES:  # channels this robot ignores stay at rest
-            if not self.caps.channel(name).supported:
-                axes[channel_index(name)] = 0.0
+        axes[self._unsupported] = 0.0  # channels this robot ignores stay at rest
         beh = self._maybe_behavior(t)
         return CommandFrame(t, axes, self.mode, beh)
 

@@ -314,10 +314,8 @@ class BipedController:
         it really is; the CoM plan moves with it. Only the plan's drift from the world is corrected: the
         geometry between feet, CoM and ZMP stays as planned."""
         g = self.gait
-        if g.step is None:  # just stopped: the feet that stood last are both planted
-            anchor = "left"
-        else:
-            anchor = g.step.stance if g.step is None else OTHER[g.step.stance]
+        # the foot that carried the last single support (after a stop both are planted: take the left)
+        anchor = "left" if g.step is None else OTHER[g.step.stance]
         planned = g.feet[anchor]
         measured = self._measured_feet(data)[anchor]
         dyaw = wrap(measured[2] - planned[2])
@@ -346,10 +344,9 @@ class BipedController:
         out = np.zeros(12)
         for k, (side, sign) in enumerate((("left", 1.0), ("right", -1.0))):
             f = feet.left if side == "left" else feet.right
-            Rp = R
-            hip = pelvis + Rp @ np.array([0.0, sign * HIP_Y, -HIP_DROP])
+            hip = pelvis + R @ np.array([0.0, sign * HIP_Y, -HIP_DROP])
             ankle = np.array([f[0], f[1], f[2] + ANKLE_HEIGHT])
-            sol = solve_leg(hip, Rp, ankle, _rot(f[3]), THIGH, SHANK, self.cfg.min_knee)
+            sol = solve_leg(hip, R, ankle, _rot(f[3]), THIGH, SHANK, self.cfg.min_knee)
             out[6 * k:6 * k + 6] = sol.q
         return out
 

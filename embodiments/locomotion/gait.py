@@ -255,12 +255,8 @@ class GaitPlanner:
     def _current_zmp_ref(self) -> np.ndarray:
         return self._zmp_at(0.0)[0]
 
-    def update(self, measured_feet: dict[str, np.ndarray] | None = None) -> FootTargets:
-        """Advance ``dt`` and return the targets for the new time.
-
-        ``measured_feet`` (side -> measured (x, y, yaw) of the ankle points) re-anchors the plan at each
-        landing, so that a foot that slipped is planned from where it really is.
-        """
+    def update(self) -> FootTargets:
+        """Advance ``dt`` and return the targets for the new time."""
         self._clock += self.dt
         if self.walking and self.step is not None:
             if self._transition > 0:
@@ -271,21 +267,18 @@ class GaitPlanner:
             else:
                 self.t_step += self.dt
                 if self.t_step >= self.step.duration - 1e-9:
-                    self._land(measured_feet)
+                    self._land()
         elif self._transition > 0:
             self._transition = max(0.0, self._transition - self.dt)
         return self.targets()
 
-    def _land(self, measured: dict[str, np.ndarray] | None = None) -> None:
+    def _land(self) -> None:
         step = self.step
         assert step is not None
         self._version += 1
         swing = OTHER[step.stance]
         squared = self._is_square(step)  # on the plan (before balance adjustments of the landing)
         self.feet[swing] = step.swing_to.copy()
-        if measured is not None:
-            for side in ("left", "right"):
-                self.feet[side] = np.asarray(measured[side], dtype=np.float64).copy()
         self.steps_taken += 1
         if self.stop_requested and squared:
             self.walking = False
@@ -299,9 +292,12 @@ class GaitPlanner:
         self.step = self._new_step(swing, self.command, square_up=self.stop_requested)
         self.t_step = 0.0
 
-    def _is_square(self, step: _Step, tol: float = 1e-3) -> bool:
+    def _is_square(self, step: _Step) -> bool:
         """Whether the step's planned landing squares the feet up."""
-        rel = self._relative(self.feet[step.stance], step.nominal_to)
+        return self._square(self.feet[step.stance], step.nominal_to)
+
+    def _square(self, stance: np.ndarray, other: np.ndarray, tol: float = 1e-3) -> bool:
+        rel = self._relative(stance, other)
         return abs(rel[0]) < tol and abs(abs(rel[1]) - self.cfg.spacing) < tol and abs(rel[2]) < tol
 
     @staticmethod
@@ -424,9 +420,7 @@ class GaitPlanner:
             # land and plan the next step
             swing = OTHER[step.stance]
             feet[swing] = step.swing_to.copy()
-            squared = abs(self._relative(feet[step.stance], feet[swing])[0]) < 1e-3 and \
-                abs(abs(self._relative(feet[step.stance], feet[swing])[1]) - self.cfg.spacing) < 1e-3 and \
-                abs(self._relative(feet[step.stance], feet[swing])[2]) < 1e-3
+            squared = self._square(feet[step.stance], feet[swing])
             if stopping and squared:
                 mid = 0.5 * (self._sole_zmp("left", feet["left"], inset=False)
                              + self._sole_zmp("right", feet["right"], inset=False))

@@ -1,0 +1,304 @@
+"""Training windows cut from recorded episodes (docs/model.md, "Samples").
+
+A window at frame ``k`` of an episode (the "now" frame is ``k - 1``, the first future frame ``k``):
+
+* ``human (M, 8)``: head poses of frames ``k-M..k-1`` in the robot-heading frame of *each frame's own*
+  robot pose (x forward, y left, z up, metres; canonical quaternion w-x-y-z) + the tracked flag (1/0).
+* ``past (M, 11)``: the 10 command channels of frames ``k-M..k-1`` + the mode flag (walk = 1, stand = 0).
+* ``future (N, 10)``: the 10 command channels of frames ``k..k+N-1`` (the diffusion target).
+* ``behavior``: id of the first behavior event in ``k..k+N-1``, else 0 (``none``).
+* ``mode``: mode index (``interface.MODES``) of the majority of frames ``k..k+N-1``, ties broken by the
+  last frame's mode.
+* ``mood``: ``interface.mood_index`` of the episode's mood.
+
+Windows start at every ``stride``-th frame with a full past and a full future inside the episode. Everything
+is vectorized: per-frame features are computed once per episode, windows are gathered by fancy indexing.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+
+from autoop.data.episode import Episode
+from autoop.data.store import Dataset
+from autoop.errors import DatasetError
+from interface import MODES, NUM_BEHAVIOR_CLASSES, mood_index, to_heading_frame
+
+#: Mode flag in the past-command features: 1.0 where the frame's mode is this one.
+WALK: int = MODES.index("walk")
+#: Largest class weight (docs/model.md, "Losses").
+MAX_CLASS_WEIGHT: float = 50.0
+
+
+@dataclass(frozen=True, eq=False)
+class WindowSet:
+    """S training windows as arrays (raw units; see the module docstring for frames and channels).
+
+    Attributes:
+        human: ``(S, M, 8)`` float32.
+        past: ``(S, M, 11)`` float32.
+        future: ``(S, N, 10)`` float32.
+        behavior: ``(S,)`` int64 behavior class id (0 = none).
+        mode: ``(S,)`` int64 mode index.
+        mood: ``(S,)`` int64 mood index.
+        episode: ``(S,)`` int64 index of the window's episode (in the dataset, or the list given).
+        start: ``(S,)`` int64 frame ``k`` of the window in its episode (its first future frame).
+    """
+
+    human: np.ndarray
+    past: np.ndarray
+    future: np.ndarray
+    behavior: np.ndarray
+    mode: np.ndarray
+    mood: np.ndarray
+    episode: np.ndarray
+    start: np.ndarray
+
+    def __post_init__(self) -> None:
+        s = self.human.shape[0]
+        for f in fields(self):
+            arr = getattr(self, f.name)
+            if arr.shape[0] != s:
+                raise ValueError(f"WindowSet.{f.name}: {arr.shape[0]} windows, human has {s}")
+
+    def __len__(self) -> int:
+        return int(self.human.shape[0])
+
+    @property
+    def past_frames(self) -> int:
+        """M."""
+        return int(self.human.shape[1])
+
+    @property
+    def future_frames(self) -> int:
+        """N."""
+        return int(self.future.shape[1])
+
+    def take(self, index: np.ndarray) -> WindowSet:
+        """The windows at ``index`` (an integer array or a boolean mask), as a new set."""
+        return WindowSet(**{f.name: getattr(self, f.name)[index] for f in fields(self)})
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The model's batch keys (``human, past, future, behavior, mode, mood``) -> arrays."""
+        return {k: getattr(self, k) for k in ("human", "past", "future", "behavior", "mode", "mood")}
+
+
+def _empty(m: int, n: int) -> WindowSet:
+    z = np.zeros((0,), dtype=np.int64)
+    return WindowSet(np.zeros((0, m, 8), np.float32), np.zeros((0, m, 11), np.float32),
+                     np.zeros((0, n, 10), np.float32), z, z.copy(), z.copy(), z.copy(), z.copy())
+
+
+def frame_features(episode: Episode) -> tuple[np.ndarray, np.ndarray]:
+    """Per-frame model inputs of one episode: human ``(T, 8)`` and past-command ``(T, 11)`` float32 rows.
+
+    The human row of frame ``j`` is its head pose in the heading frame of robot pose ``j`` + tracked flag.
+    """
+    human = np.empty((len(episode), 8), dtype=np.float32)
+    human[:, :7] = to_heading_frame(episode.human_pose, episode.robot_pose)
+    human[:, 7] = episode.human_tracked
+    past = np.empty((len(episode), 11), dtype=np.float32)
+    past[:, :10] = episode.commands.axes
+    past[:, 10] = episode.commands.mode == WALK
+    return human, past
+
+
+def _check_sizes(past: int, future: int, stride: int) -> None:
+    for name, v in (("past", past), ("future", future), ("stride", stride)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+            raise ValueError(f"windows: {name} must be a positive integer, got {v!r}")
+
+
+def make_windows(episodes: Sequence[Episode], past: int, future: int, *, stride: int = 1,
+                 episode_ids: Sequence[int] | None = None) -> WindowSet:
+    """All windows of ``episodes`` with M = ``past`` and N = ``future`` frames, one every ``stride`` frames.
+
+    ``episode_ids`` (default ``0..len-1``) is recorded per window, e.g. the episodes' dataset indices.
+    Episodes shorter than ``past + future`` frames give no window.
+    """
+    _check_sizes(past, future, stride)
+    ids = list(range(len(episodes))) if episode_ids is None else [int(i) for i in episode_ids]
+    if len(ids) != len(episodes):
+        raise ValueError(f"windows: {len(ids)} episode ids for {len(episodes)} episodes")
+    human_rows, past_rows, axes_rows, mode_rows, beh_rows = [], [], [], [], []
+    starts, local, owner, moods = [], [], [], []
+    offset = 0
+    for ep_id, ep in zip(ids, episodes):
+        t = len(ep)
+        k = np.arange(past, t - future + 1, stride, dtype=np.int64)
+        h, p = frame_features(ep)
+        human_rows.append(h)
+        past_rows.append(p)
+        axes_rows.append(np.asarray(ep.commands.axes, dtype=np.float32))
+        mode_rows.append(np.asarray(ep.commands.mode, dtype=np.int64))
+        beh_rows.append(np.asarray(ep.commands.behavior, dtype=np.int64))
+        starts.append(k + offset)
+        local.append(k)
+        owner.append(np.full(k.shape, ep_id, dtype=np.int64))
+        moods.append(np.full(k.shape, mood_index(ep.meta.mood), dtype=np.int64))
+        offset += t
+    if not episodes or sum(len(s) for s in starts) == 0:
+        return _empty(past, future)
+    human_all = np.concatenate(human_rows)
+    past_all = np.concatenate(past_rows)
+    axes_all = np.concatenate(axes_rows)
+    mode_all = np.concatenate(mode_rows)
+    beh_all = np.concatenate(beh_rows)
+    k_global = np.concatenate(starts)
+    past_idx = k_global[:, None] + np.arange(-past, 0, dtype=np.int64)[None, :]
+    fut_idx = k_global[:, None] + np.arange(future, dtype=np.int64)[None, :]
+
+    fut_beh = beh_all[fut_idx]  # (S, N)
+    has = fut_beh != 0
+    first = np.argmax(has, axis=1)
+    behavior = np.where(has.any(axis=1), fut_beh[np.arange(len(first)), first], 0)
+
+    fut_mode = mode_all[fut_idx]  # (S, N)
+    counts = np.stack([(fut_mode == c).sum(axis=1) for c in range(len(MODES))], axis=1)  # (S, C)
+    last = fut_mode[:, -1]
+    last_is_max = counts[np.arange(len(last)), last] == counts.max(axis=1)
+    mode = np.where(last_is_max, last, np.argmax(counts, axis=1)).astype(np.int64)
+
+    return WindowSet(
+        human=human_all[past_idx],
+        past=past_all[past_idx],
+        future=axes_all[fut_idx],
+        behavior=behavior.astype(np.int64),
+        mode=mode,
+        mood=np.concatenate(moods),
+        episode=np.concatenate(owner),
+        start=np.concatenate(local),
+    )
+
+
+def load_episodes(dataset: Dataset, indices: Sequence[int]) -> list[Episode]:
+    """Episodes ``indices`` of ``dataset``, loaded in the given order."""
+    return [dataset.episode(int(i)) for i in indices]
+
+
+def dataset_windows(dataset: Dataset, indices: Sequence[int], past: int, future: int, *,
+                    stride: int = 1) -> WindowSet:
+    """Windows of the dataset's episodes ``indices`` (each window records its dataset episode index)."""
+    return make_windows(load_episodes(dataset, indices), past, future, stride=stride, episode_ids=indices)
+
+
+# --------------------------------------------------------------------------------------------- split
+
+
+@dataclass(frozen=True)
+class Split:
+    """Episode indices of each split, each sorted ascending; disjoint."""
+
+    train: tuple[int, ...]
+    val: tuple[int, ...]
+    test: tuple[int, ...]
+
+    def to_dict(self) -> dict[str, list[int]]:
+        return {"train": list(self.train), "val": list(self.val), "test": list(self.test)}
+
+
+def _metas(source: Dataset | Sequence[Episode]) -> tuple[str, list[Any]]:
+    if isinstance(source, Dataset):
+        return str(source.root), [e.meta for e in source.episodes]
+    return "<episodes>", [e.meta for e in source]
+
+
+def split_episodes(source: Dataset | Sequence[Episode], seed: int, val_fraction: float) -> Split:
+    """Train/validation/test episode indices.
+
+    Test: episodes with ``meta.extra["split"] == "test"`` (held out). The rest (``"train"``, or no split
+    recorded, e.g. imported CSV logs) is cut by episode into train and validation: per mood, a seeded
+    ``round(val_fraction * count)`` episodes (at least one where the mood has two or more episodes and
+    ``val_fraction > 0``) go to validation. The same source, seed and fraction give the same split.
+    """
+    if isinstance(val_fraction, bool) or not 0.0 <= float(val_fraction) < 1.0:
+        raise ValueError(f"split: val_fraction must be in [0, 1), got {val_fraction!r}")
+    where, metas = _metas(source)
+    test, pool = [], []
+    for i, m in enumerate(metas):
+        s = m.extra.get("split", "train")
+        if s == "test":
+            test.append(i)
+        elif s == "train":
+            pool.append(i)
+        else:
+            raise DatasetError(where, f"episode {i}: meta.extra split {s!r} is neither 'train' nor 'test'")
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x5EED]))
+    val: list[int] = []
+    for mood in sorted({metas[i].mood for i in pool}):
+        members = [i for i in pool if metas[i].mood == mood]
+        n_val = round(val_fraction * len(members))
+        if val_fraction > 0 and len(members) >= 2:
+            n_val = min(max(n_val, 1), len(members) - 1)
+        else:
+            n_val = 0
+        val.extend(int(i) for i in rng.permutation(members)[:n_val])
+    val_set = set(val)
+    return Split(train=tuple(i for i in pool if i not in val_set), val=tuple(sorted(val)), test=tuple(test))
+
+
+# --------------------------------------------------------------------------------------------- weights
+
+
+def class_weights(labels: np.ndarray, num_classes: int, cap: float = MAX_CLASS_WEIGHT) -> np.ndarray:
+    """Inverse-frequency weights ``(num_classes,)`` float32 over ``labels`` (docs/model.md, "Losses").
+
+    ``1 / count`` for the classes that occur, scaled to mean 1 over those classes, then capped at ``cap``.
+    Classes that never occur get 1.0: they are never a training target (the weight does not matter there)
+    and 1.0 keeps a validation loss on them finite.
+    """
+    labels = np.asarray(labels, dtype=np.int64).reshape(-1)
+    if labels.size and (labels.min() < 0 or labels.max() >= num_classes):
+        raise ValueError(f"class weights: labels must be in 0..{num_classes - 1}")
+    counts = np.bincount(labels, minlength=num_classes).astype(np.float64)
+    weights = np.ones(num_classes, dtype=np.float64)
+    seen = counts > 0
+    if seen.any():
+        inv = 1.0 / counts[seen]
+        weights[seen] = np.minimum(inv / inv.mean(), cap)
+    return weights.astype(np.float32)
+
+
+def behavior_weights(windows: WindowSet) -> np.ndarray:
+    """``(16,)`` behavior class weights of the training windows."""
+    return class_weights(windows.behavior, NUM_BEHAVIOR_CLASSES)
+
+
+def mode_weights(windows: WindowSet) -> np.ndarray:
+    """``(2,)`` mode class weights of the training windows."""
+    return class_weights(windows.mode, len(MODES))
+
+
+# --------------------------------------------------------------------------------------------- fingerprint
+
+
+def _canonical(obj: Any) -> bytes:
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=True).encode("utf-8")
+
+
+def data_fingerprint(source: Dataset | Sequence[Episode]) -> str:
+    """``sha256:<hex>`` of what the training data is.
+
+    For a :class:`Dataset`: its ``meta/info.json`` content and every committed episode's row (index,
+    length, frame range, metadata and per-episode feature stats), so an appended, removed or re-recorded
+    episode changes it without reading any frame data. For a list of episodes: their metadata and arrays.
+    """
+    h = hashlib.sha256()
+    if isinstance(source, Dataset):
+        h.update(_canonical({"info": source.info}))
+        for e in source.episodes:
+            h.update(_canonical({"index": e.index, "length": e.length, "from": e.from_index, "to": e.to_index,
+                                 "meta": e.meta.to_dict(), "stats": e.stats}))
+    else:
+        for ep in source:
+            h.update(_canonical({"meta": ep.meta.to_dict(), "length": len(ep)}))
+            for arr in (ep.human_pose, ep.robot_pose, ep.human_tracked, ep.commands.t, ep.commands.axes,
+                        ep.commands.mode, ep.commands.behavior):
+                h.update(np.ascontiguousarray(arr).tobytes())
+    return "sha256:" + h.hexdigest()

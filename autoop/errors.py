@@ -31,3 +31,12 @@ class CsvImportError(DatasetError):
             where.append(f"column {column!r}")
         prefix = f"{', '.join(where)}: " if where else ""
         super().__init__(path, prefix + reason)
+
+
+class CheckpointError(AutoOpError):
+    """A model checkpoint is missing, corrupt, of another schema version, or does not fit its config."""
+
+    def __init__(self, path: str | Path, reason: str) -> None:
+        self.path = str(path)
+        self.reason = reason
+        super().__init__(f"{self.path}: {reason}")

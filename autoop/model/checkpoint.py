@@ -1,0 +1,198 @@
+"""Model checkpoints: ``RUN/model.safetensors`` (weights) + ``RUN/config.json`` (everything else).
+
+``config.json`` holds the format and schema versions, the variant, the model config, the windows (M, N),
+the normalization statistics, the class weights, the training-data fingerprint, the seed, the number of
+training steps and the SHA-256 of ``model.safetensors`` (so that a corrupt weights file, or weights from
+another save, is refused). Loading reads only JSON and safetensors: no pickle, no ``torch.load``.
+Both files are written atomically (:mod:`autoop.atomic`), weights first.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Any
+
+import torch
+from safetensors.torch import load as load_safetensors
+from safetensors.torch import save_file
+
+from autoop.atomic import atomic_path, write_json
+from autoop.errors import CheckpointError
+from autoop.model.config import VARIANTS, ModelConfig
+from autoop.model.model import CommandModel
+from autoop.model.normalization import Normalizer
+from interface.version import SCHEMA_VERSION
+
+#: Version of the checkpoint layout written by :func:`save_checkpoint`.
+FORMAT_VERSION: int = 1
+WEIGHTS_FILE: str = "model.safetensors"
+CONFIG_FILE: str = "config.json"
+#: Keys every ``config.json`` must have.
+REQUIRED_KEYS: tuple[str, ...] = (
+    "format_version", "schema_version", "variant", "model", "windows", "normalization", "class_weights",
+    "data_fingerprint", "seed", "steps", "weights_sha256",
+)
+_EXTRA_REQUIRED: tuple[str, ...] = ("data_fingerprint", "seed", "steps")
+
+
+def _weights(model: CommandModel) -> dict[str, torch.Tensor]:
+    return {k: v.detach().to("cpu").contiguous() for k, v in model.state_dict().items()}
+
+
+def save_checkpoint(run_dir: str | Path, model: CommandModel, *, extra: dict[str, Any]) -> Path:
+    """Write ``run_dir/model.safetensors`` and ``run_dir/config.json``; returns ``run_dir``.
+
+    Args:
+        run_dir: the run directory (created if needed).
+        model: the model to save (its current weights; pass the EMA model for inference checkpoints).
+        extra: ``data_fingerprint`` (str; ``fingerprint`` is accepted as an alias), ``seed`` (int) and
+            ``steps`` (int, training steps); any other JSON-serializable keys are stored under ``extra``.
+    """
+    run_dir = Path(run_dir)
+    extra = dict(extra)
+    if "fingerprint" in extra and "data_fingerprint" not in extra:
+        extra["data_fingerprint"] = extra.pop("fingerprint")
+    missing = [k for k in _EXTRA_REQUIRED if k not in extra]
+    if missing:
+        raise ValueError(f"save_checkpoint: extra is missing {', '.join(missing)}")
+    rest = {k: v for k, v in extra.items() if k not in _EXTRA_REQUIRED}
+    try:
+        json.dumps(rest)
+    except TypeError as e:
+        raise ValueError(f"save_checkpoint: extra values must be JSON-serializable ({e})") from None
+    cfg = model.config
+    weights_path = run_dir / WEIGHTS_FILE
+    with atomic_path(weights_path) as tmp:
+        save_file(_weights(model), str(tmp), metadata={"format": "pt", "autoop_format": str(FORMAT_VERSION)})
+    digest = hashlib.sha256(weights_path.read_bytes()).hexdigest()
+    doc = {
+        "format_version": FORMAT_VERSION,
+        "schema_version": SCHEMA_VERSION,
+        "variant": cfg.variant,
+        "model": cfg.to_dict(),
+        "windows": {"past": cfg.past_frames, "future": cfg.future_frames},
+        "normalization": model.normalizer.to_dict(),
+        "class_weights": {
+            "behavior": [float(v) for v in model.behavior_weights.cpu()],
+            "mode": [float(v) for v in model.mode_weights.cpu()],
+        },
+        "data_fingerprint": str(extra["data_fingerprint"]),
+        "seed": int(extra["seed"]),
+        "steps": int(extra["steps"]),
+        "weights_sha256": digest,
+        "extra": rest,
+    }
+    write_json(run_dir / CONFIG_FILE, doc)
+    return run_dir
+
+
+def _read_config(path: Path) -> dict[str, Any]:
+    if not path.is_file():
+        raise CheckpointError(path, "missing file (a checkpoint directory needs config.json and model.safetensors)")
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise CheckpointError(path, f"not readable as JSON ({e})") from None
+    if not isinstance(doc, dict):
+        raise CheckpointError(path, "expected a JSON object at the top level")
+    missing = [k for k in REQUIRED_KEYS if k not in doc]
+    if missing:
+        raise CheckpointError(path, f"missing key(s) {', '.join(missing)}")
+    if doc["format_version"] != FORMAT_VERSION:
+        raise CheckpointError(path, f"checkpoint format version {doc['format_version']!r}; this code reads "
+                                    f"version {FORMAT_VERSION}")
+    if doc["schema_version"] != SCHEMA_VERSION:
+        raise CheckpointError(path, f"schema version {doc['schema_version']!r}, but this code uses interface "
+                                    f"schema version {SCHEMA_VERSION}; retrain or use matching code")
+    if doc["variant"] not in VARIANTS:
+        raise CheckpointError(path, f"unknown variant {doc['variant']!r}; known variants: {', '.join(VARIANTS)}")
+    return doc
+
+
+def _parse(path: Path, doc: dict[str, Any]) -> tuple[ModelConfig, Normalizer, torch.Tensor, torch.Tensor]:
+    try:
+        cfg = ModelConfig.from_dict(doc["model"])
+    except (ValueError, LookupError, TypeError) as e:
+        raise CheckpointError(path, f"model: {e}") from None
+    if cfg.variant != doc["variant"]:
+        raise CheckpointError(path, f"variant {doc['variant']!r} differs from model.variant {cfg.variant!r}")
+    windows = doc["windows"]
+    if not isinstance(windows, dict) or windows != {"past": cfg.past_frames, "future": cfg.future_frames}:
+        raise CheckpointError(path, f"windows {windows!r} differ from the model config (past "
+                                    f"{cfg.past_frames}, future {cfg.future_frames})")
+    try:
+        normalizer = Normalizer.from_dict(doc["normalization"])
+    except ValueError as e:
+        raise CheckpointError(path, f"normalization: {e}") from None
+    weights = doc["class_weights"]
+    if not isinstance(weights, dict) or set(weights) != {"behavior", "mode"}:
+        raise CheckpointError(path, "class_weights: expected an object with keys behavior and mode")
+    try:
+        bw = torch.tensor(weights["behavior"], dtype=torch.float32)
+        mw = torch.tensor(weights["mode"], dtype=torch.float32)
+    except (TypeError, ValueError, RuntimeError) as e:
+        raise CheckpointError(path, f"class_weights: not lists of numbers ({e})") from None
+    return cfg, normalizer, bw, mw
+
+
+def _read_weights(path: Path, sha256: str) -> dict[str, torch.Tensor]:
+    if not path.is_file():
+        raise CheckpointError(path, "missing file")
+    try:
+        data = path.read_bytes()
+    except OSError as e:
+        raise CheckpointError(path, f"not readable ({e})") from None
+    try:
+        tensors = load_safetensors(data)
+    except Exception as e:  # noqa: BLE001  (safetensors raises its own types for truncated/corrupt data)
+        raise CheckpointError(path, f"corrupt or truncated safetensors file ({type(e).__name__}: {e})") from None
+    if hashlib.sha256(data).hexdigest() != sha256:
+        raise CheckpointError(path, "corrupt or replaced: its SHA-256 differs from weights_sha256 in config.json")
+    return tensors
+
+
+def load_checkpoint(run_dir_or_file: str | Path) -> tuple[CommandModel, dict[str, Any]]:
+    """Load a checkpoint saved by :func:`save_checkpoint`.
+
+    Args:
+        run_dir_or_file: the run directory, or a file inside it (``config.json``, ``model.safetensors``).
+
+    Returns:
+        the model, in eval mode on the CPU, and the parsed ``config.json`` (a dict).
+
+    Raises:
+        CheckpointError: naming the file and the problem (missing file or key, other schema version,
+            unknown variant, corrupt/truncated weights, missing/unexpected tensors, shape mismatch).
+    """
+    path = Path(run_dir_or_file)
+    run_dir = path if path.is_dir() else path.parent
+    config_path, weights_path = run_dir / CONFIG_FILE, run_dir / WEIGHTS_FILE
+    doc = _read_config(config_path)
+    cfg, normalizer, bw, mw = _parse(config_path, doc)
+    try:
+        model = CommandModel(cfg, normalizer, bw, mw)
+    except ValueError as e:
+        raise CheckpointError(config_path, str(e)) from None
+    if not isinstance(doc["weights_sha256"], str):
+        raise CheckpointError(config_path, "weights_sha256: expected a hex string")
+    tensors = _read_weights(weights_path, doc["weights_sha256"])
+    expected = model.state_dict()
+    missing = sorted(set(expected) - set(tensors))
+    unexpected = sorted(set(tensors) - set(expected))
+    if missing or unexpected:
+        parts = []
+        if missing:
+            parts.append(f"missing tensor(s) {', '.join(missing)}")
+        if unexpected:
+            parts.append(f"unexpected tensor(s) {', '.join(unexpected)}")
+        raise CheckpointError(weights_path, f"{'; '.join(parts)} for variant {cfg.variant!r}")
+    for name, ref in expected.items():
+        got = tensors[name]
+        if got.shape != ref.shape or got.dtype != ref.dtype:
+            raise CheckpointError(weights_path, f"tensor {name}: {got.dtype} {tuple(got.shape)}, but the model "
+                                                f"config needs {ref.dtype} {tuple(ref.shape)}")
+    model.load_state_dict(tensors, strict=True)
+    model.eval()
+    return model, doc

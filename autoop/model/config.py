@@ -1,0 +1,144 @@
+"""Configuration of the command model: sizes, windows, variant switches, loss weights (docs/model.md).
+
+:func:`model_config` builds a config from a size *preset* (``default``: the paper's sizes; ``tiny``: a
+small network for fast tests) and a *variant* (the paper's ablations, docs/model.md "Variants").
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, fields, replace
+from typing import Any
+
+from interface.errors import UnknownNameError
+
+#: Variant names, in the order of docs/model.md.
+VARIANTS: tuple[str, ...] = ("ours", "transformer", "w_dropout", "wo_human", "wo_commands", "ours50", "ours75")
+#: Size presets.
+PRESETS: tuple[str, ...] = ("default", "tiny")
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Hyper-parameters of :class:`autoop.model.CommandModel`.
+
+    Attributes:
+        latent_dim: transformer width (tokens are ``latent_dim`` floats).
+        ff_dim: feed-forward width of each encoder layer.
+        num_heads: attention heads (must divide ``latent_dim``).
+        num_layers: encoder layers.
+        dropout: dropout inside the encoder layers (attention and feed-forward), as MDM/CAMDM (0.1).
+        past_frames: M, frames of human poses and commands conditioned on (50 Hz frames).
+        future_frames: N, frames of commands predicted (50 Hz frames).
+        diffusion: True for the diffusion model, False for the deterministic ``transformer`` baseline.
+        diffusion_steps: T, denoising steps (cosine schedule).
+        variant: the variant name this config was built for (one of :data:`VARIANTS`).
+        use_human: False replaces the human tokens by the learned null token, always (``wo_human``).
+        use_commands: False replaces the past-command tokens by the null token, always (``wo_commands``).
+        pe_dropout: dropout applied to the token sequence after the positional encodings (``w_dropout``).
+        cond_mask_prob: per-sample probability, in training, of replacing the past-command tokens by the
+            null token (classifier-free guidance on past commands).
+        guidance: default guidance weight ``w`` in ``x0 = x0_u + w (x0_c - x0_u)``; 1 means no guidance.
+            1.5 by default: a moderate push toward coherence with the past commands (the paper's
+            ``wo_commands`` ablation shows what losing that coherence costs: jerky window transitions)
+            without the over-saturation large weights give; tune on validation metrics.
+        lambda_behavior: weight of the behavior cross-entropy in the total loss.
+        lambda_mode: weight of the mode cross-entropy in the total loss.
+    """
+
+    latent_dim: int = 128
+    ff_dim: int = 256
+    num_heads: int = 2
+    num_layers: int = 2
+    dropout: float = 0.1
+    past_frames: int = 15
+    future_frames: int = 25
+    diffusion: bool = True
+    diffusion_steps: int = 8
+    variant: str = "ours"
+    use_human: bool = True
+    use_commands: bool = True
+    pe_dropout: float = 0.0
+    cond_mask_prob: float = 0.1
+    guidance: float = 1.5
+    lambda_behavior: float = 1.0
+    lambda_mode: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("latent_dim", "ff_dim", "num_heads", "num_layers", "past_frames", "future_frames",
+                     "diffusion_steps"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"model config {name}: expected a positive integer, got {v!r}")
+        if self.latent_dim % self.num_heads:
+            raise ValueError(f"model config: latent_dim {self.latent_dim} is not divisible by "
+                             f"num_heads {self.num_heads}")
+        if self.latent_dim % 2:
+            raise ValueError(f"model config latent_dim: must be even (sinusoidal encodings), got {self.latent_dim}")
+        for name in ("diffusion", "use_human", "use_commands"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"model config {name}: expected true/false, got {getattr(self, name)!r}")  # noqa: TRY004
+        for name in ("dropout", "pe_dropout", "cond_mask_prob"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 <= v <= 1.0:
+                raise ValueError(f"model config {name}: expected a probability in [0, 1], got {v!r}")
+        for name in ("guidance", "lambda_behavior", "lambda_mode"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not v >= 0.0:
+                raise ValueError(f"model config {name}: expected a non-negative number, got {v!r}")
+        if self.variant not in VARIANTS:
+            raise UnknownNameError("variant", self.variant, VARIANTS, "model config")
+
+    @property
+    def guided(self) -> bool:
+        """Whether guidance on past commands applies (diffusion with past commands as a condition)."""
+        return self.diffusion and self.use_commands
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict of every field."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> ModelConfig:
+        """Inverse of :meth:`to_dict`; raises ValueError naming missing or unknown keys."""
+        if not isinstance(d, Mapping):
+            raise ValueError(f"model config: expected a JSON object, got {type(d).__name__}")  # noqa: TRY004
+        names = [f.name for f in fields(cls)]
+        missing = [n for n in names if n not in d]
+        unknown = sorted(str(k) for k in d if k not in names)
+        if missing or unknown:
+            parts = []
+            if missing:
+                parts.append(f"missing key(s) {', '.join(missing)}")
+            if unknown:
+                parts.append(f"unknown key(s) {', '.join(unknown)}")
+            raise ValueError(f"model config: {'; '.join(parts)}")
+        return cls(**{n: d[n] for n in names})
+
+
+def _preset(name: str) -> ModelConfig:
+    if name == "default":
+        return ModelConfig()
+    if name == "tiny":
+        return ModelConfig(latent_dim=32, ff_dim=64, num_layers=1, dropout=0.0)
+    raise UnknownNameError("model preset", name, PRESETS)
+
+
+def model_config(preset: str = "default", variant: str = "ours") -> ModelConfig:
+    """The config of size ``preset`` (:data:`PRESETS`) for ``variant`` (:data:`VARIANTS`).
+
+    Raises :class:`interface.UnknownNameError` (a LookupError) listing the valid names.
+    """
+    base = _preset(preset)
+    if variant not in VARIANTS:
+        raise UnknownNameError("variant", variant, VARIANTS)
+    changes: dict[str, Any] = {
+        "ours": {},
+        "transformer": {"diffusion": False, "cond_mask_prob": 0.0, "guidance": 1.0},
+        "w_dropout": {"pe_dropout": 0.1},
+        "wo_human": {"use_human": False},
+        "wo_commands": {"use_commands": False, "cond_mask_prob": 0.0, "guidance": 1.0},
+        "ours50": {"future_frames": 50},
+        "ours75": {"future_frames": 75},
+    }[variant]
+    return replace(base, variant=variant, **changes)

@@ -1,0 +1,99 @@
+"""Gaussian diffusion with x0 prediction (docs/model.md "Diffusion"): cosine schedule, forward noising,
+the DDPM posterior step and the ancestral sampler.
+
+Step indices run ``t = 0 .. T-1``: ``t = T-1`` is the noisiest, the sampler goes from ``T-1`` down to 0 and
+the step at ``t = 0`` returns the posterior mean (no noise), which is the x0 prediction itself.
+All tensors are in the model's normalized units.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import torch
+from torch import Tensor
+
+#: Offset ``s`` of the cosine schedule (Nichol & Dhariwal 2021).
+COSINE_S: float = 0.008
+#: Largest beta.
+MAX_BETA: float = 0.999
+
+
+def cosine_betas(steps: int, s: float = COSINE_S, max_beta: float = MAX_BETA) -> Tensor:
+    """``(steps,)`` float64 betas of the cosine schedule, ``alpha_bar(u) = cos((u + s) / (1 + s) * pi/2)^2``."""
+    if steps < 1:
+        raise ValueError(f"diffusion steps must be >= 1, got {steps}")
+
+    def alpha_bar(u: float) -> float:
+        return math.cos((u + s) / (1 + s) * math.pi / 2) ** 2
+
+    betas = [min(1 - alpha_bar((i + 1) / steps) / alpha_bar(i / steps), max_beta) for i in range(steps)]
+    return torch.tensor(betas, dtype=torch.float64)
+
+
+def _randn(shape: tuple[int, ...], generator: torch.Generator | None, like: Tensor) -> Tensor:
+    """Standard normal noise drawn from ``generator`` (on its own device), returned on ``like``'s device."""
+    if generator is None:
+        return torch.randn(shape, dtype=like.dtype, device=like.device)
+    noise = torch.randn(shape, generator=generator, dtype=like.dtype, device=generator.device)
+    return noise if noise.device == like.device else noise.to(like.device)
+
+
+class Diffusion(torch.nn.Module):
+    """Schedule constants as (non-persistent) buffers, plus python floats for the sampler's hot loop."""
+
+    def __init__(self, steps: int) -> None:
+        super().__init__()
+        self.steps = steps
+        betas = cosine_betas(steps)
+        alphas = 1.0 - betas
+        abar = torch.cumprod(alphas, dim=0)
+        abar_prev = torch.cat([torch.ones(1, dtype=torch.float64), abar[:-1]])
+        var = betas * (1.0 - abar_prev) / (1.0 - abar)
+        coef_x0 = betas * abar_prev.sqrt() / (1.0 - abar)
+        coef_xt = (1.0 - abar_prev) * alphas.sqrt() / (1.0 - abar)
+        for name, value in (("betas", betas), ("alphas_cumprod", abar), ("sqrt_abar", abar.sqrt()),
+                            ("sqrt_one_minus_abar", (1.0 - abar).sqrt()), ("posterior_variance", var)):
+            self.register_buffer(name, value.float(), persistent=False)
+        # Python floats: the sampler indexes them without tensor ops.
+        self._coef_x0 = [float(v) for v in coef_x0]
+        self._coef_xt = [float(v) for v in coef_xt]
+        self._sigma = [float(v) for v in var.sqrt()]
+        self._sigma[0] = 0.0  # the last step returns the posterior mean
+
+    def q_sample(self, x0: Tensor, t: Tensor, noise: Tensor) -> Tensor:
+        """Forward noising ``x_t = sqrt(abar_t) x0 + sqrt(1 - abar_t) noise``; ``x0 (B, ...)``, ``t (B,)`` int64."""
+        shape = (-1,) + (1,) * (x0.dim() - 1)
+        return self.sqrt_abar[t].view(shape) * x0 + self.sqrt_one_minus_abar[t].view(shape) * noise
+
+    def sample_t(self, batch: int, generator: torch.Generator | None, device: torch.device) -> Tensor:
+        """``(batch,)`` int64 training steps, uniform over ``0 .. T-1``."""
+        gdev = generator.device if generator is not None else device
+        t = torch.randint(0, self.steps, (batch,), generator=generator, device=gdev)
+        return t.to(device)
+
+    def posterior_step(self, x0_hat: Tensor, x_t: Tensor, t: int, generator: torch.Generator | None) -> Tensor:
+        """One ancestral step ``x_{t-1} ~ q(x_{t-1} | x_t, x0_hat)``; at ``t = 0`` the mean, without noise."""
+        mean = (x0_hat * self._coef_x0[t]).add_(x_t, alpha=self._coef_xt[t])
+        if t == 0:
+            return mean
+        return mean.add_(_randn(tuple(x_t.shape), generator, x_t), alpha=self._sigma[t])
+
+    def sample(self, denoise: Callable[[Tensor, int], Tensor], shape: tuple[int, ...], like: Tensor,
+               generator: torch.Generator | None = None) -> Tensor:
+        """DDPM ancestral sampling from ``x_{T-1} ~ N(0, I)``.
+
+        Args:
+            denoise: ``(x_t, t) -> x0_hat`` (guidance, if any, already combined).
+            shape: shape of the sample, e.g. ``(B, N, 10)``.
+            like: a tensor giving dtype and device.
+            generator: the only source of randomness (None: torch's default generator).
+
+        Returns:
+            the final sample (the x0 prediction of the last step), normalized units.
+        """
+        x = _randn(shape, generator, like)
+        for t in range(self.steps - 1, -1, -1):
+            x = self.posterior_step(denoise(x, t), x, t, generator)
+        return x

@@ -1,0 +1,196 @@
+"""The command model: network + diffusion + normalization + class weights (docs/model.md).
+
+Callers work in raw units (the recording's units: metres, quaternion components, normalized gamepad
+channels); the model normalizes inside and returns raw, unclamped commands.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from autoop.model.config import ModelConfig
+from autoop.model.diffusion import Diffusion, _randn
+from autoop.model.network import HUMAN_FEATURES, NUM_MODES, PAST_FEATURES, CommandNetwork
+from autoop.model.normalization import Normalizer
+from interface.behaviors import NUM_BEHAVIOR_CLASSES
+from interface.channels import NUM_CHANNELS
+from interface.moods import MOODS
+
+#: Keys of a training batch.
+BATCH_KEYS: tuple[str, ...] = ("human", "past", "future", "behavior", "mode", "mood")
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """One prediction window per sample.
+
+    Attributes:
+        commands: ``(B, N, 10)`` float32 continuous channels, raw units, not clamped.
+        behavior_logits: ``(B, 16)``; classes the mood does not use are ``-inf``.
+        mode_logits: ``(B, 2)`` in :data:`interface.MODES` order.
+    """
+
+    commands: Tensor
+    behavior_logits: Tensor
+    mode_logits: Tensor
+
+
+def _weights(w: Tensor, n: int, name: str) -> Tensor:
+    w = torch.as_tensor(w, dtype=torch.float32).detach().clone()
+    if w.shape != (n,):
+        raise ValueError(f"{name}: expected shape ({n},), got {tuple(w.shape)}")
+    if not torch.isfinite(w).all() or (w < 0).any():
+        raise ValueError(f"{name}: weights must be finite and non-negative")
+    return w
+
+
+class CommandModel(nn.Module):
+    """Predicts N future operator commands, a behavior event and a mode from the past M frames.
+
+    Args:
+        config: the model configuration.
+        normalizer: statistics of the training windows (raw <-> normalized units).
+        behavior_weights: ``(16,)`` cross-entropy class weights of the behavior head.
+        mode_weights: ``(2,)`` cross-entropy class weights of the mode head.
+    """
+
+    def __init__(self, config: ModelConfig, normalizer: Normalizer, behavior_weights: Tensor,
+                 mode_weights: Tensor) -> None:
+        super().__init__()
+        if not isinstance(config, ModelConfig):
+            raise TypeError(f"config: expected a ModelConfig, got {type(config).__name__}")
+        if not isinstance(normalizer, Normalizer):
+            raise TypeError(f"normalizer: expected a Normalizer, got {type(normalizer).__name__}")
+        self.config = config
+        self.normalizer = normalizer
+        self.network = CommandNetwork(config)
+        self.diffusion = Diffusion(config.diffusion_steps) if config.diffusion else None
+        self.register_buffer("behavior_weights", _weights(behavior_weights, NUM_BEHAVIOR_CLASSES,
+                                                          "behavior_weights"), persistent=False)
+        self.register_buffer("mode_weights", _weights(mode_weights, NUM_MODES, "mode_weights"),
+                             persistent=False)
+
+    # ------------------------------------------------------------------------------------------ checks
+
+    def _check_inputs(self, human: Tensor, past: Tensor, mood: Tensor) -> int:
+        m = self.config.past_frames
+        if human.dim() != 3 or tuple(human.shape[1:]) != (m, HUMAN_FEATURES):
+            raise ValueError(f"human: expected shape (B, {m}, {HUMAN_FEATURES}), got {tuple(human.shape)}")
+        b = human.shape[0]
+        if tuple(past.shape) != (b, m, PAST_FEATURES):
+            raise ValueError(f"past: expected shape ({b}, {m}, {PAST_FEATURES}), got {tuple(past.shape)}")
+        if tuple(mood.shape) != (b,) or mood.dtype != torch.int64:
+            raise ValueError(f"mood: expected an int64 tensor of shape ({b},), got {mood.dtype} "
+                             f"{tuple(mood.shape)}")
+        if b and (int(mood.min()) < 0 or int(mood.max()) >= len(MOODS)):
+            raise ValueError(f"mood: indices must lie in 0..{len(MOODS) - 1}")
+        return b
+
+    # ------------------------------------------------------------------------------------------ training
+
+    def loss(self, batch: Mapping[str, Tensor], generator: torch.Generator | None = None) -> dict[str, Tensor]:
+        """Training loss of one batch (raw units; see docs/model.md "Losses").
+
+        Args:
+            batch: ``human (B, M, 8)``, ``past (B, M, 11)``, ``future (B, N, 10)`` float; ``behavior``,
+                ``mode``, ``mood`` ``(B,)`` int64.
+            generator: source of the diffusion steps, noise and condition masks (None: torch's default).
+                Dropout layers draw from torch's default generator.
+
+        Returns:
+            ``total``, ``continuous`` (x0 MSE, or the baseline's output MSE), ``behavior`` and ``mode``
+            (weighted cross-entropies), each a scalar tensor. Condition masking (probability
+            ``cond_mask_prob``) is applied only in training mode.
+        """
+        missing = [k for k in BATCH_KEYS if k not in batch]
+        if missing:
+            raise KeyError(f"batch: missing key(s) {', '.join(missing)}")
+        cfg = self.config
+        dtype = torch.float32
+        b = self._check_inputs(batch["human"], batch["past"], batch["mood"])
+        future, behavior, mode, mood = batch["future"], batch["behavior"], batch["mode"], batch["mood"]
+        if tuple(future.shape) != (b, cfg.future_frames, NUM_CHANNELS):
+            raise ValueError(f"future: expected shape ({b}, {cfg.future_frames}, {NUM_CHANNELS}), "
+                             f"got {tuple(future.shape)}")
+        for name, v in (("behavior", behavior), ("mode", mode)):
+            if tuple(v.shape) != (b,) or v.dtype != torch.int64:
+                raise ValueError(f"{name}: expected an int64 tensor of shape ({b},), got {v.dtype} {tuple(v.shape)}")
+        if not self.network.mood_mask[mood, behavior].all():
+            bad = int(torch.nonzero(~self.network.mood_mask[mood, behavior])[0, 0])
+            raise ValueError(f"batch sample {bad}: behavior class {int(behavior[bad])} is not used by mood "
+                             f"{MOODS[int(mood[bad])]!r} (interface.mood_behavior_mask)")
+        human = self.normalizer.normalize_human(batch["human"].to(dtype))
+        past = self.normalizer.normalize_past(batch["past"].to(dtype))
+        x0 = self.normalizer.normalize_future(future.to(dtype))
+
+        drop = None
+        if self.training and cfg.guided and cfg.cond_mask_prob > 0:
+            gdev = generator.device if generator is not None else x0.device
+            drop = (torch.rand(b, generator=generator, device=gdev) < cfg.cond_mask_prob).to(x0.device)
+        if self.diffusion is not None:
+            t = self.diffusion.sample_t(b, generator, x0.device)
+            x_t = self.diffusion.q_sample(x0, t, _randn(tuple(x0.shape), generator, x0))
+            out = self.network(x_t, t, human, past, mood, drop)
+        else:
+            out = self.network(None, None, human, past, mood, None)
+        continuous = F.mse_loss(out.x0, x0)
+        behavior_loss = F.cross_entropy(out.behavior_logits, behavior, weight=self.behavior_weights)
+        mode_loss = F.cross_entropy(out.mode_logits, mode, weight=self.mode_weights)
+        total = continuous + cfg.lambda_behavior * behavior_loss + cfg.lambda_mode * mode_loss
+        return {"total": total, "continuous": continuous, "behavior": behavior_loss, "mode": mode_loss}
+
+    # ------------------------------------------------------------------------------------------ inference
+
+    @torch.inference_mode()
+    def predict(self, human: Tensor, past: Tensor, mood: Tensor, generator: torch.Generator | None = None,
+                guidance: float | None = None) -> Prediction:
+        """Sample one window per sample (put the model in eval mode first for dropout-free results).
+
+        Args:
+            human: ``(B, M, 8)`` raw past human poses in the heading frame + tracked flag.
+            past: ``(B, M, 11)`` raw past commands + mode flag (walk = 1).
+            mood: ``(B,)`` int64 mood indices.
+            generator: the source of the sampler's noise (None: torch's default generator).
+            guidance: guidance weight ``w`` (None: ``config.guidance``); ``w = 1`` runs one pass per step,
+                otherwise the conditional and unconditional passes run in one batch of 2B. Ignored by
+                the baseline and by ``wo_commands`` (no command condition to guide on).
+
+        Returns:
+            :class:`Prediction` with raw, unclamped commands and the masked behavior logits and the mode
+            logits of the conditional pass at the last denoising step.
+        """
+        b = self._check_inputs(human, past, mood)
+        net, cfg = self.network, self.config
+        h = self.normalizer.normalize_human(human.to(torch.float32))
+        p = self.normalizer.normalize_past(past.to(torch.float32))
+        if self.diffusion is None:
+            x0, queries = net.run(net.condition_tokens(h, p, mood), net.output_tokens(None, b), None)
+        else:
+            w = cfg.guidance if guidance is None else float(guidance)
+            guided = cfg.guided and w != 1.0
+            if guided:
+                drop = torch.zeros(2 * b, dtype=torch.bool, device=h.device)
+                drop[b:] = True
+                cond = net.condition_tokens(torch.cat([h, h]), torch.cat([p, p]), torch.cat([mood, mood]), drop)
+            else:
+                cond = net.condition_tokens(h, p, mood)
+            rows, d = cond.shape[0], cfg.latent_dim
+            steps = net.step_tokens()
+            last: dict[str, Tensor] = {}
+
+            def denoise(x_t: Tensor, t: int) -> Tensor:
+                x_in = torch.cat([x_t, x_t]) if guided else x_t
+                out, queries = net.run(cond, net.output_tokens(x_in, rows), steps[t].expand(rows, 1, d))
+                if t == 0:
+                    last["queries"] = queries[:b]
+                return torch.lerp(out[b:], out[:b], w) if guided else out
+
+            x0 = self.diffusion.sample(denoise, (b, cfg.future_frames, NUM_CHANNELS), h, generator)
+            queries = last["queries"]
+        behavior, mode = net.classify(queries, mood)
+        return Prediction(self.normalizer.denormalize_future(x0), behavior, mode)

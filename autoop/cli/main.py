@@ -7,7 +7,7 @@ import sys
 from typing import Sequence
 
 from autoop import __version__
-from autoop.cli import data_cmd, embodiment_cmd, schema_cmd
+from autoop.cli import data_cmd, embodiment_cmd, schema_cmd, train_cmd
 from autoop.errors import AutoOpError
 from interface import InterfaceError
 
@@ -23,6 +23,7 @@ def build_parser() -> argparse.ArgumentParser:
     schema_cmd.add_parser(sub)
     data_cmd.add_parser(sub)
     embodiment_cmd.add_parser(sub)
+    train_cmd.add_parser(sub)
     return parser
 
 

@@ -1,0 +1,62 @@
+"""``autoop train``: train (or resume) a command model on a dataset."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from pathlib import Path
+
+from autoop.cli.output import print_json
+from autoop.train.config import ConfigError, load_train_config
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    from autoop.model.config import VARIANTS
+
+    p = sub.add_parser(
+        "train", help="train the command model on a dataset",
+        description="Train the diffusion command model (docs/model.md) on the train split of a dataset, with a "
+                    "seeded validation cut, and write the run (EMA weights, config, training state, history, "
+                    "loss curve) to OUT. Ctrl-C saves the state at the last finished step; the same command "
+                    "resumes it. Other data or settings into an existing run are refused.",
+    )
+    p.add_argument("--data", type=Path, required=True, help="dataset directory")
+    p.add_argument("--out", type=Path, required=True, help="run directory")
+    p.add_argument("--config", default="default",
+                   help="training preset (default, tiny) or a JSON file of TrainConfig fields (key 'preset' "
+                        "picks the base preset)")
+    p.add_argument("--variant", default="ours", choices=VARIANTS, help="model variant (docs/model.md)")
+    p.add_argument("--seed", type=int, default=0, help="seeds the split, the initialization and every draw")
+    p.add_argument("--steps", type=int, default=None, help="total optimizer steps (overrides the config)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.set_defaults(func=run_train)
+
+
+def run_train(args: argparse.Namespace) -> int:
+    from autoop.train.trainer import train
+
+    config = load_train_config(args.config)
+    if args.steps is not None:
+        if args.steps < 1:
+            raise ConfigError(f"--steps: expected a positive integer, got {args.steps}")
+        config = dataclasses.replace(config, steps=args.steps)
+    result = train(args.data, args.out, config, variant=args.variant, seed=args.seed,
+                   progress=not (args.quiet or args.json))
+    if args.json:
+        d = dataclasses.asdict(result)
+        d["run_dir"] = str(result.run_dir)
+        print_json(d)
+        return 0
+    if result.start_step >= result.step and result.seconds == 0.0:
+        print(f"{result.run_dir}: already trained to step {result.step} (requested {config.steps}); nothing to do")
+        return 0
+    resumed = f" (resumed from step {result.start_step})" if result.start_step else ""
+    line = f"{result.run_dir}: trained to step {result.step}{resumed} in {result.seconds:.1f} s on " \
+           f"{result.train_windows} training windows"
+    if result.last_train:
+        line += f"; train loss {result.last_train['total']:.4f}"
+    if result.last_val:
+        line += f"; validation loss {result.last_val['total']:.4f} ({result.val_windows} windows)"
+    print(line)
+    return 0

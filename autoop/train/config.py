@@ -1,0 +1,153 @@
+"""Training hyper-parameters (:class:`TrainConfig`), its presets and JSON config files.
+
+The paper trains 5000 epochs at batch 128 and learning rate 1e-4. 5000 epochs of the ~110k windows of the
+37-minute dataset are ~4 million steps, out of reach on a CPU, so training here is counted in optimizer
+*steps*. Batch size and learning rate are the paper's; the optimizer is AdamW without weight decay with
+gradient clipping at norm 1, as in MDM/CAMDM whose recipe the paper's model follows.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+from autoop.errors import AutoOpError
+from autoop.model.config import ModelConfig
+
+#: Names of the built-in presets.
+TRAIN_PRESETS: tuple[str, ...] = ("default", "tiny")
+
+
+class ConfigError(AutoOpError):
+    """A training config (preset name or JSON file) is unknown, unreadable or invalid."""
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """How to train (units: optimizer steps, windows, metres).
+
+    Attributes:
+        model_preset: size preset of the network (``autoop.model.config.PRESETS``).
+        model_overrides: ModelConfig fields to change after preset and variant (e.g. ``{"guidance": 2.0}``).
+        steps: optimizer steps in total (a rerun with a larger value continues training).
+        batch_size: windows per step (the paper's 128).
+        lr: AdamW learning rate, constant (the paper's 1e-4).
+        weight_decay: AdamW decoupled weight decay.
+        grad_clip: largest gradient norm (0 disables clipping).
+        ema_decay: decay of the exponential moving average of the weights saved for inference; the
+            effective decay ramps up as ``min(ema_decay, (1 + step) / (10 + step))``.
+        val_fraction: fraction of the train-split episodes (per mood) held out for validation.
+        val_max_windows: at most this many validation windows (evenly spaced) per evaluation.
+        eval_every: steps between validation losses (also at the last step).
+        checkpoint_every: steps between saved checkpoints (also at the last step and on Ctrl-C).
+        log_every: steps averaged into one training-loss point of ``history.json``.
+        height_aug: half-width (m) of the uniform per-window offset added to the human z (0 disables).
+        stride: frames between window starts.
+    """
+
+    model_preset: str = "default"
+    model_overrides: Mapping[str, Any] = field(default_factory=dict)
+    steps: int = 20_000
+    batch_size: int = 128
+    lr: float = 1e-4
+    weight_decay: float = 0.0
+    grad_clip: float = 1.0
+    ema_decay: float = 0.999
+    val_fraction: float = 0.15
+    val_max_windows: int = 4096
+    eval_every: int = 500
+    checkpoint_every: int = 500
+    log_every: int = 50
+    height_aug: float = 0.3
+    stride: int = 1
+
+    def __post_init__(self) -> None:
+        for name in ("steps", "batch_size", "val_max_windows", "eval_every", "checkpoint_every", "log_every",
+                     "stride"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ConfigError(f"train config {name}: expected a positive integer, got {v!r}")
+        for name in ("lr", "weight_decay", "grad_clip", "height_aug"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not v >= 0.0:
+                raise ConfigError(f"train config {name}: expected a non-negative number, got {v!r}")
+        if not self.lr > 0:
+            raise ConfigError(f"train config lr: must be positive, got {self.lr!r}")
+        for name in ("ema_decay", "val_fraction"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 <= v < 1.0:
+                raise ConfigError(f"train config {name}: expected a number in [0, 1), got {v!r}")
+        if not isinstance(self.model_preset, str):
+            raise ConfigError(f"train config model_preset: expected a name, got {self.model_preset!r}")
+        if not isinstance(self.model_overrides, Mapping):
+            raise ConfigError("train config model_overrides: expected a JSON object of model config fields")
+        allowed = {f.name for f in fields(ModelConfig)} - {"variant"}
+        unknown = sorted(str(k) for k in self.model_overrides if k not in allowed)
+        if unknown:
+            raise ConfigError(f"train config model_overrides: unknown model config field(s) {', '.join(unknown)} "
+                              f"(known: {', '.join(sorted(allowed))})")
+        object.__setattr__(self, "model_overrides", dict(self.model_overrides))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict of every field."""
+        d = asdict(self)
+        d["model_overrides"] = dict(self.model_overrides)
+        return d
+
+    def model_config(self, variant: str) -> ModelConfig:
+        """The network's config: preset, then variant, then ``model_overrides``."""
+        from autoop.model.config import model_config
+
+        try:
+            return replace(model_config(self.model_preset, variant), **self.model_overrides)
+        except ValueError as e:
+            raise ConfigError(str(e)) from None
+
+
+def train_preset(name: str) -> TrainConfig:
+    """Built-in preset: ``default`` (the paper's batch and learning rate) or ``tiny`` (seconds, for tests)."""
+    if name == "default":
+        return TrainConfig()
+    if name == "tiny":
+        return TrainConfig(model_preset="tiny", steps=40, batch_size=32, eval_every=20, checkpoint_every=20,
+                           log_every=5, val_max_windows=256)
+    raise ConfigError(f"unknown training preset {name!r} (known: {', '.join(TRAIN_PRESETS)}, or a JSON file)")
+
+
+def config_from_dict(d: Mapping[str, Any], where: str = "train config") -> TrainConfig:
+    """A preset (key ``"preset"``, default ``"default"``) with the other keys as field overrides.
+
+    Unknown keys are refused, naming them.
+    """
+    if not isinstance(d, Mapping):
+        raise ConfigError(f"{where}: expected a JSON object, got {type(d).__name__}")
+    d = dict(d)
+    base = train_preset(str(d.pop("preset", "default")))
+    names = {f.name for f in fields(TrainConfig)}
+    unknown = sorted(str(k) for k in d if k not in names)
+    if unknown:
+        raise ConfigError(f"{where}: unknown key(s) {', '.join(unknown)} (known: preset, {', '.join(sorted(names))})")
+    try:
+        return replace(base, **d)
+    except ConfigError as e:
+        raise ConfigError(f"{where}: {e}") from None
+
+
+def load_train_config(spec: str) -> TrainConfig:
+    """``spec`` is a preset name (:data:`TRAIN_PRESETS`) or the path of a JSON file (see
+    :func:`config_from_dict`)."""
+    if spec in TRAIN_PRESETS:
+        return train_preset(spec)
+    path = Path(spec)
+    if not path.is_file():
+        raise ConfigError(f"{spec}: neither a training preset ({', '.join(TRAIN_PRESETS)}) nor a config file")
+    try:
+        obj = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as e:
+        raise ConfigError(f"{path}: cannot read ({e})") from None
+    except json.JSONDecodeError as e:
+        raise ConfigError(f"{path}: corrupt JSON ({e})") from None
+    return config_from_dict(obj, where=str(path))

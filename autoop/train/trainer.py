@@ -1,0 +1,353 @@
+"""The training loop: windows -> normalizer and class weights -> AdamW steps with an EMA copy -> checkpoints.
+
+Reproducibility: every random draw of step ``s`` (batch order, height augmentation, diffusion steps and
+noise, condition masks, dropout) comes from generators seeded by ``(seed, s)``, so a run resumed from a
+checkpoint at step ``s`` continues exactly as the uninterrupted run would, and the RNG state to save is the
+seed and the step. The batch order is a seeded permutation of the training windows per epoch.
+
+Interrupts: Ctrl-C (SIGINT) is handled at the next step boundary: the state at the last finished step is
+saved, then KeyboardInterrupt is raised. Each file is written atomically, ``train_state.json`` last (the
+commit record); a rerun of the same command resumes from it. A rerun with other data or another config
+(anything but ``steps``) into the same run directory is refused.
+"""
+
+from __future__ import annotations
+
+import copy
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from autoop.data.store import Dataset
+from autoop.errors import DatasetError
+from autoop.model.config import ModelConfig
+from autoop.model.normalization import Normalizer
+from autoop.train.config import TrainConfig
+from autoop.train.history import LOSS_KEYS, History
+from autoop.train.state import (
+    STATE_JSON,
+    RunError,
+    load_train_state,
+    read_state_json,
+    save_train_state,
+)
+from autoop.train.windows import (
+    Split,
+    WindowSet,
+    behavior_weights,
+    data_fingerprint,
+    dataset_windows,
+    mode_weights,
+    split_episodes,
+)
+
+#: Stream tags mixed into the per-step seeds, one per use.
+_BATCH, _AUG, _MODEL, _TORCH, _VAL = 1, 2, 3, 4, 5
+
+
+def stream_seed(seed: int, *tags: int) -> int:
+    """A 63-bit seed for the random stream ``tags`` (e.g. ``(_MODEL, step)``) of run seed ``seed``."""
+    return int(np.random.SeedSequence([int(seed) & 0xFFFFFFFFFFFFFFFF, *tags]).generate_state(2, np.uint64)[0]
+               >> np.uint64(1))
+
+
+@dataclass(frozen=True)
+class TrainData:
+    """Everything the loop needs from the dataset, computed before anything is written."""
+
+    dataset: str
+    fingerprint: str
+    split: Split
+    train: WindowSet
+    val: WindowSet
+
+
+@dataclass(frozen=True)
+class TrainResult:
+    """What a call to :func:`train` did.
+
+    Attributes:
+        run_dir: the run directory.
+        step: steps trained in total.
+        start_step: step the call started from (0 for a fresh run).
+        train_windows, val_windows: window counts.
+        last_train: mean training losses of the last logged interval (None if no step ran).
+        last_val: the last validation losses (None without validation windows).
+        seconds: wall time of the training steps of this call.
+    """
+
+    run_dir: Path
+    step: int
+    start_step: int
+    train_windows: int
+    val_windows: int
+    last_train: dict[str, float] | None
+    last_val: dict[str, float] | None
+    seconds: float
+
+
+def prepare_data(data: str | Path, config: TrainConfig, model_cfg: ModelConfig, seed: int) -> TrainData:
+    """Open the dataset, split it and cut the windows (M, N of ``model_cfg``); DatasetError if unusable."""
+    ds = Dataset.open(data)
+    split = split_episodes(ds, seed, config.val_fraction)
+    if not split.train:
+        raise DatasetError(ds.root, "no training episodes (every episode is in the test split, or none exist)")
+    m, n = model_cfg.past_frames, model_cfg.future_frames
+    train = dataset_windows(ds, split.train, m, n, stride=config.stride)
+    if len(train) == 0:
+        raise DatasetError(ds.root, f"no training window: every training episode is shorter than "
+                                    f"{m + n} frames (M + N)")
+    val = dataset_windows(ds, split.val, m, n, stride=config.stride)
+    return TrainData(str(ds.root), data_fingerprint(ds), split, train, val)
+
+
+def run_identity(config: TrainConfig, model_cfg: ModelConfig, variant: str, seed: int,
+                 data: TrainData) -> dict[str, Any]:
+    """What a resume must match: everything that changes the weights except the number of steps."""
+    cfg = config.to_dict()
+    cfg.pop("steps")
+    return {"variant": variant, "seed": int(seed), "train_config": cfg, "model_config": model_cfg.to_dict(),
+            "data_fingerprint": data.fingerprint, "split": data.split.to_dict()}
+
+
+def check_run_dir(run_dir: Path, identity: dict[str, Any]) -> dict[str, Any] | None:
+    """The saved state to resume from (None for a fresh run); RunError if ``run_dir`` is another run."""
+    if run_dir.exists() and not run_dir.is_dir():
+        raise RunError(run_dir, "exists and is not a directory")
+    record = read_state_json(run_dir) if run_dir.is_dir() else None
+    if record is None:
+        if run_dir.is_dir() and any(p for p in run_dir.iterdir() if not p.name.startswith(".tmp-")):
+            raise RunError(run_dir, f"directory is not empty and holds no training state ({STATE_JSON}); "
+                                    "refusing to write into it")
+        return None
+    saved = record["identity"]
+    differ = sorted(k for k in set(saved) | set(identity) if saved.get(k) != identity.get(k))
+    if differ:
+        detail = []
+        for k in differ:
+            if k == "train_config" and isinstance(saved.get(k), dict):
+                a, b = saved[k], identity[k]
+                detail += [f"train_config.{f} {a.get(f)!r} -> {b.get(f)!r}" for f in sorted(set(a) | set(b))
+                           if a.get(f) != b.get(f)]
+            elif k == "model_config" and isinstance(saved.get(k), dict):
+                a, b = saved[k], identity[k]
+                detail += [f"model_config.{f} {a.get(f)!r} -> {b.get(f)!r}" for f in sorted(set(a) | set(b))
+                           if a.get(f) != b.get(f)]
+            elif k in ("variant", "seed"):
+                detail.append(f"{k} {saved.get(k)!r} -> {identity.get(k)!r}")
+            else:
+                detail.append(f"{k} differs")
+        raise RunError(run_dir, "holds a run trained with other data or settings (" + "; ".join(detail)
+                       + "); use another --out or delete it")
+    return record
+
+
+@contextmanager
+def _sigint_flag() -> Iterator[dict[str, bool]]:
+    """While active, SIGINT sets ``flag["stop"]`` instead of raising (main thread only)."""
+    flag = {"stop": False}
+    if threading.current_thread() is not threading.main_thread():
+        yield flag
+        return
+
+    def handler(signum: int, frame: Any) -> None:
+        flag["stop"] = True
+
+    previous = signal.signal(signal.SIGINT, handler)
+    try:
+        yield flag
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+class _Ema:
+    """Exponential moving average of a model's floating-point state (parameters and buffers)."""
+
+    def __init__(self, model: torch.nn.Module, decay: float) -> None:
+        self.decay = decay
+        self.model = copy.deepcopy(model)
+        self.model.eval()
+        for p in self.model.parameters():
+            p.requires_grad_(False)
+
+    @torch.no_grad()
+    def update(self, model: torch.nn.Module, step: int) -> None:
+        """Parameters move toward ``model``'s by ``1 - decay``; buffers are copied."""
+        d = min(self.decay, (1.0 + step) / (10.0 + step))
+        for target, value in zip(self.model.parameters(), model.parameters(), strict=True):
+            target.mul_(d).add_(value.detach(), alpha=1.0 - d)
+        for target, value in zip(self.model.buffers(), model.buffers(), strict=True):
+            target.copy_(value)
+
+
+def _to_torch(w: WindowSet) -> dict[str, torch.Tensor]:
+    return {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in w.arrays().items()}
+
+
+def _val_subset(n: int, limit: int) -> np.ndarray:
+    if n <= limit:
+        return np.arange(n)
+    return np.unique(np.linspace(0, n - 1, limit).round().astype(np.int64))
+
+
+@torch.no_grad()
+def evaluate(model: torch.nn.Module, val: dict[str, torch.Tensor], seed: int, batch_size: int) -> dict[str, float]:
+    """Mean losses over ``val`` windows, in eval mode with a generator seeded by ``seed`` (comparable
+    across evaluations: the same diffusion steps and noise every time)."""
+    was_training = model.training
+    model.eval()
+    g = torch.Generator().manual_seed(seed)
+    n = len(val["mood"])
+    sums = dict.fromkeys(LOSS_KEYS, 0.0)
+    try:
+        for lo in range(0, n, batch_size):
+            batch = {k: v[lo:lo + batch_size] for k, v in val.items()}
+            losses = model.loss(batch, generator=g)
+            for k in LOSS_KEYS:
+                sums[k] += float(losses[k]) * len(batch["mood"])
+    finally:
+        model.train(was_training)
+    return {k: v / n for k, v in sums.items()}
+
+
+def build_model(model_cfg: ModelConfig, data: TrainData, seed: int) -> torch.nn.Module:
+    """The model with its normalizer and class weights fitted on the training windows, seeded init."""
+    from autoop.model.model import CommandModel
+
+    w = data.train
+    normalizer = Normalizer.fit(w.human, w.past, w.future)
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(stream_seed(seed, _MODEL, 0))
+        return CommandModel(model_cfg, normalizer, torch.from_numpy(behavior_weights(w)),
+                            torch.from_numpy(mode_weights(w)))
+
+
+def train(data: str | Path, run_dir: str | Path, config: TrainConfig, *, variant: str = "ours", seed: int = 0,
+          progress: bool = True, on_step: Callable[[int, dict[str, float]], None] | None = None) -> TrainResult:
+    """Train (or resume) the run ``run_dir`` on dataset ``data``.
+
+    Everything is checked (dataset, variant, config, run directory) before the first file is written.
+    ``on_step(step, losses)`` is called after each finished step (for tests and tools).
+    """
+    from autoop.model.checkpoint import save_checkpoint
+
+    run_dir = Path(run_dir)
+    model_cfg = config.model_config(variant)
+    prepared = prepare_data(data, config, model_cfg, seed)
+    identity = run_identity(config, model_cfg, variant, seed, prepared)
+    record = check_run_dir(run_dir, identity)
+
+    model = build_model(model_cfg, prepared, seed)
+    model.train()
+    ema = _Ema(model, config.ema_decay)
+    params = [p for p in model.parameters() if p.requires_grad]
+    optimizer = torch.optim.AdamW(params, lr=config.lr, weight_decay=config.weight_decay)
+    start = 0
+    history = History()
+    pending: dict[str, Any] = {"sums": dict.fromkeys(LOSS_KEYS, 0.0), "count": 0}
+    if record is not None:
+        load_train_state(run_dir, record, model=model, ema=ema.model, optimizer=optimizer)
+        start = int(record["step"])
+        history = History.read(run_dir).until(start)
+        pending = record["loop"].get("pending", pending)
+    result_args = {"run_dir": run_dir, "start_step": start, "train_windows": len(prepared.train),
+                   "val_windows": len(prepared.val)}
+    if start >= config.steps:
+        return TrainResult(step=start, last_train=history.train[-1] if history.train else None,
+                           last_val=history.val[-1] if history.val else None, seconds=0.0, **result_args)
+
+    train_t = _to_torch(prepared.train)
+    val_t = {k: v[torch.from_numpy(_val_subset(len(prepared.val), config.val_max_windows))]
+             for k, v in _to_torch(prepared.val).items()} if len(prepared.val) else None
+    n_train = len(prepared.train)
+    batch = min(config.batch_size, n_train)
+    per_epoch = max(1, n_train // batch)
+    perm_epoch, perm = -1, np.arange(0)
+
+    saved = {"step": start}
+
+    def save(step: int) -> None:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        save_checkpoint(run_dir, ema.model, extra={
+            "seed": int(seed), "steps": step, "data": prepared.dataset, "data_fingerprint": prepared.fingerprint,
+            "split": prepared.split.to_dict(), "train_config": config.to_dict(),
+            "train_windows": len(prepared.train), "val_windows": len(prepared.val),
+            "val_loss": history.val[-1] if history.val else None,
+        })
+        history.write(run_dir)
+        history.plot(run_dir, f"{variant}, seed {seed}")
+        save_train_state(run_dir, step=step, model=model, ema=ema.model, optimizer=optimizer, identity=identity,
+                         loop={"pending": pending})
+        saved["step"] = step
+
+    step = start
+    t0 = time.perf_counter()
+    from tqdm import tqdm
+
+    bar = tqdm(total=config.steps, initial=start, desc="training", unit="step", file=sys.stderr,
+               disable=not progress, dynamic_ncols=True)
+    try:
+        with _sigint_flag() as flag:
+            while step < config.steps and not flag["stop"]:
+                s = step + 1
+                epoch, pos = divmod(step, per_epoch)
+                if epoch != perm_epoch:
+                    perm = np.random.default_rng(stream_seed(seed, _BATCH, epoch)).permutation(n_train)
+                    perm_epoch = epoch
+                idx = torch.from_numpy(perm[pos * batch:(pos + 1) * batch])
+                b = {k: v[idx] for k, v in train_t.items()}
+                if config.height_aug > 0:
+                    ga = torch.Generator().manual_seed(stream_seed(seed, _AUG, s))
+                    dz = (torch.rand(len(idx), 1, generator=ga) * 2.0 - 1.0) * config.height_aug
+                    human = b["human"].clone()
+                    human[..., 2] += dz
+                    b["human"] = human
+                with torch.random.fork_rng(devices=[]):
+                    torch.manual_seed(stream_seed(seed, _TORCH, s))
+                    losses = model.loss(b, generator=torch.Generator().manual_seed(stream_seed(seed, _MODEL, s)))
+                    optimizer.zero_grad(set_to_none=True)
+                    losses["total"].backward()
+                    if config.grad_clip > 0:
+                        torch.nn.utils.clip_grad_norm_(params, config.grad_clip)
+                    optimizer.step()
+                ema.update(model, s)
+                step = s
+                values = {k: float(losses[k].detach()) for k in LOSS_KEYS}
+                for k in LOSS_KEYS:
+                    pending["sums"][k] += values[k]
+                pending["count"] += 1
+                if step % config.log_every == 0 or step == config.steps:
+                    history.train.append({"step": step, **{k: pending["sums"][k] / pending["count"]
+                                                           for k in LOSS_KEYS}})
+                    pending = {"sums": dict.fromkeys(LOSS_KEYS, 0.0), "count": 0}
+                if val_t is not None and (step % config.eval_every == 0 or step == config.steps):
+                    history.val.append({"step": step, **evaluate(ema.model, val_t, stream_seed(seed, _VAL),
+                                                                 max(config.batch_size, 256))})
+                    bar.set_postfix(loss=f"{values['total']:.3f}", val=f"{history.val[-1]['total']:.3f}")
+                else:
+                    bar.set_postfix(loss=f"{values['total']:.3f}")
+                bar.update(1)
+                if step % config.checkpoint_every == 0 or step == config.steps or flag["stop"]:
+                    save(step)
+                if on_step is not None:
+                    on_step(step, values)
+            if flag["stop"]:
+                if saved["step"] != step or not (run_dir / STATE_JSON).exists():
+                    save(step)
+                print(f"autoop: interrupted at step {step}; state saved in {run_dir}, rerun the same command "
+                      "to resume", file=sys.stderr)
+                raise KeyboardInterrupt
+    finally:
+        bar.close()
+    return TrainResult(step=step, last_train=history.train[-1] if history.train else None,
+                       last_val=history.val[-1] if history.val else None, seconds=time.perf_counter() - t0,
+                       **result_args)

@@ -114,3 +114,40 @@ def test_preview_reference_matches_what_happens():
         gp.update()
         actual.append(gp.zmp_preview()[0].copy())
     np.testing.assert_allclose(np.array(actual), predicted, atol=1e-9)
+
+
+def _stand_with_squats(config) -> tuple[bool, float]:
+    """Stand 25 s while head.height squats the pelvis up and down (0.2 Hz) with the torso leaning; return
+    (fell, ground-plane distance of the CoM from the feet's midpoint at the end, m)."""
+    from embodiments.bdx.adapter import Bdx
+    from interface import NEUTRAL, CommandFrame, channel_index
+
+    robot = Bdx(controller=config)
+    robot.reset(0)
+    c = robot.controller
+    obs = None
+    for k in range(25 * 50):
+        axes = NEUTRAL.copy()
+        axes[channel_index("head.height")] = 0.5 * np.sin(2 * np.pi * 0.2 * k * 0.02)
+        axes[channel_index("torso.pitch")] = 0.25
+        robot.apply(CommandFrame(k * 0.02, axes, "stand"))
+        obs = robot.step()
+        if obs.fallen:
+            break
+    d = robot.data
+    mid = 0.5 * (d.xpos[c._foot_bodies["left"]] + d.xpos[c._foot_bodies["right"]])
+    off = float(np.hypot(*(d.subtree_com[c._torso][:2] - mid[:2])))
+    robot.close()
+    return bool(obs.fallen), off
+
+
+def test_long_stand_keeps_the_com_over_the_feet_while_the_soles_creep():
+    """Posture changes in stand make the soles creep (a few mm/s); re-anchoring the stand plan on the
+    measured feet keeps the CoM over them. Without it the CoM ends centimetres off (the collection's
+    stand-mode falls after ~40 s of standing)."""
+    from embodiments.bdx.controller import ControllerConfig
+
+    fell, off = _stand_with_squats(ControllerConfig())
+    assert not fell and off < 0.03, off
+    fell_off, off_off = _stand_with_squats(ControllerConfig(stand_reanchor_period=float("inf")))
+    assert fell_off or off_off > 2 * off, (off, off_off)

@@ -58,6 +58,10 @@ class ControllerConfig:
             gains 0.3-1.0 added falls on the random sequences).
         rigid_reanchor, reanchor_max: move the plan rigidly onto the measured stance foot at each landing,
             by at most ``reanchor_max`` metres.
+        stand_reanchor_period: while standing with both feet planted, move the plan onto the measured feet
+            (their midpoint and mean yaw) every this many seconds. Posture changes in stand (squatting for
+            head height, leaning, clips) make the soles creep a few mm/s; without this the CoM target stays
+            where the feet were and, after half a minute of standing, sits at the edge of the support.
         walking_clip_body: share of a clip's torso motion kept while walking.
         walk_neck_lower: extra neck lean (rad) head.height may ask for while walking.
         gait: footstep and timing settings.
@@ -77,6 +81,7 @@ class ControllerConfig:
     step_adjust_max: float = 0.06
     rigid_reanchor: bool = True
     reanchor_max: float = 0.05
+    stand_reanchor_period: float = 0.5
     walking_clip_body: float = 0.33
     walk_neck_lower: float = 0.35
     gait: GaitConfig = field(default_factory=GaitConfig)
@@ -124,6 +129,7 @@ class BipedController:
         self._com_offset = np.zeros(2)
         self._com_m_prev: np.ndarray | None = None
         self._com_v = np.zeros(2)
+        self._stand_ticks = 0
         self.preview = PreviewController(self.gains, np.zeros(2))
         self.q_target = np.zeros(len(names))
 
@@ -171,6 +177,7 @@ class BipedController:
         self._q_prev = self.q_target.copy()
         self._com_m_prev = None
         self._com_v = np.zeros(2)
+        self._stand_ticks = 0
         data.ctrl[self._act] = self.q_target
 
     def _com_of(self, qpos: np.ndarray) -> np.ndarray:
@@ -226,6 +233,14 @@ class BipedController:
         if cfg.rigid_reanchor and self.gait.steps_taken != steps_before:
             self._reanchor_rigid(data)
             feet = self.gait.targets()
+        elif cfg.rigid_reanchor and self.gait.step is None and not self.gait.walking:
+            self._stand_ticks += 1
+            if self._stand_ticks * cfg.dt >= cfg.stand_reanchor_period:
+                self._stand_ticks = 0
+                self._reanchor_stand(data)
+                feet = self.gait.targets()
+        if self.gait.step is not None:
+            self._stand_ticks = 0
         self._adjust_landing(data, feet)
         com_xy = self.preview.step(self.gait.zmp_preview())
 
@@ -327,6 +342,22 @@ class BipedController:
         g.transform(T)
         self.preview.transform(T)
 
+    def _reanchor_stand(self, data: mujoco.MjData) -> None:
+        """While standing, move the plan rigidly so the planned feet's midpoint and mean yaw sit on the
+        measured ones (both feet carry the robot: neither is the better anchor)."""
+        g = self.gait
+        measured = self._measured_feet(data)
+        planned_mid = _se2_mid(g.feet["left"], g.feet["right"])
+        measured_mid = _se2_mid(measured["left"], measured["right"])
+        dyaw = wrap(measured_mid[2] - planned_mid[2])
+        c, s = np.cos(dyaw), np.sin(dyaw)
+        rotated = np.array([c * planned_mid[0] - s * planned_mid[1], s * planned_mid[0] + c * planned_mid[1]])
+        T = np.array([measured_mid[0] - rotated[0], measured_mid[1] - rotated[1], dyaw])
+        if np.hypot(T[0], T[1]) > self.cfg.reanchor_max or abs(dyaw) > 0.3:
+            return
+        g.transform(T)
+        self.preview.transform(T)
+
     def _measured_feet(self, data: mujoco.MjData) -> dict[str, np.ndarray]:
         out = {}
         for side, body in self._foot_bodies.items():
@@ -386,6 +417,12 @@ class BipedController:
         z = data.qpos[self._root_q + 2]
         up = data.xmat[self._torso].reshape(3, 3)[2, 2]
         return bool(z < 0.22 or up < np.cos(0.8))
+
+
+def _se2_mid(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Midpoint of two ground-plane poses (x, y, yaw): mean position, circular mean yaw."""
+    yaw = np.arctan2(np.sin(a[2]) + np.sin(b[2]), np.cos(a[2]) + np.cos(b[2]))
+    return np.array([0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), yaw])
 
 
 def _quat_of(R: np.ndarray) -> np.ndarray:

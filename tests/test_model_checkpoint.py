@@ -1,0 +1,165 @@
+"""Checkpoints: exact round trip, and clear refusals of anything wrong."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import torch
+from model_factories import make_batch, make_model, one_thread  # noqa: F401
+
+from autoop.errors import AutoOpError, CheckpointError
+from autoop.model import load_checkpoint, save_checkpoint
+from interface.version import SCHEMA_VERSION
+
+EXTRA = {"data_fingerprint": "sha256:abc", "seed": 3, "steps": 1200}
+
+
+def _trained(variant="ours"):
+    model = make_model(variant, seed=2)
+    opt = torch.optim.Adam(model.parameters(), lr=1e-2)
+    batch = make_batch(0, 8)
+    for _ in range(3):  # weights away from their initialization
+        opt.zero_grad()
+        model.loss(batch, torch.Generator().manual_seed(0))["total"].backward()
+        opt.step()
+    return model.eval()
+
+
+@pytest.fixture
+def saved(tmp_path):
+    model = _trained()
+    save_checkpoint(tmp_path / "run", model, extra=EXTRA)
+    return model, tmp_path / "run"
+
+
+@pytest.mark.parametrize("variant", ["ours", "transformer", "wo_human"])
+def test_round_trip_is_exact(tmp_path, variant):
+    model = _trained(variant)
+    save_checkpoint(tmp_path, model, extra=dict(EXTRA, note="hello"))
+    loaded, info = load_checkpoint(tmp_path)
+    assert not loaded.training and loaded.config == model.config and loaded.normalizer == model.normalizer
+    for (ka, a), (kb, b) in zip(model.state_dict().items(), loaded.state_dict().items(), strict=True):
+        assert ka == kb and torch.equal(a, b)
+    assert torch.equal(loaded.behavior_weights, model.behavior_weights)
+    assert torch.equal(loaded.mode_weights, model.mode_weights)
+    batch = make_batch(5, 3)
+    args = (batch["human"], batch["past"], batch["mood"])
+    a = model.predict(*args, generator=torch.Generator().manual_seed(9))
+    b = loaded.predict(*args, generator=torch.Generator().manual_seed(9))
+    assert torch.equal(a.commands, b.commands) and torch.equal(a.mode_logits, b.mode_logits)
+    assert info["schema_version"] == SCHEMA_VERSION and info["variant"] == variant
+    assert info["windows"] == {"past": 15, "future": 25}
+    assert (info["data_fingerprint"], info["seed"], info["steps"]) == ("sha256:abc", 3, 1200)
+    assert info["extra"] == {"note": "hello"}
+    # a file inside the run directory works as well
+    load_checkpoint(tmp_path / "model.safetensors")
+
+
+def test_weights_file_holds_no_pickle(saved):
+    _, run = saved
+    head = (run / "model.safetensors").read_bytes()[:8]
+    header_len = int.from_bytes(head, "little")
+    header = json.loads((run / "model.safetensors").read_bytes()[8:8 + header_len])
+    assert all(v["dtype"] == "F32" for k, v in header.items() if k != "__metadata__")
+
+
+def _edit_config(run, change):
+    doc = json.loads((run / "config.json").read_text())
+    change(doc)
+    (run / "config.json").write_text(json.dumps(doc))
+
+
+def test_truncated_weights(saved):
+    _, run = saved
+    data = (run / "model.safetensors").read_bytes()
+    (run / "model.safetensors").write_bytes(data[: len(data) // 2])
+    with pytest.raises(CheckpointError, match=r"model\.safetensors: corrupt or truncated"):
+        load_checkpoint(run)
+
+
+def test_corrupt_header(saved):
+    _, run = saved
+    data = bytearray((run / "model.safetensors").read_bytes())
+    data[8:20] = b"\x00garbage!!!\x00"
+    (run / "model.safetensors").write_bytes(bytes(data))
+    with pytest.raises(CheckpointError, match="corrupt or truncated"):
+        load_checkpoint(run)
+
+
+def test_flipped_weight_bytes(saved):
+    _, run = saved
+    data = bytearray((run / "model.safetensors").read_bytes())
+    data[-10] ^= 0xFF
+    (run / "model.safetensors").write_bytes(bytes(data))
+    with pytest.raises(CheckpointError, match="SHA-256 differs"):
+        load_checkpoint(run)
+
+
+def test_other_schema_version(saved):
+    _, run = saved
+    _edit_config(run, lambda d: d.update(schema_version=SCHEMA_VERSION + 1))
+    with pytest.raises(CheckpointError, match=r"config\.json: schema version 2, but this code uses .* version 1"):
+        load_checkpoint(run)
+
+
+@pytest.mark.parametrize("key", ["normalization", "class_weights", "model", "weights_sha256"])
+def test_missing_key(saved, key):
+    _, run = saved
+    _edit_config(run, lambda d: d.pop(key))
+    with pytest.raises(CheckpointError, match=f"config.json: missing key.*{key}"):
+        load_checkpoint(run)
+
+
+def test_missing_nested_key(saved):
+    _, run = saved
+    _edit_config(run, lambda d: d["normalization"].pop("past_std"))
+    with pytest.raises(CheckpointError, match="normalization: .*past_std"):
+        load_checkpoint(run)
+
+
+def test_unknown_variant(saved):
+    _, run = saved
+    _edit_config(run, lambda d: d.update(variant="ours99"))
+    with pytest.raises(CheckpointError, match="unknown variant 'ours99'; known variants: ours, transformer"):
+        load_checkpoint(run)
+
+
+def test_shape_mismatch(saved):
+    _, run = saved
+    _edit_config(run, lambda d: d["model"].update(ff_dim=48))
+    with pytest.raises(CheckpointError, match=r"model\.safetensors: tensor .*linear1\.weight.*\(64, 32\).*\(48, 32\)"):
+        load_checkpoint(run)
+
+
+def test_weights_of_another_variant(tmp_path):
+    save_checkpoint(tmp_path / "a", _trained("transformer"), extra=EXTRA)
+    save_checkpoint(tmp_path / "b", _trained("ours"), extra=EXTRA)
+    (tmp_path / "b" / "model.safetensors").write_bytes((tmp_path / "a" / "model.safetensors").read_bytes())
+    _edit_config(tmp_path / "b", lambda d: d.update(
+        weights_sha256=json.loads((tmp_path / "a" / "config.json").read_text())["weights_sha256"]))
+    with pytest.raises(CheckpointError, match="missing tensor.*step_mlp.*unexpected tensor.*output_queries"):
+        load_checkpoint(tmp_path / "b")
+
+
+def test_missing_files(tmp_path, saved):
+    with pytest.raises(CheckpointError, match="config.json: missing file"):
+        load_checkpoint(tmp_path / "nowhere")
+    _, run = saved
+    (run / "model.safetensors").unlink()
+    with pytest.raises(CheckpointError, match="model.safetensors: missing file") as e:
+        load_checkpoint(run)
+    assert isinstance(e.value, AutoOpError)
+
+
+def test_not_json(saved):
+    _, run = saved
+    (run / "config.json").write_text("{not json")
+    with pytest.raises(CheckpointError, match="not readable as JSON"):
+        load_checkpoint(run)
+
+
+def test_save_requires_the_run_facts(tmp_path):
+    with pytest.raises(ValueError, match="extra is missing seed, steps"):
+        save_checkpoint(tmp_path, make_model(), extra={"data_fingerprint": "x"})
+    assert not (tmp_path / "model.safetensors").exists()

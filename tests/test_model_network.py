@@ -1,0 +1,183 @@
+"""Network and sampler behavior: masking after encoding, mood masks, shapes, determinism, guidance."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from model_factories import M, N, make_batch, make_model, one_thread  # noqa: F401
+
+from autoop.model.diffusion import Diffusion, cosine_betas
+from interface.behaviors import NUM_BEHAVIOR_CLASSES, mood_behavior_mask
+from interface.moods import MOODS
+
+
+def _inputs(model, b=3, seed=0):
+    batch = make_batch(seed, b)
+    nz = model.normalizer
+    return nz.normalize_human(batch["human"]), nz.normalize_past(batch["past"]), batch["mood"], batch
+
+
+def test_masking_after_encoding_is_not_zeroing_the_raw_input():
+    model = make_model("ours").eval()
+    net = model.network
+    h, p, mood, _ = _inputs(model)
+    x_t = torch.randn(3, N, 10, generator=torch.Generator().manual_seed(0))
+    t = torch.full((3,), 4)
+    drop = torch.ones(3, dtype=torch.bool)
+    with torch.no_grad():
+        masked = net(x_t, t, h, p, mood, drop).x0
+        masked_other_past = net(x_t, t, h, torch.randn_like(p), mood, drop).x0
+        zero_raw = net(x_t, t, h, torch.zeros_like(p), mood).x0
+        zero_norm = net(x_t, t, h, model.normalizer.normalize_past(torch.zeros_like(p)), mood).x0
+    # the masked condition does not depend on the past commands at all...
+    assert torch.equal(masked, masked_other_past)
+    # ...and it is not the same thing as neutral (zero) commands, in raw or normalized units
+    assert (masked - zero_raw).abs().max() > 1e-3
+    assert (masked - zero_norm).abs().max() > 1e-3
+
+
+def test_mask_is_per_sample_and_the_null_token_learns():
+    model = make_model("ours")
+    net = model.network
+    h, p, mood, _ = _inputs(model)
+    x_t, t = torch.randn(3, N, 10), torch.full((3,), 2)
+    drop = torch.tensor([True, False, False])
+    with torch.no_grad():
+        mixed = net(x_t, t, h, p, mood, drop).x0
+        none = net(x_t, t, h, p, mood).x0
+        alle = net(x_t, t, h, p, mood, torch.ones(3, dtype=torch.bool)).x0
+    assert torch.allclose(mixed[1:], none[1:], atol=1e-6) and torch.allclose(mixed[:1], alle[:1], atol=1e-6)
+    net(x_t, t, h, p, mood, drop).x0.sum().backward()
+    assert net.null_commands.grad is not None and net.null_commands.grad.abs().sum() > 0
+
+
+@pytest.mark.parametrize("variant,name", [("wo_human", "human"), ("wo_commands", "past")])
+def test_ablations_ignore_their_condition(variant, name):
+    model = make_model(variant).eval()
+    _, _, _, batch = _inputs(model)
+    other = dict(batch)
+    other[name] = torch.randn_like(batch[name])
+    a = model.predict(batch["human"], batch["past"], batch["mood"], torch.Generator().manual_seed(1))
+    b = model.predict(other["human"], other["past"], other["mood"], torch.Generator().manual_seed(1))
+    assert torch.equal(a.commands, b.commands)
+
+
+@pytest.mark.parametrize("variant", ["ours", "transformer"])
+def test_mood_mask_gives_zero_probability_outside_the_mood(variant):
+    model = make_model(variant).eval()
+    b = len(MOODS)
+    batch = make_batch(0, b)
+    mood = torch.arange(b)
+    pred = model.predict(batch["human"], batch["past"], mood, torch.Generator().manual_seed(0))
+    probs = pred.behavior_logits.softmax(-1)
+    for i, name in enumerate(MOODS):
+        allowed = torch.tensor(mood_behavior_mask(name))
+        assert torch.isneginf(pred.behavior_logits[i, ~allowed]).all()
+        assert torch.isfinite(pred.behavior_logits[i, allowed]).all()
+        assert (probs[i, ~allowed] == 0).all() and torch.isclose(probs[i].sum(), torch.tensor(1.0))
+
+
+def test_loss_refuses_a_behavior_the_mood_does_not_use():
+    model = make_model("ours")
+    batch = make_batch(0, 4, mood=0)  # default mood: no dance (id 1)
+    batch["behavior"][2] = 1
+    with pytest.raises(ValueError, match="sample 2.*not used by mood 'default'"):
+        model.loss(batch)
+
+
+@pytest.mark.parametrize("variant,n", [("ours", 25), ("transformer", 25), ("ours50", 50), ("wo_commands", 25)])
+def test_predict_shapes_and_dtypes(variant, n):
+    model = make_model(variant).eval()
+    batch = make_batch(0, 2)
+    pred = model.predict(batch["human"], batch["past"], batch["mood"], torch.Generator().manual_seed(0))
+    assert pred.commands.shape == (2, n, 10) and pred.commands.dtype == torch.float32
+    assert pred.behavior_logits.shape == (2, NUM_BEHAVIOR_CLASSES) and pred.mode_logits.shape == (2, 2)
+    assert not pred.commands.requires_grad
+
+
+def test_predict_refuses_bad_shapes():
+    model = make_model("ours").eval()
+    batch = make_batch(0, 2)
+    with pytest.raises(ValueError, match=r"human: expected shape \(B, 15, 8\)"):
+        model.predict(batch["human"][:, :10], batch["past"], batch["mood"])
+    with pytest.raises(ValueError, match="mood: indices"):
+        model.predict(batch["human"], batch["past"], torch.tensor([0, 9]))
+
+
+def test_predict_is_deterministic_given_a_seeded_generator():
+    model = make_model("ours").eval()
+    batch = make_batch(0, 2)
+    args = (batch["human"], batch["past"], batch["mood"])
+    a = model.predict(*args, generator=torch.Generator().manual_seed(7))
+    b = model.predict(*args, generator=torch.Generator().manual_seed(7))
+    c = model.predict(*args, generator=torch.Generator().manual_seed(8))
+    assert torch.equal(a.commands, b.commands) and torch.equal(a.behavior_logits, b.behavior_logits)
+    assert not torch.equal(a.commands, c.commands)
+
+
+def _reference_sample(model, batch, seed, w):
+    """The sampler written out with the training forward pass: separate cond/uncond passes per step."""
+    net, diff = model.network, model.diffusion
+    nz = model.normalizer
+    h, p, mood = nz.normalize_human(batch["human"]), nz.normalize_past(batch["past"]), batch["mood"]
+    b = h.shape[0]
+    g = torch.Generator().manual_seed(seed)
+    x = torch.randn((b, N, 10), generator=g)
+    with torch.no_grad():
+        for t in range(diff.steps - 1, -1, -1):
+            tt = torch.full((b,), t)
+            cond = net(x, tt, h, p, mood)
+            x0 = cond.x0
+            if w != 1.0:
+                unc = net(x, tt, h, p, mood, torch.ones(b, dtype=torch.bool)).x0
+                x0 = unc + w * (cond.x0 - unc)
+            x = diff.posterior_step(x0, x, t, g)
+    return nz.denormalize_future(x), cond.behavior_logits
+
+
+@pytest.mark.parametrize("w", [1.0, 2.5])
+def test_guided_sampler_matches_the_written_out_reference(w):
+    model = make_model("ours").eval()
+    batch = make_batch(3, 2)
+    pred = model.predict(batch["human"], batch["past"], batch["mood"], torch.Generator().manual_seed(5), guidance=w)
+    ref, logits = _reference_sample(model, batch, 5, w)
+    assert torch.allclose(pred.commands, ref, atol=1e-4)
+    assert torch.allclose(pred.behavior_logits, logits, atol=1e-5, equal_nan=True)
+
+
+def test_guidance_one_is_a_single_pass_and_other_weights_differ():
+    model = make_model("ours").eval()
+    batch = make_batch(0, 2)
+    args = (batch["human"], batch["past"], batch["mood"])
+    calls = []
+    hook = model.network.encoder.register_forward_hook(lambda mod, inp, out: calls.append(inp[0].shape[0]))
+    one = model.predict(*args, generator=torch.Generator().manual_seed(0), guidance=1.0)
+    assert calls == [2] * 8  # 8 steps, batch B (not 2B)
+    calls.clear()
+    two = model.predict(*args, generator=torch.Generator().manual_seed(0), guidance=2.0)
+    assert calls == [4] * 8
+    hook.remove()
+    assert not torch.allclose(one.commands, two.commands)
+
+
+@pytest.mark.parametrize("variant", ["transformer", "wo_commands"])
+def test_variants_without_command_condition_ignore_guidance(variant):
+    model = make_model(variant).eval()
+    batch = make_batch(0, 2)
+    args = (batch["human"], batch["past"], batch["mood"])
+    a = model.predict(*args, generator=torch.Generator().manual_seed(0), guidance=1.0)
+    b = model.predict(*args, generator=torch.Generator().manual_seed(0), guidance=3.0)
+    assert torch.equal(a.commands, b.commands)
+
+
+def test_cosine_schedule_and_last_step():
+    betas = cosine_betas(8)
+    assert betas.shape == (8,) and (betas > 0).all() and (betas <= 0.999).all()
+    assert (betas[1:] >= betas[:-1]).all()
+    diff = Diffusion(8)
+    assert diff.alphas_cumprod[-1] < 0.01 and diff.alphas_cumprod[0] > 0.9
+    x0, xt = torch.randn(2, 3), torch.randn(2, 3)
+    # at t = 0 the posterior mean is the x0 prediction itself
+    assert torch.allclose(diff.posterior_step(x0, xt, 0, None), x0, atol=1e-6)
+    noisy = diff.q_sample(x0, torch.tensor([0, 7]), xt)
+    assert torch.allclose(noisy[0], diff.sqrt_abar[0] * x0[0] + diff.sqrt_one_minus_abar[0] * xt[0])

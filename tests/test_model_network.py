@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import pytest
 import torch
 from model_factories import M, N, make_batch, make_model, one_thread  # noqa: F401
@@ -145,19 +147,43 @@ def test_guided_sampler_matches_the_written_out_reference(w):
     assert torch.allclose(pred.behavior_logits, logits, atol=1e-5, equal_nan=True)
 
 
-def test_guidance_one_is_a_single_pass_and_other_weights_differ():
+@pytest.mark.parametrize("fused", [True, False])
+def test_guidance_one_is_a_single_pass_and_other_weights_differ(fused):
     model = make_model("ours").eval()
+    model.fused_inference = fused
     batch = make_batch(0, 2)
     args = (batch["human"], batch["past"], batch["mood"])
-    calls = []
-    hook = model.network.encoder.register_forward_hook(lambda mod, inp, out: calls.append(inp[0].shape[0]))
+    rows = []
+    hook = model.network.output_encoder.register_forward_hook(lambda mod, inp, out: rows.append(inp[0].shape[0]))
     one = model.predict(*args, generator=torch.Generator().manual_seed(0), guidance=1.0)
-    assert calls == [2] * 8  # 8 steps, batch B (not 2B)
-    calls.clear()
+    calls_one = list(rows)
+    rows.clear()
     two = model.predict(*args, generator=torch.Generator().manual_seed(0), guidance=2.0)
-    assert calls == [4] * 8
     hook.remove()
+    assert calls_one == [2] * 8  # 8 steps of batch B
+    assert rows == ([2] if fused else [4]) * 8  # the fused path encodes x_t once for both halves
     assert not torch.allclose(one.commands, two.commands)
+    # guidance 1 is the plain conditional sampler (no unconditional pass anywhere)
+    ref, _ = _reference_sample(model, batch, 0, 1.0)
+    assert torch.allclose(one.commands, ref, atol=1e-4)
+
+
+@pytest.mark.parametrize("variant", ["ours", "ours50", "wo_human"])
+@pytest.mark.parametrize("layers", [1, 3])
+def test_fused_path_matches_the_plain_encoder(variant, layers):
+    base = make_model(variant)
+    model = type(base)(replace(base.config, num_layers=layers), base.normalizer, base.behavior_weights,
+                       base.mode_weights).eval()
+    batch = make_batch(1, 3)
+    args = (batch["human"], batch["past"], batch["mood"])
+    results = []
+    for fused in (True, False):
+        model.fused_inference = fused
+        results.append(model.predict(*args, generator=torch.Generator().manual_seed(4), guidance=1.7))
+    a, b = results
+    assert torch.allclose(a.commands, b.commands, atol=1e-4)
+    assert torch.allclose(a.behavior_logits, b.behavior_logits, atol=1e-4)
+    assert torch.allclose(a.mode_logits, b.mode_logits, atol=1e-4)
 
 
 @pytest.mark.parametrize("variant", ["transformer", "wo_commands"])

@@ -15,6 +15,7 @@ from torch import Tensor, nn
 
 from autoop.model.config import ModelConfig
 from autoop.model.diffusion import Diffusion, _randn
+from autoop.model.fused import FusedDenoiser
 from autoop.model.network import HUMAN_FEATURES, NUM_MODES, PAST_FEATURES, CommandNetwork
 from autoop.model.normalization import Normalizer
 from interface.behaviors import NUM_BEHAVIOR_CLASSES
@@ -74,6 +75,8 @@ class CommandModel(nn.Module):
                                                           "behavior_weights"), persistent=False)
         self.register_buffer("mode_weights", _weights(mode_weights, NUM_MODES, "mode_weights"),
                              persistent=False)
+        #: Use :mod:`autoop.model.fused` in eval-mode sampling (False: the plain encoder; same results).
+        self.fused_inference = True
 
     # ------------------------------------------------------------------------------------------ checks
 
@@ -180,12 +183,18 @@ class CommandModel(nn.Module):
             else:
                 cond = net.condition_tokens(h, p, mood)
             rows, d = cond.shape[0], cfg.latent_dim
-            steps = net.step_tokens()
             last: dict[str, Tensor] = {}
+            if self.training or not self.fused_inference:  # the fused path assumes eval mode (no dropout)
+                steps = net.step_tokens()
+
+                def run(x_t: Tensor, t: int) -> tuple[Tensor, Tensor]:
+                    x_in = torch.cat([x_t, x_t]) if guided else x_t
+                    return net.run(cond, net.output_tokens(x_in, rows), steps[t].expand(rows, 1, d))
+            else:
+                run = FusedDenoiser(net, cond, guided)
 
             def denoise(x_t: Tensor, t: int) -> Tensor:
-                x_in = torch.cat([x_t, x_t]) if guided else x_t
-                out, queries = net.run(cond, net.output_tokens(x_in, rows), steps[t].expand(rows, 1, d))
+                out, queries = run(x_t, t)
                 if t == 0:
                     last["queries"] = queries[:b]
                 return torch.lerp(out[b:], out[:b], w) if guided else out

@@ -1,0 +1,99 @@
+"""Latency of one full prediction of the command model on one CPU thread.
+
+One prediction = normalization, the 8 denoising steps (with guidance: conditional and unconditional
+passes in one batch of 2), the classifier heads and denormalization: what the runtime calls per window.
+Measures p50/p99 over ``--calls`` calls at batch 1 after a warm-up, for the default-size ``ours``
+(fused inference path and, interleaved call by call so that load from other processes hits both alike,
+the plain ``nn.TransformerEncoder`` path), ``ours`` without guidance, and the ``transformer`` baseline;
+then throughput at batch 64. Untrained weights: latency does not depend on the weight values.
+
+    python benchmarks/model_latency.py [--calls 300] [--threads 1]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import numpy as np
+import torch
+
+from autoop.model import CommandModel, Normalizer, model_config
+
+
+def _model(variant: str, seed: int = 0) -> CommandModel:
+    rng = np.random.default_rng(seed)
+    cfg = model_config("default", variant)
+    m, n = cfg.past_frames, cfg.future_frames
+    norm = Normalizer.fit(rng.normal(size=(64, m, 8)), rng.normal(size=(64, m, 11)), rng.normal(size=(64, n, 10)))
+    with torch.random.fork_rng():
+        torch.manual_seed(seed)
+        return CommandModel(cfg, norm, torch.ones(16), torch.ones(2)).eval()
+
+
+def _inputs(model: CommandModel, batch: int, seed: int = 0) -> tuple[torch.Tensor, ...]:
+    g = torch.Generator().manual_seed(seed)
+    m = model.config.past_frames
+    return (torch.randn(batch, m, 8, generator=g), torch.randn(batch, m, 11, generator=g),
+            torch.randint(0, 5, (batch,), generator=g))
+
+
+def _time_calls(cases: dict[str, tuple], calls: int, warmup: int) -> dict[str, np.ndarray]:
+    """Per-call seconds of each ``name -> (model, fused, guidance, inputs)``, interleaved call by call."""
+    g = torch.Generator().manual_seed(0)
+    out: dict[str, list[float]] = {k: [] for k in cases}
+    for i in range(warmup + calls):
+        for name, (model, fused, guidance, inputs) in cases.items():
+            model.fused_inference = fused
+            t0 = time.perf_counter()
+            model.predict(*inputs, generator=g, guidance=guidance)
+            dt = time.perf_counter() - t0
+            if i >= warmup:
+                out[name].append(dt)
+    return {k: np.asarray(v) for k, v in out.items()}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--calls", type=int, default=300)
+    ap.add_argument("--warmup", type=int, default=30)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--throughput-batch", type=int, default=64)
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+
+    ours, base = _model("ours"), _model("transformer")
+    w = ours.config.guidance
+    x1, xb1 = _inputs(ours, 1), _inputs(base, 1)
+    cases = {
+        f"ours, guidance {w:g} (fused)": (ours, True, None, x1),
+        f"ours, guidance {w:g} (plain encoder)": (ours, False, None, x1),
+        "ours, guidance 1 (fused)": (ours, True, 1.0, x1),
+        "transformer baseline": (base, True, None, xb1),
+    }
+    times = _time_calls(cases, args.calls, args.warmup)
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} thread(s), {os.cpu_count()} CPUs, "
+          f"load average {os.getloadavg()[0]:.2f}; batch 1, {args.calls} calls after {args.warmup} warm-up")
+    print(f"{'case':42s} {'p50 ms':>8s} {'p99 ms':>8s} {'mean ms':>8s}")
+    for name, t in times.items():
+        print(f"{name:42s} {np.percentile(t, 50) * 1e3:8.2f} {np.percentile(t, 99) * 1e3:8.2f} "
+              f"{t.mean() * 1e3:8.2f}")
+
+    b = args.throughput_batch
+    print(f"\nthroughput at batch {b}")
+    for name, model in (("ours (guided, fused)", ours), ("transformer baseline", base)):
+        model.fused_inference = True
+        inputs = _inputs(model, b)
+        g = torch.Generator().manual_seed(0)
+        model.predict(*inputs, generator=g)
+        reps = 10
+        t0 = time.perf_counter()
+        for _ in range(reps):
+            model.predict(*inputs, generator=g)
+        dt = (time.perf_counter() - t0) / reps
+        print(f"{name:42s} {dt * 1e3:8.2f} ms/batch {b / dt:10.0f} windows/s")
+
+
+if __name__ == "__main__":
+    main()

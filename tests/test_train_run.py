@@ -160,9 +160,12 @@ def test_clear_errors_and_nothing_written(data, config_file, tmp_path, capsys):
     assert "unknown key(s) learning_rate" in capsys.readouterr().err
     assert _cli(data, run, tmp_path / "missing.json") == 2
     assert "neither a training preset" in capsys.readouterr().err
-    with pytest.raises(SystemExit) as e:
-        _cli(data, run, config_file, "--variant", "nonsense")
-    assert e.value.code == 2 and "invalid choice" in capsys.readouterr().err
+    assert _cli(data, run, config_file, "--variant", "nonsense") == 2
+    assert "unknown variant 'nonsense'; known variants: ours, transformer" in capsys.readouterr().err
+    with DatasetWriter(tmp_path / "sad") as writer:  # a nod: not a behavior the sad operator uses
+        writer.add(make_episode(1, n=70, mood="sad"))
+    assert _cli(tmp_path / "sad", run, config_file) == 2
+    assert "behavior 'nod' near frame" in capsys.readouterr().err
     (tmp_path / "full").mkdir()
     (tmp_path / "full" / "notes.txt").write_text("mine")
     assert _cli(data, tmp_path / "full", config_file) == 2

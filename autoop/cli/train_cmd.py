@@ -11,8 +11,6 @@ from autoop.train.config import ConfigError, load_train_config
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    from autoop.model.config import VARIANTS
-
     p = sub.add_parser(
         "train", help="train the command model on a dataset",
         description="Train the diffusion command model (docs/model.md) on the train split of a dataset, with a "
@@ -25,9 +23,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--config", default="default",
                    help="training preset (default, tiny) or a JSON file of TrainConfig fields (key 'preset' "
                         "picks the base preset)")
-    p.add_argument("--variant", default="ours", choices=VARIANTS, help="model variant (docs/model.md)")
+    p.add_argument("--variant", default="ours",
+                   help="model variant: ours, transformer, w_dropout, wo_human, wo_commands, ours50, ours75 "
+                        "(docs/model.md, 'Variants'; default ours)")
     p.add_argument("--seed", type=int, default=0, help="seeds the split, the initialization and every draw")
     p.add_argument("--steps", type=int, default=None, help="total optimizer steps (overrides the config)")
+    p.add_argument("--threads", type=int, default=None,
+                   help="CPU threads for torch (default: torch's choice; 1 is faster on a busy machine)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(func=run_train)
@@ -41,6 +43,12 @@ def run_train(args: argparse.Namespace) -> int:
         if args.steps < 1:
             raise ConfigError(f"--steps: expected a positive integer, got {args.steps}")
         config = dataclasses.replace(config, steps=args.steps)
+    if args.threads is not None:
+        if args.threads < 1:
+            raise ConfigError(f"--threads: expected a positive integer, got {args.threads}")
+        import torch
+
+        torch.set_num_threads(args.threads)
     result = train(args.data, args.out, config, variant=args.variant, seed=args.seed,
                    progress=not (args.quiet or args.json))
     if args.json:

@@ -12,10 +12,12 @@ import json
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from autoop.errors import AutoOpError
-from autoop.model.config import ModelConfig
+
+if TYPE_CHECKING:
+    from autoop.model.config import ModelConfig
 
 #: Names of the built-in presets.
 TRAIN_PRESETS: tuple[str, ...] = ("default", "tiny")
@@ -84,6 +86,8 @@ class TrainConfig:
             raise ConfigError(f"train config model_preset: expected a name, got {self.model_preset!r}")
         if not isinstance(self.model_overrides, Mapping):
             raise ConfigError("train config model_overrides: expected a JSON object of model config fields")
+        from autoop.model.config import ModelConfig  # imports torch (autoop.model): only when needed
+
         allowed = {f.name for f in fields(ModelConfig)} - {"variant"}
         unknown = sorted(str(k) for k in self.model_overrides if k not in allowed)
         if unknown:

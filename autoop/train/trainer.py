@@ -49,6 +49,7 @@ from autoop.train.windows import (
     mode_weights,
     split_episodes,
 )
+from interface import BEHAVIOR_NAMES, MOODS, mood_behavior_mask
 
 #: Stream tags mixed into the per-step seeds, one per use.
 _BATCH, _AUG, _MODEL, _TORCH, _VAL = 1, 2, 3, 4, 5
@@ -107,7 +108,20 @@ def prepare_data(data: str | Path, config: TrainConfig, model_cfg: ModelConfig, 
         raise DatasetError(ds.root, f"no training window: every training episode is shorter than "
                                     f"{m + n} frames (M + N)")
     val = dataset_windows(ds, split.val, m, n, stride=config.stride)
+    for w in (train, val):
+        _check_behaviors(ds, w)
     return TrainData(str(ds.root), data_fingerprint(ds), split, train, val)
+
+
+def _check_behaviors(ds: Dataset, w: WindowSet) -> None:
+    """DatasetError if a window's behavior is one its mood does not use (the model masks those classes)."""
+    allowed = np.array([mood_behavior_mask(m) for m in MOODS], dtype=bool)
+    bad = np.flatnonzero(~allowed[w.mood, w.behavior])
+    if bad.size:
+        i = int(bad[0])
+        raise DatasetError(ds.root, f"episode {int(w.episode[i])}: behavior {BEHAVIOR_NAMES[int(w.behavior[i])]!r} "
+                                    f"near frame {int(w.start[i])} is not used by mood {MOODS[int(w.mood[i])]!r} "
+                                    "(interface.mood_behavior_mask)")
 
 
 def run_identity(config: TrainConfig, model_cfg: ModelConfig, variant: str, seed: int,

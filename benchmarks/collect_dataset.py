@@ -39,8 +39,11 @@ def main() -> None:
     ds = Dataset.open(out)
     sim = ds.total_frames / ds.fps
     print(f"## collection ({args.workers} workers, seed {args.seed})\n")
-    print("| episodes | simulated minutes | wall (s) | real-time factor | falls |\n|---|---|---|---|---|")
-    print(f"| {len(ds)} | {sim / 60:.1f} | {wall:.0f} | {sim / wall:.1f}x | {len(report.falls)} |")
+    print("| episodes | top-up episodes | simulated minutes | wall (s) | real-time factor | falls | still short |\n"
+          "|---|---|---|---|---|---|---|")
+    short = ", ".join(f"{m} {s:.0f} s" for m, s in report.short_seconds.items()) or "-"
+    print(f"| {len(ds)} | {report.top_up_episodes} | {sim / 60:.1f} | {wall:.0f} | {sim / wall:.1f}x | "
+          f"{len(report.falls)} | {short} |")
     stats = mood_stats(episodes_by_mood(ds))
     keys = ["episodes", "minutes", "mean_distance_m", "mean_facing_angle_deg", "mean_head_pitch", "mean_speed_m_s",
             "walk_fraction", "behaviors_per_minute"]

@@ -10,7 +10,7 @@ import pytest
 from autoop.cli.main import main
 from autoop.data.store import Dataset
 from autoop.errors import AutoOpError
-from autoop.hri.collect import CollectConfig, collect, parse_minutes, plan_jobs
+from autoop.hri.collect import MIN_EPISODE_SECONDS, CollectConfig, Kept, collect, parse_minutes, plan_jobs, plan_top_up
 
 TINY = CollectConfig({"default": 0.2, "angry": 0.1, "sad": 0.1, "shy": 0.1, "happy": 0.1}, seed=5, episode_seconds=6.0)
 
@@ -27,6 +27,26 @@ def test_plan_is_reproducible_and_split_75_25():
     assert {j.split for j in jobs if j.mood == "angry"} == {"train", "test"}
     other = plan_jobs(CollectConfig({"default": 8, "angry": 6}, seed=2))
     assert [j.split for j in jobs] != [j.split for j in other]
+
+
+def test_top_up_replaces_what_falls_cut_short_in_the_same_mood_and_split():
+    cfg = CollectConfig({"default": 3, "sad": 2}, seed=3, episode_seconds=60.0)
+    jobs = plan_jobs(cfg)
+    kept = {j.index: Kept(j.mood, j.split, j.seconds) for j in jobs}
+    assert plan_top_up(cfg, 1, len(jobs), kept) == []  # nothing short: no top-up
+    fallen = next(j for j in jobs if j.mood == "sad")
+    kept[fallen.index] = Kept("sad", fallen.split, 22.5)  # this one fell after 22.5 s
+    tiny = next(j for j in jobs if j.mood == "default")
+    kept[tiny.index] = Kept("default", tiny.split, tiny.seconds - 0.5 * MIN_EPISODE_SECONDS)  # too little to redo
+    top = plan_top_up(cfg, 1, len(jobs), kept)
+    assert [(j.mood, j.split, j.seconds, j.top_up) for j in top] == [("sad", fallen.split, 37.5, 1)]
+    assert top[0].index == len(jobs) and top[0].seed not in {j.seed for j in jobs}
+    assert plan_top_up(cfg, 1, len(jobs), kept) == top  # deterministic
+    assert plan_top_up(cfg, 2, len(jobs), kept)[0].seed != top[0].seed  # a new round draws new seeds
+    kept[fallen.index] = Kept("sad", fallen.split, 0.0)
+    kept[len(jobs)] = Kept("sad", fallen.split, 30.0, top_up=1)  # the replacement fell too, after 30 s
+    again = plan_top_up(cfg, 2, len(jobs) + 1, kept)
+    assert [(j.seconds, j.split) for j in again] == [(30.0, fallen.split)]
 
 
 def test_minutes_parsing_and_bad_input():
@@ -52,6 +72,7 @@ def test_collection_round_trips_and_resumes(tmp_path):
     assert len(partial) == 2  # finished episodes survived the interrupt
     report = collect(out, TINY, workers=1)
     assert report.already_done == 2 and report.collected == len(plan_jobs(TINY)) - 2
+    assert report.top_up_episodes == 0 and report.short_seconds == {}  # no falls in these short episodes
     ds = Dataset.open(out)
     jobs = sorted(int(e.meta.extra["job"]) for e in ds.episodes)
     assert jobs == list(range(len(plan_jobs(TINY))))  # every job once, none twice

@@ -49,6 +49,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     col.add_argument("--episode-seconds", type=float, default=60.0, help="length of one episode, s")
     col.add_argument("--embodiment", default="bdx", help="robot to record on")
     col.add_argument("--participants", type=int, default=6, help="distinct simulated participants")
+    col.add_argument("--top-up-rounds", type=int, default=3,
+                     help="rounds of replacement episodes for the seconds robot falls cut short (default 3; 0: none)")
     col.add_argument("--workers", type=int, default=None, help="processes (default: the available cores)")
     col.add_argument("--json", action="store_true", help="print the collection report as JSON")
     col.set_defaults(func=run_collect)
@@ -100,7 +102,8 @@ def run_collect(args: argparse.Namespace) -> int:
     from autoop.hri.collect import CollectConfig, collect, parse_minutes
 
     cfg = CollectConfig(parse_minutes(args.minutes), seed=args.seed, episode_seconds=args.episode_seconds,
-                        embodiment=args.embodiment, participants=args.participants)
+                        embodiment=args.embodiment, participants=args.participants,
+                        top_up_rounds=args.top_up_rounds)
 
     def bar(results, total):
         import sys
@@ -113,7 +116,11 @@ def run_collect(args: argparse.Namespace) -> int:
         print_json(report.__dict__)
     else:
         print(f"{report.dataset}: {report.collected} new episode(s), {report.already_done} already there, "
-              f"{report.planned} planned; falls: {len(report.falls)}")
+              f"{report.planned} planned ({report.top_up_episodes} new top-up episode(s) replacing what falls cut "
+              f"short); falls: {len(report.falls)}")
+        if report.short_seconds:
+            print("still short after the top-up rounds: "
+                  + ", ".join(f"{m} {s:.0f} s" for m, s in report.short_seconds.items()))
     return 0
 
 
@@ -161,6 +168,7 @@ def dataset_summary(ds: Dataset) -> dict[str, Any]:
         "falls": sum(1 for e in ds.episodes if e.meta.extra.get("fell")),
         "falls_per_mood": {m: sum(1 for e in ds.episodes if e.meta.mood == m and e.meta.extra.get("fell")) for m in MOODS},
         "splits": {s: sum(1 for e in ds.episodes if e.meta.extra.get("split") == s) for s in ("train", "test")},
+        "top_up_episodes": sum(1 for e in ds.episodes if e.meta.extra.get("top_up", 0)),
     }
     if len(ds) == 0:
         return summary
@@ -197,7 +205,8 @@ def run_info(args: argparse.Namespace) -> int:
         print("mode: " + ", ".join(f"{m} {100 * f:.1f}%" for m, f in s["mode_fraction"].items())
               + f"; human tracked {100 * s['human_tracked_fraction']:.1f}% of frames")
     if any(s["splits"].values()):
-        print(f"split: {s['splits']['train']} train / {s['splits']['test']} test episodes")
+        print(f"split: {s['splits']['train']} train / {s['splits']['test']} test episodes"
+              + (f" ({s['top_up_episodes']} top-up episodes replace what falls cut short)" if s["top_up_episodes"] else ""))
     print(f"robot falls: {s['falls']}" + (f" ({', '.join(f'{m} {n}' for m, n in s['falls_per_mood'].items() if n)})"
                                          if s["falls"] else ""))
     if s["uncommitted_files"]:

@@ -21,7 +21,7 @@ import multiprocessing as mp
 import os
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Callable, Iterable, Mapping
+from typing import Callable, Iterable, Iterator, Mapping
 
 import numpy as np
 
@@ -38,6 +38,10 @@ from interface.timing import DT
 FALL_MARGIN = 1.0
 
 
+#: Shortest episode (s); a top-up shortfall below this is left.
+MIN_EPISODE_SECONDS: float = 5.0
+
+
 @dataclass(frozen=True)
 class CollectConfig:
     """What to collect.
@@ -49,6 +53,9 @@ class CollectConfig:
         embodiment: robot to record on.
         participants: number of distinct simulated participants.
         test_fraction: share of each mood's episodes in the test split.
+        top_up_rounds: rounds of replacement episodes after the planned ones: a round plans, per mood and
+            split, new episodes (new seeds) for the seconds that falls cut short, until the minutes are
+            reached or the rounds are spent. 0 collects only the planned episodes.
     """
 
     minutes: Mapping[str, float]
@@ -57,6 +64,7 @@ class CollectConfig:
     embodiment: str = "bdx"
     participants: int = 6
     test_fraction: float = 0.25
+    top_up_rounds: int = 3
 
     def __post_init__(self) -> None:
         for mood, m in self.minutes.items():
@@ -64,8 +72,10 @@ class CollectConfig:
                 raise AutoOpError(f"unknown mood {mood!r} in --minutes; known: {', '.join(MOODS)}")
             if not (m >= 0 and math.isfinite(m)):
                 raise AutoOpError(f"minutes for {mood} must be a non-negative number, got {m!r}")
-        if self.episode_seconds < 5:
-            raise AutoOpError("episode_seconds must be at least 5")
+        if self.episode_seconds < MIN_EPISODE_SECONDS:
+            raise AutoOpError(f"episode_seconds must be at least {MIN_EPISODE_SECONDS:g}")
+        if self.top_up_rounds < 0:
+            raise AutoOpError("top_up_rounds must be >= 0")
 
     def fingerprint(self) -> str:
         doc = json.dumps({**asdict(self), "minutes": dict(sorted(self.minutes.items()))}, sort_keys=True)
@@ -80,6 +90,7 @@ class Job:
     seconds: float
     participant: Participant
     split: str
+    top_up: int = 0
 
 
 def parse_minutes(text: str) -> dict[str, float]:
@@ -115,6 +126,44 @@ def plan_jobs(cfg: CollectConfig) -> list[Job]:
         for k in range(n):
             jobs.append(Job(len(jobs), mood, int(seeds[k]), float(lengths[k]),
                             people[int(rng.integers(len(people)))], "test" if k in test else "train"))
+    return jobs
+
+
+@dataclass(frozen=True)
+class Kept:
+    """What a finished job left in the dataset: its mood, split and kept seconds."""
+
+    mood: str
+    split: str
+    seconds: float
+    top_up: int = 0
+
+
+def plan_top_up(cfg: CollectConfig, round_: int, first_index: int, kept: Mapping[int, Kept]) -> list[Job]:
+    """Replacement episodes of top-up round ``round_`` (>= 1), numbered from ``first_index``.
+
+    Per mood and split, the seconds planned minus the seconds kept so far (falls cut episodes short) are
+    collected again in new episodes of at most ``episode_seconds`` (at least :data:`MIN_EPISODE_SECONDS`)
+    with fresh seeds, so each split keeps its share of the minutes. Deterministic in the config, the round
+    and what was kept.
+    """
+    planned: dict[tuple[str, str], float] = {}
+    for j in plan_jobs(cfg):
+        planned[(j.mood, j.split)] = planned.get((j.mood, j.split), 0.0) + j.seconds
+    have: dict[tuple[str, str], float] = {}
+    for k in kept.values():
+        have[(k.mood, k.split)] = have.get((k.mood, k.split), 0.0) + k.seconds
+    people = sample_participants(cfg.participants, cfg.seed)
+    rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 7919, round_]))
+    jobs: list[Job] = []
+    for mood in MOODS:
+        for split in ("train", "test"):
+            missing = planned.get((mood, split), 0.0) - have.get((mood, split), 0.0)
+            while missing >= MIN_EPISODE_SECONDS - 1e-9:
+                seconds = float(min(cfg.episode_seconds, missing))
+                jobs.append(Job(first_index + len(jobs), mood, int(rng.integers(0, 2**31 - 1)), seconds,
+                                people[int(rng.integers(len(people)))], split, round_))
+                missing -= seconds
     return jobs
 
 
@@ -173,7 +222,7 @@ def run_job(job: Job, cfg: CollectConfig) -> EpisodeResult:
         source="sim", seed=job.seed,
         extra={"job": job.index, "split": job.split, "fell": fell, "fall_time": fall_time,
                "collection": cfg.fingerprint(), "participant_style": asdict(job.participant),
-               "planned_seconds": job.seconds},
+               "planned_seconds": job.seconds, "top_up": job.top_up},
     )
     episode = Episode(meta, np.array(human_poses[:keep]), np.array(robot_poses[:keep]),
                       np.array(tracked[:keep], dtype=bool), commands)
@@ -197,43 +246,76 @@ class CollectReport:
     collected: int
     falls: list[dict] = field(default_factory=list)
     seconds_per_mood: dict[str, float] = field(default_factory=dict)
+    top_up_episodes: int = 0
+    #: mood -> seconds of the planned minutes still missing after the last top-up round (falls).
+    short_seconds: dict[str, float] = field(default_factory=dict)
 
 
 def collect(out: str | Path, cfg: CollectConfig, workers: int | None = None,
             progress: Callable[[Iterable[EpisodeResult], int], Iterable[EpisodeResult]] | None = None) -> CollectReport:
-    """Collect every planned episode not yet in ``out``; finished episodes are written as they complete."""
+    """Collect every planned episode not yet in ``out``, then the top-up rounds; finished episodes are
+    written as they complete, so an interrupted collection resumes where it stopped (rerun the same call)."""
     out = Path(out)
     jobs = plan_jobs(cfg)
-    done: set[int] = set()
+    kept: dict[int, Kept] = {}
     if (out / "meta" / "info.json").exists():
         ds = Dataset.open(out)
         for e in ds.episodes:
             if e.meta.extra.get("collection") != cfg.fingerprint():
                 raise AutoOpError(f"{out} holds episodes of another collection (other minutes, seed or settings); "
                                   "collect into a new directory or repeat the same command to resume")
-            done.add(int(e.meta.extra["job"]))
-    todo = [j for j in jobs if j.index not in done]
-    report = CollectReport(str(out), len(jobs), len(done), 0)
-    workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
+            kept[int(e.meta.extra["job"])] = Kept(e.meta.mood, str(e.meta.extra["split"]), e.duration,
+                                                  int(e.meta.extra.get("top_up", 0)))
+    report = CollectReport(str(out), len(jobs), sum(1 for j in jobs if j.index in kept), 0)
+    next_index = len(jobs)
     with DatasetWriter(out, robot_type=cfg.embodiment) as writer:
-        if workers == 1:
-            results: Iterable[EpisodeResult] = (run_job(j, cfg) for j in todo)
-            pool = None
-        else:
-            pool = mp.get_context("spawn").Pool(workers)
-            results = pool.imap_unordered(_run, [(j, cfg) for j in todo])
-        try:
-            it = progress(results, len(todo)) if progress else results
-            for r in it:
+        for round_ in range(cfg.top_up_rounds + 1):
+            if round_ > 0:
+                # planned from the rounds before only, so a resumed round plans the same jobs
+                before = {i: k for i, k in kept.items() if k.top_up < round_}
+                jobs = plan_top_up(cfg, round_, next_index, before)
+                if not jobs:
+                    break
+                next_index += len(jobs)
+                report.planned += len(jobs)
+                report.already_done += sum(1 for j in jobs if j.index in kept)
+            todo = [j for j in jobs if j.index not in kept]
+            for r in _run_jobs(todo, cfg, workers, progress):
                 writer.add(r.episode)
                 writer.flush()  # one episode at a time: an interrupt loses only the episodes in flight
+                meta = r.episode.meta
+                kept[r.job] = Kept(meta.mood, str(meta.extra["split"]), r.episode.duration, round_)
                 report.collected += 1
-                mood = r.episode.meta.mood
-                report.seconds_per_mood[mood] = report.seconds_per_mood.get(mood, 0.0) + r.episode.duration
+                report.top_up_episodes += int(round_ > 0)
+                report.seconds_per_mood[meta.mood] = report.seconds_per_mood.get(meta.mood, 0.0) + r.episode.duration
                 if r.fell:
-                    report.falls.append({"job": r.job, "mood": mood, "fall_time": r.fall_time})
-        finally:
-            if pool is not None:
-                pool.terminate()
-                pool.join()
+                    report.falls.append({"job": r.job, "mood": meta.mood, "fall_time": r.fall_time})
+    planned: dict[str, float] = {}
+    for j in plan_jobs(cfg):
+        planned[j.mood] = planned.get(j.mood, 0.0) + j.seconds
+    for mood, seconds in planned.items():
+        short = seconds - sum(k.seconds for k in kept.values() if k.mood == mood)
+        if short > 1e-6:
+            report.short_seconds[mood] = short
     return report
+
+
+def _run_jobs(todo: list[Job], cfg: CollectConfig, workers: int | None,
+              progress: Callable[[Iterable[EpisodeResult], int], Iterable[EpisodeResult]] | None,
+              ) -> Iterator[EpisodeResult]:
+    """Run ``todo`` (in parallel when ``workers`` > 1), yielding results as they finish."""
+    if not todo:
+        return
+    workers = max(1, min(workers or os.cpu_count() or 1, len(todo)))
+    pool = None
+    if workers == 1:
+        results: Iterable[EpisodeResult] = (run_job(j, cfg) for j in todo)
+    else:
+        pool = mp.get_context("spawn").Pool(workers)
+        results = pool.imap_unordered(_run, [(j, cfg) for j in todo])
+    try:
+        yield from (progress(results, len(todo)) if progress else results)
+    finally:
+        if pool is not None:
+            pool.terminate()
+            pool.join()

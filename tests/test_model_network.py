@@ -154,14 +154,14 @@ def test_guidance_one_is_a_single_pass_and_other_weights_differ(fused):
     batch = make_batch(0, 2)
     args = (batch["human"], batch["past"], batch["mood"])
     rows = []
-    hook = model.network.output_encoder.register_forward_hook(lambda mod, inp, out: rows.append(inp[0].shape[0]))
+    hook = model.network.command_head.register_forward_hook(lambda mod, inp, out: rows.append(inp[0].shape[0]))
     one = model.predict(*args, generator=torch.Generator().manual_seed(0), guidance=1.0)
     calls_one = list(rows)
     rows.clear()
     two = model.predict(*args, generator=torch.Generator().manual_seed(0), guidance=2.0)
     hook.remove()
     assert calls_one == [2] * 8  # 8 steps of batch B
-    assert rows == ([2] if fused else [4]) * 8  # the fused path encodes x_t once for both halves
+    assert rows == [4] * 8  # conditional and unconditional halves in one batch of 2B
     assert not torch.allclose(one.commands, two.commands)
     # guidance 1 is the plain conditional sampler (no unconditional pass anywhere)
     ref, _ = _reference_sample(model, batch, 0, 1.0)

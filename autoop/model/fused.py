@@ -24,8 +24,14 @@ from torch import Tensor, nn
 
 @dataclass(frozen=True)
 class _Layer:
-    w_in: Tensor
+    """One encoder layer's weights; the query rows of the input projection pre-scaled by 1/sqrt(hd)."""
+
+    w_in: Tensor  # (3d, d): scaled Wq, Wk, Wv
     b_in: Tensor
+    w_q: Tensor  # views of the scaled query rows / the key-value rows
+    b_q: Tensor
+    w_kv: Tensor
+    b_kv: Tensor
     w_out: Tensor
     b_out: Tensor
     w1: Tensor
@@ -36,24 +42,28 @@ class _Layer:
     ln2: tuple[Tensor, Tensor, float]
 
 
-def _unpack(layer: nn.TransformerEncoderLayer) -> _Layer:
+def _unpack(layer: nn.TransformerEncoderLayer, heads: int) -> _Layer:
     if layer.norm_first or layer.activation is not F.gelu:
         raise ValueError("the fused path supports post-norm GELU encoder layers only")
     a = layer.self_attn
-    return _Layer(a.in_proj_weight, a.in_proj_bias, a.out_proj.weight, a.out_proj.bias,
+    d = a.embed_dim
+    scale = torch.ones(3 * d, 1, dtype=a.in_proj_weight.dtype, device=a.in_proj_weight.device)
+    scale[:d] = (d // heads) ** -0.5
+    w_in, b_in = a.in_proj_weight * scale, a.in_proj_bias * scale[:, 0]
+    return _Layer(w_in, b_in, w_in[:d], b_in[:d], w_in[d:], b_in[d:], a.out_proj.weight, a.out_proj.bias,
                   layer.linear1.weight, layer.linear1.bias, layer.linear2.weight, layer.linear2.bias,
                   (layer.norm1.weight, layer.norm1.bias, layer.norm1.eps),
                   (layer.norm2.weight, layer.norm2.bias, layer.norm2.eps))
 
 
 def _attend_and_feed(p: _Layer, heads: int, x: Tensor, q: Tensor, k: Tensor, v: Tensor) -> Tensor:
-    """Rest of a post-norm layer: ``x (R, Lq, d)`` residual rows, ``q (R, Lq, d)``, ``k, v (R, L, d)``."""
+    """Rest of a post-norm layer: ``x (R, Lq, d)`` residual rows, ``q (R, Lq, d)`` (pre-scaled),
+    ``k, v (R, L, d)``."""
     r, lq, d = q.shape
     hd = d // heads
-    # softmax(q k^T / sqrt(hd)) v written out: at these lengths (<= 100 tokens) it beats the fused
-    # CPU kernel of scaled_dot_product_attention
-    scores = torch.matmul((q * hd**-0.5).view(r, lq, heads, hd).transpose(1, 2),
-                          k.view(r, -1, heads, hd).permute(0, 2, 3, 1))
+    # softmax(q k^T) v written out: at these lengths (<= 100 tokens) it beats the fused CPU kernel of
+    # scaled_dot_product_attention
+    scores = torch.matmul(q.view(r, lq, heads, hd).transpose(1, 2), k.view(r, -1, heads, hd).permute(0, 2, 3, 1))
     a = torch.matmul(scores.softmax(-1), v.view(r, -1, heads, hd).transpose(1, 2))
     a = a.transpose(1, 2).reshape(r, lq, d)
     h = F.layer_norm(x + F.linear(a, p.w_out, p.b_out), (d,), p.ln1[0], p.ln1[1], p.ln1[2])
@@ -65,7 +75,7 @@ class FusedDenoiser:
     """One prediction's denoiser: ``x0_hat, queries = denoiser(x_t, t)``.
 
     Args:
-        net: the network (eval mode; its weights are used in place, not copied).
+        net: the network (eval mode). Weights are read when the denoiser is built (once per prediction).
         cond: ``(R, Lc, d)`` condition tokens from ``net.condition_tokens`` (R = B, or 2B with guidance:
             conditional rows first, then the unconditional ones).
         guided: whether ``cond`` holds the two halves.
@@ -73,41 +83,50 @@ class FusedDenoiser:
 
     def __init__(self, net: nn.Module, cond: Tensor, guided: bool) -> None:
         cfg = net.config
-        self.heads, self.n, self.guided, self.d = cfg.num_heads, cfg.future_frames, guided, cfg.latent_dim
-        self.layers = [_unpack(layer) for layer in net.encoder.layers]
-        self.net = net
+        d = cfg.latent_dim
+        self.heads, self.n, self.guided, self.d = cfg.num_heads, cfg.future_frames, guided, d
+        self.layers = [_unpack(layer, cfg.num_heads) for layer in net.encoder.layers]
+        self.head = net.command_head
         first = self.layers[0]
         self.rows = cond.shape[0]
         self.cond = cond
         self.step_tokens = net.step_tokens()  # (T, d)
         self.cond_qkv = F.linear(cond, first.w_in, first.b_in)  # (R, Lc, 3d)
         self.step_qkv = F.linear(self.step_tokens, first.w_in, first.b_in)  # (T, 3d)
+        # output tokens and their first-layer q/k/v in one affine map of x_t:
+        # tok = x_t W^T + (b + pe);  qkv = tok W_in^T + b_in
+        enc = net.output_encoder
+        bias = enc.bias + net.pe_future  # (N, d)
+        self.out_w = torch.cat([enc.weight, first.w_in @ enc.weight])  # (4d, 10)
+        self.out_b = torch.cat([bias, F.linear(bias, first.w_in, first.b_in)], dim=1)  # (N, 4d)
         # rows read from the last layer: the two query tokens and the N output tokens (contiguous)
         self.keep = self.n + 2
 
+    def _repeat(self, t: Tensor) -> Tensor:
+        if not self.guided:
+            return t
+        return t.expand(2, -1, -1) if t.shape[0] == 1 else torch.cat([t, t])
+
     def __call__(self, x_t: Tensor, t: int) -> tuple[Tensor, Tensor]:
         """``x_t (B, N, 10)`` -> ``x0_hat (R, N, 10)`` and the query tokens ``(R, 2, d)``."""
-        net, d, rows, keep = self.net, self.d, self.rows, self.keep
-        first = self.layers[0]
-        out = net.output_encoder(x_t) + net.pe_future  # (B, N, d), shared by both halves
-        out_qkv = F.linear(out, first.w_in, first.b_in)
-        if self.guided:
-            out, out_qkv = torch.cat([out, out]), torch.cat([out_qkv, out_qkv])
+        d, rows, keep = self.d, self.rows, self.keep
+        both = F.linear(x_t, self.out_w) + self.out_b  # (B, N, 4d), shared by both halves
+        out, out_qkv = self._repeat(both[..., :d]), self._repeat(both[..., d:])
         x = torch.cat([self.step_tokens[t].expand(rows, 1, d), self.cond, out], dim=1)
         qkv = torch.cat([self.step_qkv[t].expand(rows, 1, 3 * d), self.cond_qkv, out_qkv], dim=1)
         last = len(self.layers) - 1
         for i, p in enumerate(self.layers):
-            if i > 0:
-                qkv = F.linear(x, p.w_in, p.b_in) if i < last else None
             if i < last:
+                if i > 0:
+                    qkv = F.linear(x, p.w_in, p.b_in)
                 q, k, v = qkv.split(d, dim=-1)
                 x = _attend_and_feed(p, self.heads, x, q, k, v)
             else:
-                if qkv is None:
-                    k, v = F.linear(x, p.w_in[d:], p.b_in[d:]).split(d, dim=-1)
-                    q = F.linear(x[:, -keep:], p.w_in[:d], p.b_in[:d])
+                if i > 0:
+                    k, v = F.linear(x, p.w_kv, p.b_kv).split(d, dim=-1)
+                    q = F.linear(x[:, -keep:], p.w_q, p.b_q)
                 else:
                     q, k, v = qkv.split(d, dim=-1)
                     q = q[:, -keep:]
                 x = _attend_and_feed(p, self.heads, x[:, -keep:], q, k, v)
-        return net.command_head(x[:, 2:]), x[:, :2]
+        return self.head(x[:, 2:]), x[:, :2]

@@ -1,0 +1,282 @@
+"""The streaming predictor: a trained :class:`~autoop.model.CommandModel` driving a robot at 50 Hz.
+
+Each tick (every 20 ms) it takes the robot's root pose and the human's head pose (both in the **world
+frame**, ``x, y, z, qw, qx, qy, qz``), and returns one validated :class:`interface.CommandFrame`.
+
+- **History.** The model sees the last M frames of the human pose in the heading frame of each frame's own
+  robot pose (+ tracked flag) and the last M commands it sent (+ mode flag), exactly as the training
+  windows (docs/model.md): a plan for frames ``j..j+N-1`` is made from frames ``j-M..j-1``. Before M frames
+  exist the history is padded with the first frame (human) and a neutral stand (commands).
+- **Planning.** A new window is sampled every K frames (``replan_every``; default N: execute the whole window,
+  as the paper). With K < N the rest of the previous plan is dropped.
+- **Smoothing.** The paper's Gaussian filter, applied across plan boundaries: the commands already sent and
+  the new plan are filtered as one sequence and only the plan's part is kept, so a new window starts where
+  the last one left off instead of jumping.
+- **Discrete events.** One behavior and one mode per window. A behavior fires on the window's first frame
+  when its probability is at least ``behavior_threshold``; the same behavior does not fire again until its
+  clip and the window that predicted it are over (overlapping windows would otherwise re-trigger it), and
+  no behavior starts while another is still playing. A behavior the mode does not allow (a stand-only clip
+  in a walking window) is dropped, and counted.
+- **Lost tracking and bad frames.** ``human_pose=None`` means the human is not tracked: the last tracked pose
+  is held with ``tracked = 0``, as the recordings do. A human pose that is NaN, of the wrong shape or with a
+  non-unit quaternion is treated as untracked and counted. A bad robot pose reuses the last good one and is
+  counted. A plan with non-finite numbers (a broken model) is discarded for a neutral stand, counted, and
+  planning is retried on the next tick. Commands are clamped into the channel ranges (counted).
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+from scipy.ndimage import gaussian_filter1d
+
+from autoop.model import CommandModel
+from interface import (
+    MODES,
+    NEUTRAL,
+    POSE_DIM,
+    CommandFrame,
+    behavior,
+    behavior_name,
+    check_poses,
+    clamp_axes,
+    from_heading_frame,
+    mood_index,
+    quat_from_yaw,
+    to_heading_frame,
+)
+from interface.errors import InterfaceError
+from interface.timing import DT
+
+
+@dataclass(frozen=True)
+class RuntimeConfig:
+    """How the predictor turns windows into a 50 Hz command stream.
+
+    Attributes:
+        replan_every: K, frames executed from each plan before the next one (1..N); None = N.
+        smoothing_sigma: standard deviation (frames) of the Gaussian filter over sent commands + plan; 0 off.
+        behavior_threshold: minimum probability of a behavior class for it to fire.
+        guidance: classifier-free guidance weight (None: the model's default).
+        seed: seeds the sampler's noise (one generator per predictor).
+    """
+
+    replan_every: int | None = None
+    smoothing_sigma: float = 2.0
+    behavior_threshold: float = 0.5
+    guidance: float | None = None
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.replan_every is not None and (isinstance(self.replan_every, bool) or self.replan_every < 1):
+            raise ValueError(f"runtime replan_every: expected a positive number of frames, got {self.replan_every!r}")
+        if not self.smoothing_sigma >= 0:
+            raise ValueError(f"runtime smoothing_sigma: expected >= 0 frames, got {self.smoothing_sigma!r}")
+        if not 0.0 < self.behavior_threshold <= 1.0:
+            raise ValueError(f"runtime behavior_threshold: expected a probability in (0, 1], got "
+                             f"{self.behavior_threshold!r}")
+
+
+@dataclass
+class RuntimeStats:
+    """What happened so far (counts are frames unless named otherwise)."""
+
+    ticks: int = 0
+    plans: int = 0
+    plan_ms: list[float] = field(default_factory=list)
+    untracked: int = 0
+    bad_human: int = 0
+    bad_robot: int = 0
+    nonfinite_plans: int = 0
+    clamped_values: int = 0
+    behaviors: dict[str, int] = field(default_factory=dict)
+    behaviors_debounced: int = 0
+    behaviors_dropped_for_mode: int = 0
+    mode_switches: int = 0
+
+    def to_dict(self) -> dict[str, Any]:
+        ms = np.asarray(self.plan_ms) if self.plan_ms else np.zeros(1)
+        return {
+            "ticks": self.ticks, "plans": self.plans,
+            "plan_ms_p50": float(np.percentile(ms, 50)), "plan_ms_p99": float(np.percentile(ms, 99)),
+            "untracked": self.untracked, "bad_human": self.bad_human, "bad_robot": self.bad_robot,
+            "nonfinite_plans": self.nonfinite_plans, "clamped_values": self.clamped_values,
+            "behaviors": dict(self.behaviors), "behaviors_debounced": self.behaviors_debounced,
+            "behaviors_dropped_for_mode": self.behaviors_dropped_for_mode, "mode_switches": self.mode_switches,
+        }
+
+
+class StreamingPredictor:
+    """Runs a :class:`CommandModel` in closed loop for one mood (see the module docstring).
+
+    Args:
+        model: a trained model (put in eval mode here).
+        mood: the mood to express (one of ``interface.MOODS``).
+        config: :class:`RuntimeConfig`.
+    """
+
+    def __init__(self, model: CommandModel, mood: str, config: RuntimeConfig = RuntimeConfig()) -> None:
+        self.model = model.eval()
+        self.config = config
+        self.mood = mood
+        self._mood = torch.tensor([mood_index(mood)], dtype=torch.int64)
+        mc = model.config
+        self.past_frames = mc.past_frames
+        self.future_frames = mc.future_frames
+        k = config.replan_every or self.future_frames
+        if k > self.future_frames:
+            raise ValueError(f"runtime replan_every: {k} frames is longer than the model's window "
+                             f"({self.future_frames} frames)")
+        self.replan_every = k
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the history (a new episode); the noise generator restarts from the seed."""
+        self._gen = torch.Generator().manual_seed(self.config.seed)
+        self._human: deque[np.ndarray] = deque(maxlen=self.past_frames)
+        self._past: deque[np.ndarray] = deque(maxlen=self.past_frames)
+        self._sent: deque[np.ndarray] = deque(maxlen=max(1, int(np.ceil(4 * self.config.smoothing_sigma))))
+        self._last_human_world: np.ndarray | None = None
+        self._last_robot: np.ndarray | None = None
+        self._plan: np.ndarray | None = None
+        self._plan_mode = "stand"
+        self._plan_behavior: str | None = None
+        self._cursor = 0
+        self._busy_until = -np.inf  # no behavior starts before this time (s): one is playing
+        self._quiet_until: dict[str, float] = {}  # behavior -> no re-trigger before this time (s)
+        self._mode = "stand"
+        self.stats = RuntimeStats()
+
+    # ------------------------------------------------------------------------------------------- inputs
+    def _robot(self, robot_pose: Any) -> np.ndarray:
+        try:
+            pose = check_poses(np.asarray(robot_pose, dtype=np.float64).reshape(POSE_DIM), "robot_pose")
+            self._last_robot = pose
+        except (InterfaceError, ValueError, TypeError):
+            self.stats.bad_robot += 1
+            if self._last_robot is None:
+                raise ValueError(
+                    f"robot_pose: the first robot pose must be a finite (7,) world pose x, y, z, qw, qx, qy, qz "
+                    f"(got {robot_pose!r}); later bad poses are replaced by the last good one") from None
+        return self._last_robot
+
+    def _human_row(self, human_pose: Any, robot: np.ndarray) -> np.ndarray:
+        tracked = False
+        if human_pose is not None:
+            try:
+                pose = check_poses(np.asarray(human_pose, dtype=np.float64).reshape(POSE_DIM), "human_pose")
+                self._last_human_world = pose
+                tracked = True
+            except (InterfaceError, ValueError, TypeError):
+                self.stats.bad_human += 1
+        if not tracked:
+            self.stats.untracked += 1
+        held = self._last_human_world
+        row = np.zeros(8, dtype=np.float32)
+        if held is None:  # never seen: a person 2 m ahead at head height, flagged untracked
+            held = from_local_default(robot)
+        row[:7] = to_heading_frame(held, robot)
+        row[7] = 1.0 if tracked else 0.0
+        return row
+
+    # ---------------------------------------------------------------------------------------- planning
+    def _history(self) -> tuple[torch.Tensor, torch.Tensor]:
+        human = list(self._human)
+        past = list(self._past)
+        if not human:  # the first tick: nothing before it, use what is seen now
+            human = [self._pending_human]
+        m = self.past_frames
+        human = [human[0]] * (m - len(human)) + human
+        stand = np.concatenate([NEUTRAL, [0.0]]).astype(np.float32)
+        past = [stand] * (m - len(past)) + past
+        return (torch.from_numpy(np.stack(human))[None], torch.from_numpy(np.stack(past))[None])
+
+    def _new_plan(self, t: float) -> None:
+        human, past = self._history()
+        start = time.perf_counter()
+        pred = self.model.predict(human, past, self._mood, generator=self._gen, guidance=self.config.guidance)
+        self.stats.plan_ms.append(1e3 * (time.perf_counter() - start))
+        self.stats.plans += 1
+        plan = pred.commands[0].numpy().astype(np.float64)
+        logits_b = pred.behavior_logits[0].numpy().astype(np.float64)
+        logits_m = pred.mode_logits[0].numpy().astype(np.float64)
+        if not (np.isfinite(plan).all() and np.isfinite(logits_m).all()):
+            self.stats.nonfinite_plans += 1
+            self._plan = None  # retry on the next tick; this one sends a neutral stand
+            return
+        if self.config.smoothing_sigma > 0 and self._sent:
+            sent = np.stack(self._sent)
+            both = gaussian_filter1d(np.concatenate([sent, plan]), self.config.smoothing_sigma, axis=0,
+                                     mode="nearest")
+            plan = both[len(sent):]
+        elif self.config.smoothing_sigma > 0:
+            plan = gaussian_filter1d(plan, self.config.smoothing_sigma, axis=0, mode="nearest")
+        self._plan = plan
+        self._cursor = 0
+        self._plan_mode = MODES[int(np.argmax(logits_m))]
+        self._plan_behavior = self._pick_behavior(logits_b, t)
+
+    def _pick_behavior(self, logits: np.ndarray, t: float) -> str | None:
+        finite = np.where(np.isfinite(logits), logits, -np.inf)
+        if not np.isfinite(finite).any():
+            return None
+        p = np.exp(finite - finite.max())
+        p /= p.sum()
+        best = int(np.argmax(p))
+        if best == 0 or p[best] < self.config.behavior_threshold:
+            return None
+        name = behavior_name(best)
+        if t < self._busy_until or t < self._quiet_until.get(name, -np.inf):
+            self.stats.behaviors_debounced += 1
+            return None
+        if self._plan_mode not in behavior(name).modes:
+            self.stats.behaviors_dropped_for_mode += 1
+            return None
+        return name
+
+    # -------------------------------------------------------------------------------------------- tick
+    def step(self, t: float, robot_pose: Any, human_pose: Any | None) -> CommandFrame:
+        """One 50 Hz tick at time ``t`` (s): world robot root pose, world human head pose or None (lost).
+
+        Returns the command for this tick: validated, clamped into the channel ranges.
+        """
+        robot = self._robot(robot_pose)
+        row = self._human_row(human_pose, robot)
+        self._pending_human = row
+        if self._plan is None or self._cursor >= self.replan_every:
+            self._new_plan(t)
+        behavior_now = None
+        if self._plan is None:
+            axes, mode = NEUTRAL.copy(), "stand"
+        else:
+            axes, mode = self._plan[self._cursor], self._plan_mode
+            if self._cursor == 0 and self._plan_behavior is not None:
+                behavior_now = self._plan_behavior
+                duration = behavior(behavior_now).duration
+                self._busy_until = t + duration
+                self._quiet_until[behavior_now] = t + max(duration, self.future_frames * DT)
+                self.stats.behaviors[behavior_now] = self.stats.behaviors.get(behavior_now, 0) + 1
+            self._cursor += 1
+        values, report = clamp_axes(axes)
+        self.stats.clamped_values += report.total
+        frame = CommandFrame(t, values, mode, behavior_now)
+        if mode != self._mode:
+            self.stats.mode_switches += 1
+            self._mode = mode
+        # history for the next plan: this tick's human row and the command actually sent
+        self._human.append(row)
+        self._past.append(np.concatenate([frame.axes, [1.0 if mode == "walk" else 0.0]]).astype(np.float32))
+        self._sent.append(frame.axes.copy())
+        self.stats.ticks += 1
+        return frame
+
+
+def from_local_default(robot: np.ndarray) -> np.ndarray:
+    """World pose of a stand-in person 2 m ahead of the robot at 1.7 m, facing it (before any tracking)."""
+    local = np.concatenate([[2.0, 0.0, 1.7], quat_from_yaw(np.pi)])
+    return from_heading_frame(local, robot)

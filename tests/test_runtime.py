@@ -1,0 +1,136 @@
+"""The streaming predictor: valid commands every tick, bad input handled, debounced events, smoothing."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from model_factories import make_model, one_thread  # noqa: F401  (fixture)
+
+from autoop.runtime import RuntimeConfig, StreamingPredictor
+from interface import HIGH, LOW, MODES, CommandFrame, behavior, behavior_id, mood_behavior_mask, quat_from_yaw
+from interface.timing import DT
+
+
+def _pose(x, y, z, yaw):
+    return np.concatenate([[x, y, z], quat_from_yaw(yaw)])
+
+
+def _loud(model):
+    """Scale the command head so raw outputs land far outside the channel ranges."""
+    with torch.no_grad():
+        model.network.command_head.weight.mul_(40.0)
+        model.network.command_head.bias.add_(5.0)
+    return model
+
+
+def _force_behavior(model, name: str, mode: str):
+    """Make the classifier heads predict ``name`` and ``mode`` with near certainty."""
+    with torch.no_grad():
+        for head, k in ((model.network.behavior_head, behavior_id(name)), (model.network.mode_head, MODES.index(mode))):
+            head.weight.zero_()
+            head.bias.fill_(-10.0)
+            head.bias[k] = 10.0
+    return model
+
+
+@pytest.mark.parametrize("k", [None, 5, 1])
+def test_never_emits_an_invalid_command_through_bad_input(k):
+    model = _loud(make_model("ours", seed=1))
+    rt = StreamingPredictor(model, "happy", RuntimeConfig(replan_every=k, seed=3))
+    rng = np.random.default_rng(0)
+    allowed = mood_behavior_mask("happy")
+    robot = _pose(0, 0, 0.38, 0.3)
+    bad_inputs = [None, np.full(7, np.nan), np.zeros(5), "junk", _pose(1, 2, 1.7, 0) * 3]  # last: non-unit quat
+    for j in range(120):
+        human = _pose(*rng.uniform(-2, 2, 2), 1.7, rng.uniform(-3, 3))
+        if j % 7 == 3:
+            human = bad_inputs[(j // 7) % len(bad_inputs)]
+        r = robot if j % 11 != 5 else np.array([np.inf] * 7)
+        frame = rt.step(j * DT, r, human)
+        assert isinstance(frame, CommandFrame)
+        assert np.all(frame.axes >= LOW) and np.all(frame.axes <= HIGH) and np.isfinite(frame.axes).all()
+        assert frame.mode in MODES and frame.t == pytest.approx(j * DT)
+        if frame.behavior is not None:
+            assert allowed[behavior_id(frame.behavior)] and frame.mode in behavior(frame.behavior).modes
+    s = rt.stats
+    assert s.ticks == 120 and s.clamped_values > 0  # the loud head was clamped, not passed through
+    assert s.bad_human == sum(1 for j in range(120) if j % 7 == 3 and bad_inputs[(j // 7) % 5] is not None)
+    assert s.untracked >= s.bad_human and s.bad_robot == sum(1 for j in range(120) if j % 11 == 5)
+    assert s.plans == (len(range(0, 120, k or 25)))
+
+
+def test_first_robot_pose_must_be_good():
+    rt = StreamingPredictor(make_model(), "default")
+    with pytest.raises(ValueError, match="robot_pose: the first robot pose"):
+        rt.step(0.0, np.full(7, np.nan), None)
+
+
+def test_nonfinite_plan_gives_a_neutral_stand_and_is_counted():
+    model = make_model()
+    with torch.no_grad():
+        model.network.command_head.bias.fill_(float("nan"))
+    rt = StreamingPredictor(model, "default")
+    frames = [rt.step(j * DT, _pose(0, 0, 0.38, 0), _pose(2, 0, 1.7, np.pi)) for j in range(3)]
+    assert all(f.mode == "stand" and np.isfinite(f.axes).all() for f in frames)
+    assert rt.stats.nonfinite_plans == 3  # retried every tick
+
+
+def test_behavior_is_not_retriggered_by_overlapping_windows():
+    model = _force_behavior(make_model(seed=2), "nod", "stand")
+    rt = StreamingPredictor(model, "default", RuntimeConfig(replan_every=5))
+    times = []
+    for j in range(250):  # 5 s, a plan every 0.1 s, each predicting "nod"
+        f = rt.step(j * DT, _pose(0, 0, 0.38, 0), _pose(2, 0, 1.7, np.pi))
+        if f.behavior:
+            times.append(f.t)
+    gap = max(behavior("nod").duration, 25 * DT)
+    assert len(times) >= 3 and np.all(np.diff(times) >= gap - 1e-9)
+    assert np.all(np.diff(times) < gap + 5 * DT + 1e-9)  # fires again as soon as allowed
+    assert rt.stats.behaviors == {"nod": len(times)} and rt.stats.behaviors_debounced > 0
+
+
+def test_stand_only_behavior_is_dropped_in_a_walking_window():
+    model = _force_behavior(make_model(seed=2), "bow", "walk")  # bow is stand-only
+    rt = StreamingPredictor(model, "default")
+    out = [rt.step(j * DT, _pose(0, 0, 0.38, 0), _pose(2, 0, 1.7, np.pi)) for j in range(60)]
+    assert all(f.behavior is None and f.mode == "walk" for f in out)
+    assert rt.stats.behaviors_dropped_for_mode == rt.stats.plans == 3
+
+
+def test_smoothing_joins_plan_boundaries():
+    def boundary_jumps(sigma):
+        rt = StreamingPredictor(_loud(make_model(seed=4)), "default", RuntimeConfig(smoothing_sigma=sigma, seed=1))
+        # keep raw outputs inside the ranges so the clamp does not hide the jumps
+        with torch.no_grad():
+            rt.model.network.command_head.weight.mul_(1 / 400.0)
+            rt.model.network.command_head.bias.sub_(5.0)
+        axes = np.stack([rt.step(j * DT, _pose(0, 0, 0.38, 0), _pose(2, 0, 1.7, np.pi)).axes for j in range(200)])
+        d = np.abs(np.diff(axes, axis=0)).sum(axis=1)
+        at = np.arange(25, 200, 25) - 1  # the step into each new plan
+        return d[at].mean(), d.mean()
+
+    raw_jump, raw_all = boundary_jumps(0.0)
+    smooth_jump, smooth_all = boundary_jumps(2.0)
+    assert smooth_jump < 0.5 * raw_jump and smooth_all < raw_all
+
+
+def test_same_seed_same_stream_and_reset_restarts_it():
+    def run(rt):
+        return np.stack([rt.step(j * DT, _pose(0, 0, 0.38, 0), _pose(2, 1, 1.7, 0)).axes for j in range(60)])
+
+    a = StreamingPredictor(make_model(), "shy", RuntimeConfig(seed=7))
+    first = run(a)
+    a.reset()
+    assert np.array_equal(first, run(a))
+    b = StreamingPredictor(make_model(), "shy", RuntimeConfig(seed=8))
+    assert not np.array_equal(first, run(b))
+
+
+def test_bad_settings_are_refused():
+    with pytest.raises(ValueError, match="replan_every"):
+        RuntimeConfig(replan_every=0)
+    with pytest.raises(ValueError, match="longer than the model's window"):
+        StreamingPredictor(make_model(), "default", RuntimeConfig(replan_every=26))
+    with pytest.raises(LookupError, match="mood"):
+        StreamingPredictor(make_model(), "grumpy")

@@ -5,7 +5,8 @@ passes in one batch of 2), the classifier heads and denormalization: what the ru
 Measures p50/p99 over ``--calls`` calls at batch 1 after a warm-up, for the default-size ``ours``
 (fused inference path and, interleaved call by call so that load from other processes hits both alike,
 the plain ``nn.TransformerEncoder`` path), ``ours`` without guidance, and the ``transformer`` baseline;
-then throughput at batch 64. Untrained weights: latency does not depend on the weight values.
+then throughput at batch 64. Untrained weights: latency does not depend on the weight values. ``min``
+is the fastest call: on a machine shared with other jobs it is the closest to the unloaded latency.
 
     python benchmarks/model_latency.py [--calls 300] [--threads 1]
 """
@@ -75,10 +76,10 @@ def main() -> None:
     times = _time_calls(cases, args.calls, args.warmup)
     print(f"torch {torch.__version__}, {torch.get_num_threads()} thread(s), {os.cpu_count()} CPUs, "
           f"load average {os.getloadavg()[0]:.2f}; batch 1, {args.calls} calls after {args.warmup} warm-up")
-    print(f"{'case':42s} {'p50 ms':>8s} {'p99 ms':>8s} {'mean ms':>8s}")
+    print(f"{'case':42s} {'p50 ms':>8s} {'p99 ms':>8s} {'min ms':>8s}")
     for name, t in times.items():
         print(f"{name:42s} {np.percentile(t, 50) * 1e3:8.2f} {np.percentile(t, 99) * 1e3:8.2f} "
-              f"{t.mean() * 1e3:8.2f}")
+              f"{t.min() * 1e3:8.2f}")
 
     b = args.throughput_batch
     print(f"\nthroughput at batch {b}")

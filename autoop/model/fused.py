@@ -24,11 +24,11 @@ from torch import Tensor, nn
 
 @dataclass(frozen=True)
 class _Layer:
-    """One encoder layer's weights; the query rows of the input projection pre-scaled by 1/sqrt(hd)."""
+    """One encoder layer's weights, transposed for ``addmm``; the query part pre-scaled by 1/sqrt(hd)."""
 
-    w_in: Tensor  # (3d, d): scaled Wq, Wk, Wv
+    w_in: Tensor  # (d, 3d): scaled Wq, Wk, Wv, transposed
     b_in: Tensor
-    w_q: Tensor  # views of the scaled query rows / the key-value rows
+    w_q: Tensor  # (d, d) / (d, 2d) views of w_in
     b_q: Tensor
     w_kv: Tensor
     b_kv: Tensor
@@ -47,28 +47,40 @@ def _unpack(layer: nn.TransformerEncoderLayer, heads: int) -> _Layer:
         raise ValueError("the fused path supports post-norm GELU encoder layers only")
     a = layer.self_attn
     d = a.embed_dim
-    scale = torch.ones(3 * d, 1, dtype=a.in_proj_weight.dtype, device=a.in_proj_weight.device)
+    scale = torch.ones(3 * d, dtype=a.in_proj_weight.dtype, device=a.in_proj_weight.device)
     scale[:d] = (d // heads) ** -0.5
-    w_in, b_in = a.in_proj_weight * scale, a.in_proj_bias * scale[:, 0]
-    return _Layer(w_in, b_in, w_in[:d], b_in[:d], w_in[d:], b_in[d:], a.out_proj.weight, a.out_proj.bias,
-                  layer.linear1.weight, layer.linear1.bias, layer.linear2.weight, layer.linear2.bias,
-                  (layer.norm1.weight, layer.norm1.bias, layer.norm1.eps),
+    w_in, b_in = (a.in_proj_weight * scale[:, None]).t(), a.in_proj_bias * scale
+    return _Layer(w_in, b_in, w_in[:, :d], b_in[:d], w_in[:, d:], b_in[d:], a.out_proj.weight.t(),
+                  a.out_proj.bias, layer.linear1.weight.t(), layer.linear1.bias, layer.linear2.weight.t(),
+                  layer.linear2.bias, (layer.norm1.weight, layer.norm1.bias, layer.norm1.eps),
                   (layer.norm2.weight, layer.norm2.bias, layer.norm2.eps))
 
 
-def _attend_and_feed(p: _Layer, heads: int, x: Tensor, q: Tensor, k: Tensor, v: Tensor) -> Tensor:
-    """Rest of a post-norm layer: ``x (R, Lq, d)`` residual rows, ``q (R, Lq, d)`` (pre-scaled),
-    ``k, v (R, L, d)``."""
-    r, lq, d = q.shape
-    hd = d // heads
-    # softmax(q k^T) v written out: at these lengths (<= 100 tokens) it beats the fused CPU kernel of
-    # scaled_dot_product_attention
-    scores = torch.matmul(q.view(r, lq, heads, hd).transpose(1, 2), k.view(r, -1, heads, hd).permute(0, 2, 3, 1))
-    a = torch.matmul(scores.softmax(-1), v.view(r, -1, heads, hd).transpose(1, 2))
-    a = a.transpose(1, 2).reshape(r, lq, d)
-    h = F.layer_norm(x + F.linear(a, p.w_out, p.b_out), (d,), p.ln1[0], p.ln1[1], p.ln1[2])
-    f = F.linear(F.gelu(F.linear(h, p.w1, p.b1)), p.w2, p.b2)
-    return F.layer_norm(h + f, (d,), p.ln2[0], p.ln2[1], p.ln2[2])
+def _heads(x: Tensor, rows: int, heads: int, parts: int) -> Tensor:
+    """``(rows * L, parts * d)`` -> ``(parts, rows * heads, L, hd)`` (one copy)."""
+    n, width = x.shape
+    hd = width // parts // heads
+    return x.view(rows, n // rows, parts, heads, hd).permute(2, 0, 3, 1, 4).reshape(parts, rows * heads, -1, hd)
+
+
+def _attend_and_feed(p: _Layer, rows: int, heads: int, x: Tensor, q: Tensor, k: Tensor, v: Tensor) -> Tensor:
+    """Rest of a post-norm layer on 2-D rows.
+
+    Args:
+        x: ``(rows * Lq, d)`` residual input of the rows computed.
+        q: ``(rows * heads, Lq, hd)``, pre-scaled; ``k, v``: ``(rows * heads, L, hd)``.
+
+    Returns:
+        ``(rows * Lq, d)``.
+    """
+    # softmax(q k^T) v written out with bmm: at <= 100 tokens it beats scaled_dot_product_attention on CPU
+    a = torch.bmm(torch.bmm(q, k.transpose(1, 2)).softmax(-1), v)
+    lq, hd = q.shape[1], q.shape[2]
+    a = a.view(rows, heads, lq, hd).transpose(1, 2).reshape(rows * lq, heads * hd)
+    d = x.shape[1]
+    h = F.layer_norm(torch.addmm(p.b_out, a, p.w_out).add_(x), (d,), p.ln1[0], p.ln1[1], p.ln1[2])
+    f = torch.addmm(p.b2, F.gelu(torch.addmm(p.b1, h, p.w1)), p.w2)
+    return F.layer_norm(f.add_(h), (d,), p.ln2[0], p.ln2[1], p.ln2[2])
 
 
 class FusedDenoiser:
@@ -91,14 +103,14 @@ class FusedDenoiser:
         self.rows = cond.shape[0]
         self.cond = cond
         self.step_tokens = net.step_tokens()  # (T, d)
-        self.cond_qkv = F.linear(cond, first.w_in, first.b_in)  # (R, Lc, 3d)
-        self.step_qkv = F.linear(self.step_tokens, first.w_in, first.b_in)  # (T, 3d)
+        self.cond_qkv = F.linear(cond, first.w_in.t(), first.b_in)  # (R, Lc, 3d)
+        self.step_qkv = torch.addmm(first.b_in, self.step_tokens, first.w_in)  # (T, 3d)
         # output tokens and their first-layer q/k/v in one affine map of x_t:
         # tok = x_t W^T + (b + pe);  qkv = tok W_in^T + b_in
         enc = net.output_encoder
         bias = enc.bias + net.pe_future  # (N, d)
-        self.out_w = torch.cat([enc.weight, first.w_in @ enc.weight])  # (4d, 10)
-        self.out_b = torch.cat([bias, F.linear(bias, first.w_in, first.b_in)], dim=1)  # (N, 4d)
+        self.out_w = torch.cat([enc.weight, (enc.weight.t() @ first.w_in).t()])  # (4d, 10)
+        self.out_b = torch.cat([bias, torch.addmm(first.b_in, bias, first.w_in)], dim=1)  # (N, 4d)
         # rows read from the last layer: the two query tokens and the N output tokens (contiguous)
         self.keep = self.n + 2
 
@@ -109,24 +121,27 @@ class FusedDenoiser:
 
     def __call__(self, x_t: Tensor, t: int) -> tuple[Tensor, Tensor]:
         """``x_t (B, N, 10)`` -> ``x0_hat (R, N, 10)`` and the query tokens ``(R, 2, d)``."""
-        d, rows, keep = self.d, self.rows, self.keep
+        d, rows, keep, heads = self.d, self.rows, self.keep, self.heads
         both = F.linear(x_t, self.out_w) + self.out_b  # (B, N, 4d), shared by both halves
         out, out_qkv = self._repeat(both[..., :d]), self._repeat(both[..., d:])
         x = torch.cat([self.step_tokens[t].expand(rows, 1, d), self.cond, out], dim=1)
         qkv = torch.cat([self.step_qkv[t].expand(rows, 1, 3 * d), self.cond_qkv, out_qkv], dim=1)
+        x = x.view(-1, d)  # (R * L, d)
+        qkv = qkv.view(-1, 3 * d)
         last = len(self.layers) - 1
         for i, p in enumerate(self.layers):
             if i < last:
                 if i > 0:
-                    qkv = F.linear(x, p.w_in, p.b_in)
-                q, k, v = qkv.split(d, dim=-1)
-                x = _attend_and_feed(p, self.heads, x, q, k, v)
+                    qkv = torch.addmm(p.b_in, x, p.w_in)
+                q, k, v = _heads(qkv, rows, heads, 3)
+                x = _attend_and_feed(p, rows, heads, x, q, k, v)
+                continue
+            kept = x.view(rows, -1, d)[:, -keep:].reshape(rows * keep, d)
+            if i > 0:
+                k, v = _heads(torch.addmm(p.b_kv, x, p.w_kv), rows, heads, 2)
+                q = _heads(torch.addmm(p.b_q, kept, p.w_q), rows, heads, 1)[0]
             else:
-                if i > 0:
-                    k, v = F.linear(x, p.w_kv, p.b_kv).split(d, dim=-1)
-                    q = F.linear(x[:, -keep:], p.w_q, p.b_q)
-                else:
-                    q, k, v = qkv.split(d, dim=-1)
-                    q = q[:, -keep:]
-                x = _attend_and_feed(p, self.heads, x[:, -keep:], q, k, v)
+                q, k, v = _heads(qkv, rows, heads, 3)
+                q = q[:, -keep:]
+            x = _attend_and_feed(p, rows, heads, kept, q, k, v).view(rows, keep, d)
         return self.head(x[:, 2:]), x[:, :2]

@@ -59,10 +59,10 @@ class History:
                 axes[0].plot([p["step"] for p in points], [p["total"] for p in points], style, label=name,
                              markersize=3)
         axes[0].set_title(f"total loss - {title}")
-        for key in LOSS_KEYS[1:]:
+        for color, key in zip(("tab:blue", "tab:green", "tab:purple"), LOSS_KEYS[1:], strict=True):
             for points, name, style in ((self.train, "train", "-"), (self.val, "val", "o--")):
                 if points:
-                    axes[1].plot([p["step"] for p in points], [p[key] for p in points], style,
+                    axes[1].plot([p["step"] for p in points], [p[key] for p in points], style, color=color,
                                  label=f"{key} ({name})", markersize=3)
         axes[1].set_title("components")
         for ax in axes:

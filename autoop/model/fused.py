@@ -9,8 +9,10 @@ skips the work whose result is known or unused:
 * last layer: only the query tokens and the output tokens are read, so only their rows get the query
   projection, the attention output, the feed-forward and the layer norms (keys/values still use all rows).
 
-At batch 1 this roughly halves the multiply-adds per step (see ``benchmarks/model_latency.py``).
-``tests/test_model_network.py`` checks it against the plain forward pass.
+For the default sizes at batch 1 with guidance this is about 23 M instead of 35 M multiply-adds per step;
+it also works on 2-D rows with pre-transposed weights, which cuts the number of small tensor ops (the
+per-op overhead dominates at batch 1). See ``benchmarks/model_latency.py``;
+``tests/test_model_network.py`` checks it against the plain ``nn.TransformerEncoder`` forward pass.
 """
 
 from __future__ import annotations

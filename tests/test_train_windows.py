@@ -143,9 +143,10 @@ def test_split_is_reproducible_disjoint_and_keeps_the_test_split():
 
 def test_class_weights():
     w = class_weights(np.array([0, 0, 0, 1]), 3)
-    np.testing.assert_allclose(w, [0.5, 1.5, 1.0])  # 1/count scaled to mean 1 over 0, 1; unseen class 1
+    np.testing.assert_allclose(w, [1.0, np.sqrt(3.0), 1.0], rtol=1e-6)  # sqrt(n_max / n_c); unseen class 1
     assert w.dtype == np.float32
-    np.testing.assert_allclose(class_weights(np.array([0] * 9 + [1]), 2, cap=1.5), [0.2, 1.5])
+    np.testing.assert_allclose(class_weights(np.array([0] * 9 + [1]), 2), [1.0, 3.0], rtol=1e-6)
+    np.testing.assert_allclose(class_weights(np.array([0] * 9 + [1]), 2, cap=1.5), [1.0, 1.5])
     np.testing.assert_allclose(class_weights(np.zeros(0, dtype=int), 2), [1.0, 1.0])
     with pytest.raises(ValueError, match="labels"):
         class_weights(np.array([3]), 3)

@@ -247,11 +247,14 @@ def split_episodes(source: Dataset | Sequence[Episode], seed: int, val_fraction:
 
 
 def class_weights(labels: np.ndarray, num_classes: int, cap: float = MAX_CLASS_WEIGHT) -> np.ndarray:
-    """Inverse-frequency weights ``(num_classes,)`` float32 over ``labels`` (docs/model.md, "Losses").
+    """Square-root inverse-frequency weights ``(num_classes,)`` float32 over ``labels`` (docs/model.md, "Losses").
 
-    ``1 / count`` for the classes that occur, scaled to mean 1 over those classes, then capped at ``cap``.
-    Classes that never occur get 1.0: they are never a training target (the weight does not matter there)
-    and 1.0 keeps a validation loss on them finite.
+    ``sqrt(n_max / n_c)`` for the classes that occur (the most frequent class gets 1), capped at ``cap``.
+    Plain inverse frequency (each class the same total weight) was measured to be too strong here: ``none``
+    is ~98% of the behavior targets, so it got weight ~0.001 against 0.2-3 for the events and the head is
+    pushed to predict an event in most windows; the square root keeps the rare events ~20-40x heavier than
+    ``none`` without making every window an event. Classes that never occur get 1.0: they are never a
+    training target and 1.0 keeps a validation loss on them finite.
     """
     labels = np.asarray(labels, dtype=np.int64).reshape(-1)
     if labels.size and (labels.min() < 0 or labels.max() >= num_classes):
@@ -260,8 +263,7 @@ def class_weights(labels: np.ndarray, num_classes: int, cap: float = MAX_CLASS_W
     weights = np.ones(num_classes, dtype=np.float64)
     seen = counts > 0
     if seen.any():
-        inv = 1.0 / counts[seen]
-        weights[seen] = np.minimum(inv / inv.mean(), cap)
+        weights[seen] = np.minimum(np.sqrt(counts[seen].max() / counts[seen]), cap)
     return weights.astype(np.float32)
 
 

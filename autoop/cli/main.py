@@ -7,7 +7,7 @@ import sys
 from typing import Sequence
 
 from autoop import __version__
-from autoop.cli import data_cmd, embodiment_cmd, schema_cmd, train_cmd
+from autoop.cli import data_cmd, embodiment_cmd, eval_cmd, schema_cmd, train_cmd
 from autoop.errors import AutoOpError
 from interface import InterfaceError
 
@@ -24,6 +24,7 @@ def build_parser() -> argparse.ArgumentParser:
     data_cmd.add_parser(sub)
     embodiment_cmd.add_parser(sub)
     train_cmd.add_parser(sub)
+    eval_cmd.add_parser(sub)
     return parser
 
 

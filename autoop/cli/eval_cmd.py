@@ -1,0 +1,101 @@
+"""``autoop eval``: closed-loop evaluation of a checkpoint against the scripted operator in MuJoCo."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from autoop.cli.output import print_json, table
+from autoop.errors import AutoOpError
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "eval", help="closed-loop evaluation in MuJoCo (FAE, TE, MSD, falls...)",
+        description="Replays the recorded human motion of each test episode while the model drives the robot "
+                    "through its adapter in MuJoCo; the scripted operator runs through the same loop as the "
+                    "expert-operator reference. Metrics are mean +- std over seeds, per mood (docs/evaluation.md).",
+    )
+    p.add_argument("--checkpoint", type=Path, default=None, help="run directory of a trained model "
+                   "(omit to evaluate the scripted operator only)")
+    p.add_argument("--embodiment", default="bdx", help="robot name, or 'all' for every registered one")
+    p.add_argument("--data", type=Path, required=True, help="dataset whose episodes are replayed")
+    p.add_argument("--split", default="test", choices=["train", "test", "all"], help="episodes to replay")
+    p.add_argument("--mood", default="default", help="a mood, or 'all'")
+    p.add_argument("--seeds", type=int, default=3, help="seeds per episode (0..S-1)")
+    p.add_argument("--seconds", type=float, default=None, help="cut each rollout to this long (s)")
+    p.add_argument("--no-scripted", action="store_true", help="skip the scripted-operator reference")
+    p.add_argument("--replan-every", type=int, default=None, help="K: frames executed per plan (default: N)")
+    p.add_argument("--guidance", type=float, default=None, help="guidance weight (default: the model's)")
+    p.add_argument("--workers", type=int, default=None, help="processes (default: the available cores)")
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    p.add_argument("--out", type=Path, default=None, help="write eval.json and eval.md here")
+    p.set_defaults(func=run)
+
+
+def _fmt(ms: list[float], digits: int = 2) -> str:
+    return f"{ms[0]:.{digits}f} +- {ms[1]:.{digits}f}"
+
+
+def markdown(summary: dict) -> str:
+    head = ("| policy | embodiment | mood | FAE [deg] | TE [m] | MSD | falls | behaviors/min | mode switches/min "
+            "| untracked | policy ms/tick | real-time factor |")
+    lines = [head, "|" + "---|" * 12]
+    for policy, per_emb in summary.items():
+        for emb, per_mood in per_emb.items():
+            for mood, s in per_mood.items():
+                lines.append(f"| {Path(policy).name if policy != 'scripted' else policy} | {emb} | {mood} | "
+                             f"{_fmt(s['fae_deg'])} | {_fmt(s['te_m'])} | {_fmt(s['msd'])} | {_fmt(s['fell'])} | "
+                             f"{_fmt(s['behaviors_per_min'], 1)} | {_fmt(s['mode_switches_per_min'], 1)} | "
+                             f"{s['untracked_fraction'][0]:.2f} | {s['policy_ms_per_tick'][0]:.2f} | "
+                             f"{s['real_time_factor'][0]:.1f}x |")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    import embodiments as emb_pkg
+    from autoop.eval.evaluate import SCRIPTED, evaluate, runtime_config
+    from interface import MOODS
+
+    names = list(emb_pkg.names()) if args.embodiment == "all" else [args.embodiment]
+    for n in names:
+        if n not in emb_pkg.names():
+            raise AutoOpError(f"unknown embodiment {n!r}; registered: {', '.join(emb_pkg.names())}")
+    moods = list(MOODS) if args.mood == "all" else [args.mood]
+    policies = []
+    if args.checkpoint is not None:
+        from autoop.model import load_checkpoint
+
+        load_checkpoint(args.checkpoint)  # refuse a bad checkpoint before starting workers
+        policies.append(str(args.checkpoint))
+    if not args.no_scripted:
+        policies.append(SCRIPTED)
+    if not policies:
+        raise AutoOpError("nothing to evaluate: give --checkpoint or drop --no-scripted")
+
+    def bar(results, total):
+        return tqdm(results, total=total, desc="rollouts", unit="rollout", file=sys.stderr, disable=args.json)
+
+    rt = runtime_config(replan_every=args.replan_every, guidance=args.guidance)
+    report = evaluate(args.data, policies, names, split=args.split, moods=moods, seeds=args.seeds,
+                      seconds=args.seconds, runtime=rt, workers=args.workers, progress=bar)
+    if args.out is not None:
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "eval.json").write_text(json.dumps(report.to_dict(), indent=2))
+        (args.out / "eval.md").write_text(markdown(report.summary) + "\n")
+    if args.json:
+        print_json(report.to_dict())
+        return 0
+    rows = []
+    for policy, per_emb in report.summary.items():
+        for emb, per_mood in per_emb.items():
+            for mood, s in per_mood.items():
+                rows.append([Path(policy).name if policy != SCRIPTED else policy, emb, mood, _fmt(s["fae_deg"], 1),
+                             _fmt(s["te_m"]), _fmt(s["msd"]), f"{s['fell'][0]:.2f}",
+                             f"{s['behaviors_per_min'][0]:.1f}", f"{s['real_time_factor'][0]:.1f}x"])
+    print(table(["policy", "embodiment", "mood", "FAE deg", "TE m", "MSD", "falls", "beh/min", "RTF"], rows))
+    return 0

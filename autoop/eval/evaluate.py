@@ -1,0 +1,179 @@
+"""Closed-loop evaluation of a checkpoint (and the scripted operator) on recorded test episodes.
+
+For each policy, embodiment, episode of the split and seed, :func:`autoop.eval.rollout` replays the
+episode's human motion while the policy drives the robot. Metrics are averaged over the episodes of a mood
+(weighted by their length) for each seed, then reported as mean and standard deviation over the seeds, as
+the paper's table does (``mean +- std``). Episodes run in parallel processes, each loading the checkpoint
+once.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from autoop.data.store import Dataset
+from autoop.errors import AutoOpError
+from autoop.runtime import RuntimeConfig
+from interface import MOODS
+
+#: Metrics averaged per mood, in report order.
+METRICS: tuple[str, ...] = (
+    "fae_deg", "te_m", "msd", "fell", "behaviors_per_min", "mode_switches_per_min", "walk_fraction",
+    "untracked_fraction", "policy_ms_per_tick", "real_time_factor",
+)
+SCRIPTED: str = "scripted"
+
+
+@dataclass(frozen=True)
+class EvalJob:
+    """One rollout: ``policy`` is a checkpoint directory or :data:`SCRIPTED`."""
+
+    policy: str
+    embodiment: str
+    episode: int
+    seed: int
+    seconds: float | None
+    runtime: RuntimeConfig
+
+
+@dataclass
+class EvalReport:
+    """Per (policy, embodiment, mood): ``{metric: [mean, std]}`` over seeds, plus the raw per-rollout rows."""
+
+    rows: list[dict[str, Any]] = field(default_factory=list)
+    summary: dict[str, dict[str, dict[str, dict[str, list[float]]]]] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"summary": self.summary, "rollouts": self.rows}
+
+
+def select_episodes(dataset: Dataset, split: str, moods: Sequence[str]) -> list[int]:
+    """Indices of the episodes of ``split`` (``"all"``: every one) whose mood is in ``moods``."""
+    for m in moods:
+        if m not in MOODS:
+            raise AutoOpError(f"unknown mood {m!r}; known: {', '.join(MOODS)}")
+    out = []
+    for i, e in enumerate(dataset.episodes):
+        s = e.meta.extra.get("split", "train")
+        if (split == "all" or s == split) and e.meta.mood in moods:
+            out.append(i)
+    if not out:
+        raise AutoOpError(f"{dataset.root}: no {split} episodes of mood {', '.join(moods)}")
+    return out
+
+
+def plan_eval(dataset: Dataset, policies: Sequence[str], embodiments: Sequence[str], split: str,
+              moods: Sequence[str], seeds: int, seconds: float | None = None,
+              runtime: RuntimeConfig | None = None) -> list[EvalJob]:
+    """Every rollout of an evaluation, deterministic in its arguments (seeds are 0..seeds-1)."""
+    runtime = runtime or RuntimeConfig()
+    if seeds < 1:
+        raise AutoOpError("--seeds must be at least 1")
+    episodes = select_episodes(dataset, split, moods)
+    return [EvalJob(p, e, i, s, seconds, runtime) for p in policies for e in embodiments for i in episodes
+            for s in range(seeds)]
+
+
+class _Worker:
+    """Per-process cache of the dataset, the robots and the loaded checkpoints."""
+
+    def __init__(self, data: str) -> None:
+        self.dataset = Dataset.open(data)
+        self.robots: dict[str, Any] = {}
+        self.models: dict[str, Any] = {}
+
+    def run(self, job: EvalJob) -> dict[str, Any]:
+        import embodiments
+        from autoop.eval.rollout import ModelPolicy, ScriptedPolicy, rollout
+
+        if job.embodiment not in self.robots:
+            self.robots[job.embodiment] = embodiments.make(job.embodiment)
+        if job.policy == SCRIPTED:
+            policy: Any = ScriptedPolicy()
+        else:
+            if job.policy not in self.models:
+                from autoop.model import load_checkpoint
+
+                self.models[job.policy] = load_checkpoint(job.policy)[0]
+            policy = ModelPolicy(self.models[job.policy], job.runtime)
+        episode = self.dataset.episode(job.episode)
+        r = rollout(self.robots[job.embodiment], episode, policy, job.seed, job.seconds)
+        return {"policy": job.policy, "embodiment": job.embodiment, "episode": job.episode, "seed": job.seed,
+                "mood": episode.meta.mood, "seconds": r.seconds, "fall_time": r.fall_time, **r.metrics(),
+                "runtime_stats": r.policy_stats}
+
+
+_WORKER: _Worker | None = None
+
+
+def _init(data: str, threads: int) -> None:
+    global _WORKER  # one per worker process: the process is the cache's owner
+    import torch
+
+    torch.set_num_threads(threads)
+    _WORKER = _Worker(data)
+
+
+def _run(job: EvalJob) -> dict[str, Any]:
+    assert _WORKER is not None
+    return _WORKER.run(job)
+
+
+def run_jobs(data: str | Path, jobs: Sequence[EvalJob], workers: int | None = None,
+             progress: Callable[[Iterable[dict], int], Iterable[dict]] | None = None) -> Iterator[dict[str, Any]]:
+    """Run ``jobs`` (in parallel processes when ``workers`` > 1); yields rows as they finish."""
+    workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
+    if workers == 1:
+        worker = _Worker(str(data))
+        results: Iterable[dict] = (worker.run(j) for j in jobs)
+        yield from (progress(results, len(jobs)) if progress else results)
+        return
+    pool = mp.get_context("spawn").Pool(workers, initializer=_init, initargs=(str(data), 1))
+    try:
+        results = pool.imap_unordered(_run, jobs)
+        yield from (progress(results, len(jobs)) if progress else results)
+    finally:
+        pool.terminate()
+        pool.join()
+
+
+def summarize(rows: Sequence[dict[str, Any]]) -> dict[str, dict[str, dict[str, dict[str, list[float]]]]]:
+    """``summary[policy][embodiment][mood][metric] = [mean, std]`` over seeds of the per-seed,
+    length-weighted mean over episodes (``fell`` is the fraction of rollouts that fell)."""
+    out: dict[str, Any] = {}
+    keys = sorted({(r["policy"], r["embodiment"], r["mood"]) for r in rows})
+    for policy, emb, mood in keys:
+        mine = [r for r in rows if (r["policy"], r["embodiment"], r["mood"]) == (policy, emb, mood)]
+        per_seed = []
+        for seed in sorted({r["seed"] for r in mine}):
+            rs = [r for r in mine if r["seed"] == seed]
+            w = np.array([max(r["seconds"], 1e-9) for r in rs])
+            per_seed.append({m: float(np.average([r[m] for r in rs], weights=w)) for m in METRICS})
+        stats = {m: [float(np.mean([s[m] for s in per_seed])), float(np.std([s[m] for s in per_seed]))]
+                 for m in METRICS}
+        stats["rollouts"] = [float(len(mine)), 0.0]
+        out.setdefault(policy, {}).setdefault(emb, {})[mood] = stats
+    return out
+
+
+def evaluate(data: str | Path, policies: Sequence[str], embodiments: Sequence[str], *, split: str = "test",
+             moods: Sequence[str] = ("default",), seeds: int = 3, seconds: float | None = None,
+             runtime: RuntimeConfig | None = None, workers: int | None = None,
+             progress: Callable[[Iterable[dict], int], Iterable[dict]] | None = None) -> EvalReport:
+    """Plan, run and summarize an evaluation (see the module docstring)."""
+    jobs = plan_eval(Dataset.open(data), policies, embodiments, split, moods, seeds, seconds, runtime)
+    rows = sorted(run_jobs(data, jobs, workers, progress),
+                  key=lambda r: (r["policy"], r["embodiment"], r["episode"], r["seed"]))
+    return EvalReport(rows, summarize(rows))
+
+
+def runtime_config(**overrides: Any) -> RuntimeConfig:
+    """A :class:`RuntimeConfig` with the given fields changed (None values ignored)."""
+    return replace(RuntimeConfig(), **{k: v for k, v in overrides.items() if v is not None})

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
@@ -37,11 +39,22 @@ def make_batch(seed: int, samples: int, n: int = N, mood: int = 0) -> dict[str, 
     return batch
 
 
-def make_model(variant: str = "ours", seed: int = 0, preset: str = "tiny") -> CommandModel:
-    """A freshly initialized model (initialization seeded without touching torch's global generator)."""
+#: Both layouts of the history (ModelConfig.history_tokens), for tests parametrized over them.
+HISTORY_TOKENS = ("single", "frame")
+
+
+def make_model(variant: str = "ours", seed: int = 0, preset: str = "tiny", history: str | None = None,
+               **changes) -> CommandModel:
+    """A freshly initialized model (initialization seeded without touching torch's global generator).
+
+    ``history`` sets ``history_tokens`` (None: the config's default); ``changes`` are other config fields.
+    """
     with torch.random.fork_rng():
         torch.manual_seed(seed)
         cfg = model_config(preset, variant)
+        if history is not None:
+            changes["history_tokens"] = history
+        cfg = replace(cfg, **changes)
         return CommandModel(cfg, make_normalizer(), torch.linspace(0.5, 2.0, 16), torch.tensor([1.0, 2.0]))
 
 

@@ -15,8 +15,8 @@ from interface.version import SCHEMA_VERSION
 EXTRA = {"data_fingerprint": "sha256:abc", "seed": 3, "steps": 1200}
 
 
-def _trained(variant="ours"):
-    model = make_model(variant, seed=2)
+def _trained(variant="ours", history=None):
+    model = make_model(variant, seed=2, history=history)
     opt = torch.optim.Adam(model.parameters(), lr=1e-2)
     batch = make_batch(0, 8)
     for _ in range(3):  # weights away from their initialization
@@ -33,9 +33,10 @@ def saved(tmp_path):
     return model, tmp_path / "run"
 
 
-@pytest.mark.parametrize("variant", ["ours", "transformer", "wo_human"])
-def test_round_trip_is_exact(tmp_path, variant):
-    model = _trained(variant)
+@pytest.mark.parametrize("variant,history", [("ours", "single"), ("ours", "frame"), ("transformer", "single"),
+                                             ("wo_human", "frame")])
+def test_round_trip_is_exact(tmp_path, variant, history):
+    model = _trained(variant, history)
     save_checkpoint(tmp_path, model, extra=dict(EXTRA, note="hello"))
     loaded, info = load_checkpoint(tmp_path)
     assert not loaded.training and loaded.config == model.config and loaded.normalizer == model.normalizer
@@ -52,6 +53,7 @@ def test_round_trip_is_exact(tmp_path, variant):
     assert info["windows"] == {"past": 15, "future": 25}
     assert (info["data_fingerprint"], info["seed"], info["steps"]) == ("sha256:abc", 3, 1200)
     assert info["extra"] == {"note": "hello"}
+    assert info["model"]["history_tokens"] == history == loaded.config.history_tokens
     # a file inside the run directory works as well
     load_checkpoint(tmp_path / "model.safetensors")
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import pytest
 
 from autoop.model import VARIANTS, ModelConfig, model_config
@@ -14,6 +16,7 @@ def test_default_preset_has_the_paper_sizes():
     assert (cfg.past_frames, cfg.future_frames, cfg.diffusion_steps) == (15, 25, 8)
     assert cfg.pe_dropout == 0.0 and cfg.cond_mask_prob == 0.1 and cfg.diffusion
     assert 1.0 <= cfg.guidance <= 2.0
+    assert cfg.history_tokens == "single" and cfg.sequence_length == 31
 
 
 def test_variants_change_what_docs_say():
@@ -28,10 +31,19 @@ def test_variants_change_what_docs_say():
     assert (tiny.latent_dim, tiny.ff_dim, tiny.num_layers) == (32, 64, 1)
 
 
+@pytest.mark.parametrize("history", ["single", "frame"])
 @pytest.mark.parametrize("variant", VARIANTS)
-def test_dict_round_trip(variant):
-    cfg = model_config("tiny", variant)
-    assert ModelConfig.from_dict(cfg.to_dict()) == cfg
+def test_dict_round_trip(variant, history):
+    cfg = replace(model_config("tiny", variant), history_tokens=history)
+    d = cfg.to_dict()
+    assert d["history_tokens"] == history and ModelConfig.from_dict(d) == cfg
+
+
+def test_history_tokens_is_required_in_a_dict():
+    d = model_config().to_dict()
+    del d["history_tokens"]
+    with pytest.raises(ValueError, match="missing key.*history_tokens"):
+        ModelConfig.from_dict(d)
 
 
 def test_from_dict_names_missing_and_unknown_keys():
@@ -54,3 +66,5 @@ def test_bad_values_are_refused():
         ModelConfig(latent_dim=30, num_heads=4)
     with pytest.raises(ValueError, match="cond_mask_prob"):
         ModelConfig(cond_mask_prob=1.5)
+    with pytest.raises(ValueError, match="history_tokens: expected one of single, frame, got 'frames'"):
+        ModelConfig(history_tokens="frames")

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import pytest
 import torch
-from model_factories import M, N, make_batch, make_model, one_thread  # noqa: F401
+from model_factories import HISTORY_TOKENS, M, N, make_batch, make_model, one_thread  # noqa: F401
 
 from autoop.model.diffusion import Diffusion, cosine_betas
 from interface.behaviors import NUM_BEHAVIOR_CLASSES, mood_behavior_mask
@@ -19,8 +17,9 @@ def _inputs(model, b=3, seed=0):
     return nz.normalize_human(batch["human"]), nz.normalize_past(batch["past"]), batch["mood"], batch
 
 
-def test_masking_after_encoding_is_not_zeroing_the_raw_input():
-    model = make_model("ours").eval()
+@pytest.mark.parametrize("history", HISTORY_TOKENS)
+def test_masking_after_encoding_is_not_zeroing_the_raw_input(history):
+    model = make_model("ours", history=history).eval()
     net = model.network
     h, p, mood, _ = _inputs(model)
     x_t = torch.randn(3, N, 10, generator=torch.Generator().manual_seed(0))
@@ -38,8 +37,9 @@ def test_masking_after_encoding_is_not_zeroing_the_raw_input():
     assert (masked - zero_norm).abs().max() > 1e-3
 
 
-def test_mask_is_per_sample_and_the_null_token_learns():
-    model = make_model("ours")
+@pytest.mark.parametrize("history", HISTORY_TOKENS)
+def test_mask_is_per_sample_and_the_null_token_learns(history):
+    model = make_model("ours", history=history)
     net = model.network
     h, p, mood, _ = _inputs(model)
     x_t, t = torch.randn(3, N, 10), torch.full((3,), 2)
@@ -53,9 +53,10 @@ def test_mask_is_per_sample_and_the_null_token_learns():
     assert net.null_commands.grad is not None and net.null_commands.grad.abs().sum() > 0
 
 
+@pytest.mark.parametrize("history", HISTORY_TOKENS)
 @pytest.mark.parametrize("variant,name", [("wo_human", "human"), ("wo_commands", "past")])
-def test_ablations_ignore_their_condition(variant, name):
-    model = make_model(variant).eval()
+def test_ablations_ignore_their_condition(variant, name, history):
+    model = make_model(variant, history=history).eval()
     _, _, _, batch = _inputs(model)
     other = dict(batch)
     other[name] = torch.randn_like(batch[name])
@@ -137,9 +138,10 @@ def _reference_sample(model, batch, seed, w):
     return nz.denormalize_future(x), cond.behavior_logits
 
 
+@pytest.mark.parametrize("history", HISTORY_TOKENS)
 @pytest.mark.parametrize("w", [1.0, 2.5])
-def test_guided_sampler_matches_the_written_out_reference(w):
-    model = make_model("ours").eval()
+def test_guided_sampler_matches_the_written_out_reference(w, history):
+    model = make_model("ours", history=history).eval()
     batch = make_batch(3, 2)
     pred = model.predict(batch["human"], batch["past"], batch["mood"], torch.Generator().manual_seed(5), guidance=w)
     ref, logits = _reference_sample(model, batch, 5, w)
@@ -168,12 +170,11 @@ def test_guidance_one_is_a_single_pass_and_other_weights_differ(fused):
     assert torch.allclose(one.commands, ref, atol=1e-4)
 
 
+@pytest.mark.parametrize("history", HISTORY_TOKENS)
 @pytest.mark.parametrize("variant", ["ours", "ours50", "wo_human"])
 @pytest.mark.parametrize("layers", [1, 3])
-def test_fused_path_matches_the_plain_encoder(variant, layers):
-    base = make_model(variant)
-    model = type(base)(replace(base.config, num_layers=layers), base.normalizer, base.behavior_weights,
-                       base.mode_weights).eval()
+def test_fused_path_matches_the_plain_encoder(variant, layers, history):
+    model = make_model(variant, history=history, num_layers=layers).eval()
     batch = make_batch(1, 3)
     args = (batch["human"], batch["past"], batch["mood"])
     results = []
@@ -194,6 +195,40 @@ def test_variants_without_command_condition_ignore_guidance(variant):
     a = model.predict(*args, generator=torch.Generator().manual_seed(0), guidance=1.0)
     b = model.predict(*args, generator=torch.Generator().manual_seed(0), guidance=3.0)
     assert torch.equal(a.commands, b.commands)
+
+
+@pytest.mark.parametrize("history,variant,length", [("single", "ours", 31), ("frame", "ours", 59),
+                                                    ("single", "transformer", 30), ("frame", "ours50", 84)])
+def test_sequence_layout(history, variant, length):
+    """Step, mood, human, past, 2 queries, N outputs; the single history is one token per group."""
+    model = make_model(variant, history=history).eval()
+    net = model.network
+    assert net.config.sequence_length == length
+    assert net._query_at == length - net.config.future_frames - 2
+    seen = []
+    hook = net.encoder.register_forward_pre_hook(lambda mod, args: seen.append(args[0].shape[1]))
+    batch = make_batch(0, 2)
+    with torch.no_grad():
+        net.train()  # the plain encoder path, one call
+        t = torch.zeros(2, dtype=torch.int64) if net.config.diffusion else None
+        x_t = torch.zeros(2, net.config.future_frames, 10) if net.config.diffusion else None
+        net(x_t, t, batch["human"][..., :8], batch["past"], batch["mood"])
+    hook.remove()
+    assert seen == [length]
+    if history == "single":  # the history MLPs see the flattened (M * features) history
+        assert net.human_encoder[0].in_features == M * 8 and net.past_encoder[0].in_features == M * 11
+
+
+def test_single_history_token_sees_every_past_frame():
+    model = make_model("ours", history="single").eval()
+    net = model.network
+    h, p, mood, _ = _inputs(model)
+    base = net.condition_tokens(h, p, mood)
+    for name, frame in (("human", 0), ("human", M - 1), ("past", 0), ("past", M - 1)):
+        h2, p2 = h.clone(), p.clone()
+        (h2 if name == "human" else p2)[:, frame, 0] += 1.0
+        changed = (net.condition_tokens(h2, p2, mood) - base).abs().amax(dim=(0, 2)) > 0
+        assert changed.tolist() == [False, name == "human", name == "past", False, False], (name, frame)
 
 
 def test_cosine_schedule_and_last_step():

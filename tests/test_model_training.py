@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 import torch
-from model_factories import make_batch, make_model, one_thread  # noqa: F401
+from model_factories import HISTORY_TOKENS, make_batch, make_model, one_thread  # noqa: F401
 
 from interface.behaviors import behavior
 from interface.moods import mood_index
@@ -42,9 +42,10 @@ def _smooth_targets(batch):
     return batch
 
 
+@pytest.mark.parametrize("history", HISTORY_TOKENS)
 @pytest.mark.parametrize("variant,steps", [("ours", 300), ("transformer", 150)])
-def test_tiny_model_overfits_a_small_set(variant, steps):
-    model = make_model(variant)
+def test_tiny_model_overfits_a_small_set(variant, steps, history):
+    model = make_model(variant, history=history)
     batch = _smooth_targets(make_batch(0, 16))
     before = _eval_loss(model, batch)
     losses = _train(model, batch, steps)
@@ -53,9 +54,15 @@ def test_tiny_model_overfits_a_small_set(variant, steps):
     assert before / after > 10, (before, after)
 
 
-def test_heads_learn_a_planted_discrete_pattern():
-    """Behavior nod iff the human stands to the robot's left (y > 0); stand mode iff the human is ahead."""
-    model = make_model("ours")
+@pytest.mark.parametrize("history", HISTORY_TOKENS)
+def test_heads_learn_a_planted_discrete_pattern(history):
+    """Behavior nod iff the human stands to the robot's left (y > 0); stand mode iff the human is ahead.
+
+    96 training windows: the single history token's MLP sees all 15 frames' noise channels at once and
+    needs more samples than the per-frame encoder to generalize (measured at 48 windows: 0.83-0.94
+    behavior accuracy for ``single`` over three seeds, 1.0 for ``frame``; at 96: 0.97-1.0).
+    """
+    model = make_model("ours", history=history)
     nod = behavior("nod").id  # used by the default mood
 
     def planted(seed, n):
@@ -69,7 +76,7 @@ def test_heads_learn_a_planted_discrete_pattern():
         batch["mode"] = (ahead > 0).long()
         return batch
 
-    train, test = planted(0, 48), planted(1, 64)
+    train, test = planted(0, 96), planted(1, 64)
     _train(model, train, 120, lr=3e-3)
     model.eval()
     pred = model.predict(test["human"], test["past"], test["mood"], torch.Generator().manual_seed(0))

@@ -16,6 +16,8 @@ from interface.errors import UnknownNameError
 VARIANTS: tuple[str, ...] = ("ours", "transformer", "w_dropout", "wo_human", "wo_commands", "ours50", "ours75")
 #: Size presets.
 PRESETS: tuple[str, ...] = ("default", "tiny")
+#: Values of :attr:`ModelConfig.history_tokens`.
+HISTORY_TOKENS: tuple[str, ...] = ("single", "frame")
 
 
 @dataclass(frozen=True)
@@ -44,6 +46,11 @@ class ModelConfig:
             without the over-saturation large weights give; tune on validation metrics.
         lambda_behavior: weight of the behavior cross-entropy in the total loss.
         lambda_mode: weight of the mode cross-entropy in the total loss.
+        history_tokens: how the past M frames enter the sequence (docs/model.md "Network"). ``"single"``
+            (default): the human history and the past commands are each flattened and encoded by their own
+            MLP into ONE token (31 tokens in all at N = 25: about half the attention and feed-forward work
+            of ``"frame"``). ``"frame"``: one token per past frame and group, ``Linear`` per frame plus
+            sinusoidal positions (59 tokens at N = 25).
     """
 
     latent_dim: int = 128
@@ -63,6 +70,7 @@ class ModelConfig:
     guidance: float = 1.5
     lambda_behavior: float = 1.0
     lambda_mode: float = 1.0
+    history_tokens: str = "single"
 
     def __post_init__(self) -> None:
         for name in ("latent_dim", "ff_dim", "num_heads", "num_layers", "past_frames", "future_frames",
@@ -88,6 +96,19 @@ class ModelConfig:
                 raise ValueError(f"model config {name}: expected a non-negative number, got {v!r}")
         if self.variant not in VARIANTS:
             raise UnknownNameError("variant", self.variant, VARIANTS, "model config")
+        if self.history_tokens not in HISTORY_TOKENS:
+            raise ValueError(f"model config history_tokens: expected one of {', '.join(HISTORY_TOKENS)}, "
+                             f"got {self.history_tokens!r}")
+
+    @property
+    def history_length(self) -> int:
+        """Tokens per history group (human, past commands): 1 (``single``) or M (``frame``)."""
+        return 1 if self.history_tokens == "single" else self.past_frames
+
+    @property
+    def sequence_length(self) -> int:
+        """Tokens in the encoder's sequence: step, mood, 2 history groups, 2 queries, N outputs."""
+        return int(self.diffusion) + 1 + 2 * self.history_length + 2 + self.future_frames
 
     @property
     def guided(self) -> bool:

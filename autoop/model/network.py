@@ -4,16 +4,22 @@ Token sequence, in this order (``d = latent_dim``):
 
 1. diffusion-step token: sinusoidal embedding of ``t`` -> MLP (absent for the baseline);
 2. mood token: embedding of the mood index;
-3. human tokens: ``Linear(8 -> d)`` per past frame;
-4. past-command tokens: ``Linear(11 -> d)`` per past frame;
+3. human history: ``history_tokens = "single"`` (default): ONE token, the ``(M, 8)`` history flattened
+   through its own MLP ``Linear(8M -> d), GELU, Linear(d -> d)``; ``"frame"``: one token per past frame,
+   ``Linear(8 -> d)``;
+4. past commands: likewise, ONE token from ``Linear(11M -> d), GELU, Linear(d -> d)`` or one token per
+   frame from ``Linear(11 -> d)``;
 5. behavior query token, mode query token (learned);
 6. output tokens: ``Linear(10 -> d)`` of ``x_t`` per future frame (diffusion), or learned query tokens
    (baseline).
 
-Fixed sinusoidal positional encodings are added to groups 3, 4 and 6 by frame index within the group.
-Condition masking happens *after* the encoders: a masked group's tokens are replaced by one learned null
-token per group (broadcast over frames, then the positional encoding is added as for real tokens), never
-by zeroing the raw input, because a zero raw input is a real condition.
+Fixed sinusoidal positional encodings are added to group 6 and, with ``"frame"``, to groups 3 and 4, by
+frame index within the group. The single history tokens get no positional encoding: the frame order lives
+inside their MLP, and the bias of the MLP's last ``Linear`` is a learned per-group offset (what a learned
+type embedding would add). Condition masking happens *after* the encoders: a masked group's token(s) are
+replaced by one learned null token per group (with ``"frame"`` broadcast over frames, then the positional
+encoding is added as for real tokens), never by zeroing the raw input, because a zero raw input is a real
+condition.
 
 All inputs are in normalized units (see :mod:`autoop.model.normalization`).
 """
@@ -53,6 +59,11 @@ def mood_mask_table() -> Tensor:
     return torch.tensor([mood_behavior_mask(m) for m in MOODS], dtype=torch.bool)
 
 
+def _history_mlp(inputs: int, d: int) -> nn.Sequential:
+    """Encoder of one flattened history group into one token (``history_tokens = "single"``)."""
+    return nn.Sequential(nn.Linear(inputs, d), nn.GELU(), nn.Linear(d, d))
+
+
 @dataclass(frozen=True)
 class NetworkOutput:
     """One forward pass.
@@ -75,8 +86,12 @@ class CommandNetwork(nn.Module):
         super().__init__()
         self.config = config
         d, m, n = config.latent_dim, config.past_frames, config.future_frames
-        self.human_encoder = nn.Linear(HUMAN_FEATURES, d)
-        self.past_encoder = nn.Linear(PAST_FEATURES, d)
+        if config.history_tokens == "single":
+            self.human_encoder = _history_mlp(m * HUMAN_FEATURES, d)
+            self.past_encoder = _history_mlp(m * PAST_FEATURES, d)
+        else:
+            self.human_encoder = nn.Linear(HUMAN_FEATURES, d)
+            self.past_encoder = nn.Linear(PAST_FEATURES, d)
         self.mood_embedding = nn.Embedding(len(MOODS), d)
         self.null_human = nn.Parameter(torch.randn(d) * 0.02)
         self.null_commands = nn.Parameter(torch.randn(d) * 0.02)
@@ -99,13 +114,13 @@ class CommandNetwork(nn.Module):
         self.register_buffer("pe_future", sinusoidal_encoding(n, d), persistent=False)
         self.register_buffer("mood_mask", mood_mask_table(), persistent=False)
         # Index of the behavior query token in the sequence (the mode query follows it).
-        self._query_at = (1 if config.diffusion else 0) + 1 + 2 * m
+        self._query_at = (1 if config.diffusion else 0) + 1 + 2 * config.history_length
 
     # ------------------------------------------------------------------------------------------ pieces
 
     def condition_tokens(self, human: Tensor, past: Tensor, mood: Tensor,
                          drop_commands: Tensor | None = None) -> Tensor:
-        """Mood, human, past-command and query tokens: ``(B, 1 + 2M + 2, d)``.
+        """Mood, human, past-command and query tokens: ``(B, 1 + 2H + 2, d)``, H = ``config.history_length``.
 
         Args:
             human: ``(B, M, 8)`` normalized human poses + tracked flag.
@@ -115,20 +130,23 @@ class CommandNetwork(nn.Module):
                 null token (classifier-free guidance). Ignored where the config never uses commands.
         """
         b = human.shape[0]
-        d, m = self.config.latent_dim, self.config.past_frames
-        if self.config.use_human:
-            h_tok = self.human_encoder(human)
+        cfg = self.config
+        d, k, single = cfg.latent_dim, cfg.history_length, cfg.history_tokens == "single"
+        if cfg.use_human:
+            h_tok = self.human_encoder(human.reshape(b, -1))[:, None] if single else self.human_encoder(human)
         else:
-            h_tok = self.null_human.expand(b, m, d)
-        if not self.config.use_commands:
-            p_tok = self.null_commands.expand(b, m, d)
+            h_tok = self.null_human.expand(b, k, d)
+        if not cfg.use_commands:
+            p_tok = self.null_commands.expand(b, k, d)
         else:
-            p_tok = self.past_encoder(past)
+            p_tok = self.past_encoder(past.reshape(b, -1))[:, None] if single else self.past_encoder(past)
             if drop_commands is not None:
                 p_tok = torch.where(drop_commands[:, None, None], self.null_commands, p_tok)
+        if not single:
+            h_tok, p_tok = h_tok + self.pe_past, p_tok + self.pe_past
         mood_tok = self.mood_embedding(mood)[:, None]
         queries = torch.stack([self.behavior_query, self.mode_query]).expand(b, 2, d)
-        return torch.cat([mood_tok, h_tok + self.pe_past, p_tok + self.pe_past, queries], dim=1)
+        return torch.cat([mood_tok, h_tok, p_tok, queries], dim=1)
 
     def step_tokens(self) -> Tensor:
         """``(T, d)`` diffusion-step tokens of every step ``t = 0 .. T-1``."""
@@ -146,7 +164,7 @@ class CommandNetwork(nn.Module):
         """Encode the full sequence.
 
         Args:
-            cond: ``(B, 1 + 2M + 2, d)`` from :meth:`condition_tokens`.
+            cond: ``(B, 1 + 2H + 2, d)`` from :meth:`condition_tokens`.
             out_tokens: ``(B, N, d)`` from :meth:`output_tokens`.
             step_token: ``(B, 1, d)`` (diffusion) or None (baseline).
 

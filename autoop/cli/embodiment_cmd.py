@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from autoop.cli.output import print_json, progress, table
-from autoop.errors import AutoOpError
+from autoop.video import video_writer
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -61,7 +61,7 @@ def run_check_cmd(args: argparse.Namespace) -> int:
     writer = None
     on_frame = None
     if args.video:
-        writer, on_frame = _video_writer(args.video, robot)
+        writer, on_frame = video_writer(args.video, robot)
     try:
         report = run_check(robot, seed=args.seed, only=args.probe, random_seconds=args.random_seconds,
                            on_frame=on_frame,
@@ -77,27 +77,6 @@ def run_check_cmd(args: argparse.Namespace) -> int:
     else:
         _print_report(report)
     return 0
-
-
-def _video_writer(path: Path, robot: Any):
-    try:
-        import imageio.v2 as imageio
-    except ImportError as e:  # pragma: no cover - a declared dependency
-        raise AutoOpError(f"--video needs imageio and imageio-ffmpeg ({e})") from None
-    path.parent.mkdir(parents=True, exist_ok=True)
-    try:
-        robot.render(640, 480)
-    except Exception as e:
-        raise AutoOpError(f"offscreen rendering failed ({e}); set MUJOCO_GL=egl or MUJOCO_GL=osmesa") from None
-    writer = imageio.get_writer(str(path), fps=25, codec="libx264", quality=7, macro_block_size=16)
-    count = [0]
-
-    def on_frame(r: Any) -> None:
-        count[0] += 1
-        if count[0] % 2 == 0:  # 50 Hz control, 25 fps video
-            writer.append_data(r.render(640, 480))
-
-    return writer, on_frame
 
 
 def _print_report(report: dict[str, Any]) -> None:

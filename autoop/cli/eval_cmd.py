@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -31,7 +32,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--guidance", type=float, default=None, help="guidance weight (default: the model's)")
     p.add_argument("--workers", type=int, default=None, help="processes (default: the available cores)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
-    p.add_argument("--out", type=Path, default=None, help="write eval.json and eval.md here")
+    p.add_argument("--out", type=Path, default=None, help="write eval.json, eval.md and trajectory PNGs here")
+    p.add_argument("--video", type=Path, default=None,
+                   help="also render the first rollout (first episode, seed 0) with the human to this MP4")
     p.set_defaults(func=run)
 
 
@@ -54,7 +57,35 @@ def markdown(summary: dict) -> str:
     return "\n".join(lines)
 
 
+def _video(args: argparse.Namespace, policy: str, embodiment: str, moods: list[str], rt) -> None:
+    import embodiments as emb_pkg
+    from autoop.data.store import Dataset
+    from autoop.eval.evaluate import SCRIPTED, select_episodes
+    from autoop.eval.rollout import ModelPolicy, ScriptedPolicy, rollout
+    from autoop.video import video_writer
+
+    ds = Dataset.open(args.data)
+    episode = ds.episode(select_episodes(ds, args.split, moods)[0])
+    robot = emb_pkg.make(embodiment)
+    if policy == SCRIPTED:
+        pol = ScriptedPolicy()
+    else:
+        from autoop.model import load_checkpoint
+
+        pol = ModelPolicy(load_checkpoint(policy)[0], rt)
+    robot.reset(0)
+    writer, on_tick = video_writer(args.video, robot)
+    try:
+        rollout(robot, episode, pol, 0, args.seconds, on_tick=on_tick)
+    finally:
+        writer.close()
+        robot.close()
+    print(f"video: {args.video}", file=sys.stderr)
+
+
 def run(args: argparse.Namespace) -> int:
+    if args.video is not None:
+        os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported: the GL back end is chosen then
     from tqdm import tqdm
 
     import embodiments as emb_pkg
@@ -82,11 +113,23 @@ def run(args: argparse.Namespace) -> int:
 
     rt = runtime_config(replan_every=args.replan_every, guidance=args.guidance)
     report = evaluate(args.data, policies, names, split=args.split, moods=moods, seeds=args.seeds,
-                      seconds=args.seconds, runtime=rt, workers=args.workers, progress=bar)
+                      seconds=args.seconds, runtime=rt, workers=args.workers, progress=bar,
+                      keep_rollouts=args.out is not None)
     if args.out is not None:
+        from autoop.eval.plots import plot_trajectories
+
         args.out.mkdir(parents=True, exist_ok=True)
         (args.out / "eval.json").write_text(json.dumps(report.to_dict(), indent=2))
         (args.out / "eval.md").write_text(markdown(report.summary) + "\n")
+        groups: dict[tuple[str, str], list] = {}
+        for row in report.rows:
+            if row.get("_rollout") is not None:
+                groups.setdefault((row["policy"], row["embodiment"]), []).append(row["_rollout"])
+        for (policy, emb), rs in groups.items():
+            name = Path(policy).name if policy != SCRIPTED else policy
+            plot_trajectories(rs[:9], args.out / f"trajectories_{name}_{emb}.png", f"{name} on {emb}, seed 0")
+    if args.video is not None:
+        _video(args, policies[0], names[0], moods, rt)
     if args.json:
         print_json(report.to_dict())
         return 0

@@ -41,6 +41,7 @@ class EvalJob:
     seed: int
     seconds: float | None
     runtime: RuntimeConfig
+    keep_rollout: bool = False
 
 
 @dataclass
@@ -51,7 +52,12 @@ class EvalReport:
     summary: dict[str, dict[str, dict[str, dict[str, list[float]]]]] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"summary": self.summary, "rollouts": self.rows}
+        """JSON-ready: the summary and the per-rollout metric rows (without the trajectories)."""
+        return {"summary": self.summary, "rollouts": [{k: v for k, v in r.items() if k != "_rollout"} for r in self.rows]}
+
+    def rollouts(self) -> list[Any]:
+        """The :class:`~autoop.eval.Rollout` objects kept (``keep_rollouts`` in :func:`evaluate`)."""
+        return [r["_rollout"] for r in self.rows if r.get("_rollout") is not None]
 
 
 def select_episodes(dataset: Dataset, split: str, moods: Sequence[str]) -> list[int]:
@@ -71,14 +77,15 @@ def select_episodes(dataset: Dataset, split: str, moods: Sequence[str]) -> list[
 
 def plan_eval(dataset: Dataset, policies: Sequence[str], embodiments: Sequence[str], split: str,
               moods: Sequence[str], seeds: int, seconds: float | None = None,
-              runtime: RuntimeConfig | None = None) -> list[EvalJob]:
-    """Every rollout of an evaluation, deterministic in its arguments (seeds are 0..seeds-1)."""
+              runtime: RuntimeConfig | None = None, keep_rollouts: bool = False) -> list[EvalJob]:
+    """Every rollout of an evaluation, deterministic in its arguments (seeds are 0..seeds-1); with
+    ``keep_rollouts`` the seed-0 rollouts return their trajectories."""
     runtime = runtime or RuntimeConfig()
     if seeds < 1:
         raise AutoOpError("--seeds must be at least 1")
     episodes = select_episodes(dataset, split, moods)
-    return [EvalJob(p, e, i, s, seconds, runtime) for p in policies for e in embodiments for i in episodes
-            for s in range(seeds)]
+    return [EvalJob(p, e, i, s, seconds, runtime, keep_rollouts and s == 0) for p in policies for e in embodiments
+            for i in episodes for s in range(seeds)]
 
 
 class _Worker:
@@ -107,7 +114,7 @@ class _Worker:
         r = rollout(self.robots[job.embodiment], episode, policy, job.seed, job.seconds)
         return {"policy": job.policy, "embodiment": job.embodiment, "episode": job.episode, "seed": job.seed,
                 "mood": episode.meta.mood, "seconds": r.seconds, "fall_time": r.fall_time, **r.metrics(),
-                "runtime_stats": r.policy_stats}
+                "runtime_stats": r.policy_stats, "_rollout": r if job.keep_rollout else None}
 
 
 _WORKER: _Worker | None = None
@@ -166,9 +173,10 @@ def summarize(rows: Sequence[dict[str, Any]]) -> dict[str, dict[str, dict[str, d
 def evaluate(data: str | Path, policies: Sequence[str], embodiments: Sequence[str], *, split: str = "test",
              moods: Sequence[str] = ("default",), seeds: int = 3, seconds: float | None = None,
              runtime: RuntimeConfig | None = None, workers: int | None = None,
-             progress: Callable[[Iterable[dict], int], Iterable[dict]] | None = None) -> EvalReport:
+             progress: Callable[[Iterable[dict], int], Iterable[dict]] | None = None,
+             keep_rollouts: bool = False) -> EvalReport:
     """Plan, run and summarize an evaluation (see the module docstring)."""
-    jobs = plan_eval(Dataset.open(data), policies, embodiments, split, moods, seeds, seconds, runtime)
+    jobs = plan_eval(Dataset.open(data), policies, embodiments, split, moods, seeds, seconds, runtime, keep_rollouts)
     rows = sorted(run_jobs(data, jobs, workers, progress),
                   key=lambda r: (r["policy"], r["embodiment"], r["episode"], r["seed"]))
     return EvalReport(rows, summarize(rows))

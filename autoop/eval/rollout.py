@@ -13,6 +13,7 @@ Policies: :class:`ModelPolicy` (a trained model through :class:`autoop.runtime.S
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -139,7 +140,8 @@ def start_pose(episode: Episode) -> np.ndarray:
     return np.concatenate([[p[0], p[1], 0.0], quat_from_yaw(float(yaw_of(p[3:])))])
 
 
-def rollout(robot: Any, episode: Episode, policy: Policy, seed: int, seconds: float | None = None) -> Rollout:
+def rollout(robot: Any, episode: Episode, policy: Policy, seed: int, seconds: float | None = None,
+            on_tick: Callable[[Any], None] | None = None) -> Rollout:
     """Replay ``episode``'s human motion while ``policy`` drives ``robot`` from the recording's start pose.
 
     Args:
@@ -148,6 +150,7 @@ def rollout(robot: Any, episode: Episode, policy: Policy, seed: int, seconds: fl
         policy: :class:`ModelPolicy`, :class:`ScriptedPolicy` or anything with the :class:`Policy` methods.
         seed: seeds the robot's reset and the policy's randomness.
         seconds: stop after this long (None: the whole episode).
+        on_tick: called with the robot after every control tick (e.g. a video writer).
     """
     n = len(episode) if seconds is None else min(len(episode), round(seconds / DT))
     obs = robot.reset(seed, root_pose=start_pose(episode))
@@ -168,6 +171,8 @@ def rollout(robot: Any, episode: Episode, policy: Policy, seed: int, seconds: fl
         obs = robot.step()
         t_physics += time.perf_counter() - t1
         t_policy += t1 - t0
+        if on_tick is not None:
+            on_tick(robot)
         axes.append(frame.axes)
         modes.append(frame.mode)
         if frame.behavior:

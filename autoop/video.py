@@ -1,0 +1,38 @@
+"""MP4 recording of a MuJoCo embodiment through its offscreen renderer (imageio + imageio-ffmpeg)."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from autoop.errors import AutoOpError
+
+#: Control ticks per video frame: 50 Hz control, 25 fps video.
+TICKS_PER_FRAME: int = 2
+
+
+def video_writer(path: Path, robot: Any, width: int = 640, height: int = 480) -> tuple[Any, Callable[[Any], None]]:
+    """Open an MP4 at ``path`` and return ``(writer, on_tick)``; call ``on_tick(robot)`` after every control
+    tick and ``writer.close()`` at the end. Fails with a clear error when offscreen rendering does not work."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    try:
+        import imageio.v2 as imageio
+    except ImportError as e:  # pragma: no cover - a declared dependency
+        raise AutoOpError(f"video needs imageio and imageio-ffmpeg ({e})") from None
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        robot.render(width, height)
+    except Exception as e:  # noqa: BLE001  (GL back ends fail with many error types)
+        raise AutoOpError(f"offscreen rendering failed ({e}); set MUJOCO_GL=egl or MUJOCO_GL=osmesa") from None
+    writer = imageio.get_writer(str(path), fps=50 // TICKS_PER_FRAME, codec="libx264", quality=7, macro_block_size=16)
+    count = [0]
+
+    def on_tick(r: Any) -> None:
+        count[0] += 1
+        if count[0] % TICKS_PER_FRAME == 0:
+            writer.append_data(r.render(width, height))
+
+    return writer, on_tick

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import argparse
 import sys
-from typing import Sequence
+from collections.abc import Sequence
 
 from autoop import __version__
-from autoop.cli import data_cmd, embodiment_cmd, eval_cmd, schema_cmd, train_cmd
+from autoop.cli import data_cmd, embodiment_cmd, eval_cmd, experiments_cmd, schema_cmd, train_cmd
 from autoop.errors import AutoOpError
 from interface import InterfaceError
 
@@ -25,6 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
     embodiment_cmd.add_parser(sub)
     train_cmd.add_parser(sub)
     eval_cmd.add_parser(sub)
+    experiments_cmd.add_parser(sub)
     return parser
 
 

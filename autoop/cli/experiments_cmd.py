@@ -1,0 +1,59 @@
+"""``autoop experiments``: the paper's simulation table and diversity figure."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("experiments", help="the paper's simulation table and diversity figure",
+                       description="Reproduce the paper's simulation experiments on a dataset.")
+    esub = p.add_subparsers(dest="experiment", metavar="EXPERIMENT")
+    esub.required = True
+    t = esub.add_parser("table", help="train (or reuse) every variant and evaluate them (the paper's table)",
+                        description="Trains the transformer baseline, ours (25), w/ dropout, w/o human, w/o commands, "
+                                    "ours 50 and ours 75 (reusing finished runs in OUT/runs), evaluates them and the "
+                                    "scripted operator in closed loop on the default mood's test split, and writes "
+                                    "OUT/table.md and OUT/table.json with the paper's orderings checked.")
+    t.add_argument("--data", type=Path, required=True, help="dataset directory")
+    t.add_argument("--out", type=Path, required=True, help="output directory (runs/ and the table)")
+    t.add_argument("--config", default="default", help="training config: default, tiny or a JSON file")
+    t.add_argument("--steps", type=int, default=None, help="training steps per variant (overrides the config)")
+    t.add_argument("--seeds", type=int, default=3, help="evaluation seeds")
+    t.add_argument("--seconds", type=float, default=None, help="cut each rollout to this long (s)")
+    t.add_argument("--embodiment", default="bdx", help="robot to evaluate on")
+    t.add_argument("--variants", default=None, help="comma-separated subset of the variants")
+    t.add_argument("--workers", type=int, default=None, help="evaluation processes")
+    t.set_defaults(func=run_table)
+    d = esub.add_parser("diversity", help="the diversity figure: K runs from one start with a fixed human",
+                        description="Runs the model K times (one seed each) from the same start with a person standing "
+                                    "still, and overlays the robot's x-y paths in a PNG.")
+    d.add_argument("--checkpoint", type=Path, required=True, help="run directory of a trained model")
+    d.add_argument("--out", type=Path, required=True, help="folder for the PNG")
+    d.add_argument("--embodiment", default="bdx")
+    d.add_argument("--runs", type=int, default=8, help="K, rollouts (seeds 0..K-1)")
+    d.add_argument("--seconds", type=float, default=8.0, help="length of each rollout (s)")
+    d.add_argument("--mood", default="default")
+    d.set_defaults(func=run_diversity)
+
+
+def run_table(args: argparse.Namespace) -> int:
+    from autoop.eval.experiments import paper_table
+
+    variants = None if args.variants is None else [v.strip() for v in args.variants.split(",") if v.strip()]
+    paper_table(args.data, args.out, config=args.config, seeds=args.seeds, steps=args.steps,
+                embodiment=args.embodiment, seconds=args.seconds, variants=variants, workers=args.workers,
+                log=lambda s: print(s, file=sys.stderr))
+    print((args.out / "table.md").read_text())
+    return 0
+
+
+def run_diversity(args: argparse.Namespace) -> int:
+    from autoop.eval.experiments import diversity
+
+    path = diversity(args.checkpoint, args.out, embodiment=args.embodiment, runs=args.runs, seconds=args.seconds,
+                     mood=args.mood)
+    print(path)
+    return 0

@@ -1,0 +1,116 @@
+"""The paper's experiments: the simulation table (baseline and ablations), and the diversity figure.
+
+:func:`paper_table` trains each variant (or reuses its finished run), evaluates it in closed loop on the
+default mood's test split next to the scripted operator, and checks the paper's orderings on our data.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from autoop.eval.evaluate import SCRIPTED, evaluate
+from autoop.runtime import RuntimeConfig
+
+#: Rows of the paper's Table (Simulation-based Evaluations), in its order, with our variant names.
+TABLE_ROWS: tuple[tuple[str, str], ...] = (
+    ("transformer", "transformer"),
+    ("ours", "Ours 25 frames"),
+    ("w_dropout", "w/ dropout"),
+    ("wo_human", "w/o human"),
+    ("wo_commands", "w/o commands"),
+    ("ours75", "Ours 75 frames"),
+    ("ours50", "Ours 50 frames"),
+)
+
+
+def _ms(v: list[float]) -> str:
+    return f"{v[0]:.2f} +- {v[1]:.2f}"
+
+
+def orderings(summary: dict[str, dict[str, float | list[float]]]) -> list[dict[str, Any]]:
+    """The paper's qualitative claims checked on ``summary[label] = {"fae_deg": [m, s], ...}``."""
+    def get(label: str, metric: str) -> float | None:
+        row = summary.get(label)
+        return None if row is None else float(row[metric][0])
+
+    claims = [
+        ("diffusion beats the transformer baseline on FAE", "Ours 25 frames", "transformer", "fae_deg", "<"),
+        ("diffusion beats the transformer baseline on MSD", "Ours 25 frames", "transformer", "msd", "<"),
+        ("w/o human loses tracking (higher TE than ours)", "w/o human", "Ours 25 frames", "te_m", ">"),
+        ("w/o human faces the human worse (higher FAE)", "w/o human", "Ours 25 frames", "fae_deg", ">"),
+        ("w/o commands is jerky (higher MSD than ours)", "w/o commands", "Ours 25 frames", "msd", ">"),
+        ("25 frames track better than 75 (lower FAE)", "Ours 25 frames", "Ours 75 frames", "fae_deg", "<"),
+    ]
+    out = []
+    for text, a, b, metric, op in claims:
+        va, vb = get(a, metric), get(b, metric)
+        holds = None if va is None or vb is None else (va < vb if op == "<" else va > vb)
+        out.append({"claim": text, "a": a, "b": b, "metric": metric, "a_value": va, "b_value": vb, "holds": holds})
+    return out
+
+
+def paper_table(data: str | Path, out: str | Path, *, config: str = "default", seeds: int = 3,
+                steps: int | None = None, embodiment: str = "bdx", seconds: float | None = None,
+                variants: Sequence[str] | None = None, workers: int | None = None, train_seed: int = 0,
+                log: Callable[[str], None] = print) -> dict[str, Any]:
+    """Train (or reuse) every variant into ``out/runs/<variant>``, evaluate them and the scripted operator
+    on the default mood's test split, write ``out/table.md`` and ``out/table.json``; returns the JSON dict."""
+    from autoop.train.config import load_train_config
+    from autoop.train.trainer import train
+
+    out = Path(out)
+    cfg = load_train_config(config)
+    if steps is not None:
+        cfg = dataclasses.replace(cfg, steps=steps)
+    chosen = [(v, label) for v, label in TABLE_ROWS if variants is None or v in variants]
+    runs = {}
+    for variant, label in chosen:
+        run = out / "runs" / variant
+        result = train(data, run, cfg, variant=variant, seed=train_seed, progress=False)
+        log(f"{label}: {run} at step {result.step} ({result.seconds:.0f} s of training in this call)")
+        runs[label] = str(run)
+    report = evaluate(data, [*runs.values(), SCRIPTED], [embodiment], split="test", moods=["default"],
+                      seeds=seeds, seconds=seconds, runtime=RuntimeConfig(), workers=workers)
+    by_policy = {p: report.summary[p][embodiment]["default"] for p in report.summary}
+    summary = {label: by_policy[run] for label, run in runs.items()}
+    summary["scripted operator"] = by_policy[SCRIPTED]
+    checks = orderings(summary)
+    lines = [f"Simulation-based evaluation on {embodiment}, default mood, test split, {seeds} seeds "
+             f"(mean +- std over seeds); training config `{config}`" + (f", {steps} steps" if steps else "") + ".",
+             "", "| Variant | FAE [deg] | TE [m] | MSD | falls |", "|---|---|---|---|---|"]
+    for label, s in summary.items():
+        lines.append(f"| {label} | {_ms(s['fae_deg'])} | {_ms(s['te_m'])} | {_ms(s['msd'])} | {s['fell'][0]:.2f} |")
+    lines += ["", "| the paper's ordering | holds on our data |", "|---|---|"]
+    for c in checks:
+        verdict = "n/a" if c["holds"] is None else ("yes" if c["holds"] else "no")
+        lines.append(f"| {c['claim']} | {verdict} |")
+    doc = {"embodiment": embodiment, "seeds": seeds, "config": config, "steps": steps, "table": summary,
+           "orderings": checks, "runs": runs, "rollouts": report.to_dict()["rollouts"]}
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "table.md").write_text("\n".join(lines) + "\n")
+    (out / "table.json").write_text(json.dumps(doc, indent=2))
+    return doc
+
+
+def diversity(checkpoint: str | Path, out: str | Path, *, embodiment: str = "bdx", runs: int = 8,
+              seconds: float = 8.0, mood: str = "default", human_xy: tuple[float, float] = (2.0, 1.0)) -> Path:
+    """The paper's diversity figure: ``runs`` rollouts of the model from the same start with a person standing
+    at ``human_xy`` (m, world frame; the robot starts at the origin facing +x), one seed each."""
+    import embodiments
+    from autoop.eval.plots import plot_diversity, static_human_episode
+    from autoop.eval.rollout import ModelPolicy, rollout
+    from autoop.model import load_checkpoint
+
+    model = load_checkpoint(checkpoint)[0]
+    episode = static_human_episode(mood, seconds, human_xy)
+    robot = embodiments.make(embodiment)
+    try:
+        rs = [rollout(robot, episode, ModelPolicy(model), seed) for seed in range(runs)]
+    finally:
+        robot.close()
+    return plot_diversity(rs, Path(out) / f"diversity_{embodiment}_{mood}.png",
+                          f"{Path(checkpoint).name} on {embodiment} ({mood}): {runs} seeds, fixed human")

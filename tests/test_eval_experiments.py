@@ -1,0 +1,82 @@
+"""Closed-loop evaluation of a tiny trained checkpoint: reproducible, the CLI's outputs, the paper's table."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from autoop.cli.main import main
+from autoop.eval.evaluate import SCRIPTED, evaluate
+from autoop.eval.experiments import orderings, paper_table
+from autoop.hri.collect import CollectConfig, collect
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    root = tmp_path_factory.mktemp("eval")
+    data = root / "ds"
+    collect(data, CollectConfig({"default": 0.3}, seed=2, episode_seconds=6.0), workers=1)
+    run = root / "run"
+    assert main(["train", "--data", str(data), "--out", str(run), "--config", "tiny", "--quiet", "--threads", "1"]) == 0
+    return data, run
+
+
+def test_evaluation_is_reproducible_and_has_every_metric(trained):
+    data, run = trained
+    a = evaluate(data, [str(run), SCRIPTED], ["bdx"], seeds=2, seconds=2.0, workers=1)
+    b = evaluate(data, [str(run), SCRIPTED], ["bdx"], seeds=2, seconds=2.0, workers=1)
+    keys = ("fae_deg", "te_m", "msd", "fell", "behaviors_per_min", "mode_switches_per_min", "untracked_fraction")
+    for ra, rb in zip(a.rows, b.rows):
+        assert {k: ra[k] for k in keys} == {k: rb[k] for k in keys}
+    s = a.summary[str(run)]["bdx"]["default"]
+    assert set(keys) <= set(s) and all(len(v) == 2 and np.isfinite(v).all() for v in s.values())
+    assert s["rollouts"][0] == 2 * len({r["episode"] for r in a.rows})  # every test episode, both seeds
+
+
+def test_eval_cli_writes_json_markdown_and_trajectories(trained, tmp_path, capsys):
+    data, run = trained
+    out = tmp_path / "ev"
+    code = main(["eval", "--checkpoint", str(run), "--data", str(data), "--seeds", "1", "--seconds", "2",
+                 "--workers", "1", "--json", "--out", str(out)])
+    assert code == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert set(doc["summary"]) == {str(run), SCRIPTED}
+    assert (out / "eval.md").read_text().startswith("| policy |")
+    assert (out / "trajectories_run_bdx.png").stat().st_size > 1000
+    assert (out / "trajectories_scripted_bdx.png").exists()
+
+
+def test_eval_cli_refuses_bad_names(trained, capsys):
+    data, run = trained
+    assert main(["eval", "--checkpoint", str(run), "--data", str(data), "--embodiment", "robodog"]) == 2
+    assert "unknown embodiment 'robodog'" in capsys.readouterr().err
+    assert main(["eval", "--data", str(data), "--mood", "grumpy", "--workers", "1"]) == 2
+    assert "unknown mood 'grumpy'" in capsys.readouterr().err
+
+
+def test_paper_table_and_orderings(trained, tmp_path):
+    data, _ = trained
+    doc = paper_table(data, tmp_path / "exp", config="tiny", seeds=1, steps=10, seconds=2.0,
+                      variants=["transformer", "ours", "wo_human"], workers=1, log=lambda s: None)
+    assert set(doc["table"]) == {"transformer", "Ours 25 frames", "w/o human", "scripted operator"}
+    md = (tmp_path / "exp" / "table.md").read_text()
+    assert "| Ours 25 frames |" in md and "holds on our data" in md
+    checks = {c["claim"]: c["holds"] for c in doc["orderings"]}
+    assert checks["w/o commands is jerky (higher MSD than ours)"] is None  # not trained here
+    # a second call reuses the finished runs
+    again = paper_table(data, tmp_path / "exp", config="tiny", seeds=1, steps=10, seconds=2.0,
+                        variants=["ours"], workers=1, log=lambda s: None)
+    timing = ("policy_ms_per_tick", "real_time_factor")
+    same = {k: v for k, v in again["table"]["Ours 25 frames"].items() if k not in timing}
+    assert same == {k: v for k, v in doc["table"]["Ours 25 frames"].items() if k not in timing}
+
+
+def test_orderings_by_hand():
+    row = {"fae_deg": [40.0, 1.0], "te_m": [1.5, 0.1], "msd": [2.0, 0.1]}
+    summary = {"Ours 25 frames": row, "transformer": {**row, "fae_deg": [50.0, 2.0], "msd": [1.0, 0.1]}}
+    checks = {c["claim"]: c["holds"] for c in orderings(summary)}
+    assert checks["diffusion beats the transformer baseline on FAE"] is True
+    assert checks["diffusion beats the transformer baseline on MSD"] is False
+    assert checks["w/o human loses tracking (higher TE than ours)"] is None

@@ -35,11 +35,14 @@ QUAT_NORM_TOL: float = 1e-3
 def canonical_quat(q: Any) -> np.ndarray:
     """Flip signs so that w >= 0 (first non-zero component positive when w == 0); no normalization."""
     q = np.array(q, dtype=np.float64)
-    first = np.zeros(q.shape[:-1], dtype=np.float64)
-    for k in range(4):  # sign of the first non-zero component, in w, x, y, z order
-        comp = q[..., k]
-        first = np.where((first == 0) & (comp != 0), np.sign(comp), first)
-    return q * np.where(first < 0, -1.0, 1.0)[..., None]
+    if q.ndim == 1:  # one quaternion (the 50 Hz loop's case): plain Python is ~10x faster than the array path
+        for c in q:
+            if c != 0:
+                return -q if c < 0 else q
+        return q
+    # the first non-zero component, in w, x, y, z order (index 0, a zero, when all are zero)
+    first = np.take_along_axis(q, np.argmax(q != 0, axis=-1)[..., None], axis=-1)
+    return np.where(first < 0, -q, q)
 
 
 def normalize_quat(q: Any, tol: float | None = None, where: str | None = None) -> np.ndarray:
@@ -96,8 +99,15 @@ def quat_rotate(q: Any, v: Any) -> np.ndarray:
     v = np.asarray(v, dtype=np.float64)
     w = q[..., :1]
     u = q[..., 1:]
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
+    t = 2.0 * _cross(u, v)
+    return v + w * t + _cross(u, t)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross`` of (..., 3) arrays, written out (np.cross costs ~30 us per call on small arrays)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def quat_from_yaw(yaw: Any) -> np.ndarray:

@@ -1,0 +1,107 @@
+"""Motion features a person watching the robot can see, from a recorded episode or a simulated rollout.
+
+A :class:`Motion` is the common view of both: world root poses of robot and human, the commands sent
+(head pitch/yaw/roll, torso, gait energy are what the robot's body shows), stand/walk, and the discrete
+behaviors played. :func:`features` summarises a window of it into :data:`FEATURE_NAMES`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from interface import BEHAVIOR_NAMES, CHANNEL_NAMES, MODES, wrap_angle, yaw_of
+from interface.timing import DT
+
+#: Behaviors that can be seen (``none`` excluded), each a rate per minute feature.
+VISIBLE_BEHAVIORS: tuple[str, ...] = tuple(b for b in BEHAVIOR_NAMES if b != "none")
+_POSE_CHANNELS = ("head.pitch", "head.yaw", "head.roll", "head.height", "torso.pitch", "torso.roll", "gait.energy")
+FEATURE_NAMES: tuple[str, ...] = (
+    "speed_mean", "speed_std", "speed_p90", "turn_rate_mean", "distance_mean", "distance_std", "distance_min",
+    "approach_rate", "facing_error_mean", "facing_fraction", "path_directness", "stand_fraction",
+    "behaviors_per_min",
+    *(f"{c}_mean" for c in _POSE_CHANNELS), *(f"{c}_std" for c in _POSE_CHANNELS),
+    *(f"{b}_per_min" for b in VISIBLE_BEHAVIORS),
+)
+
+
+@dataclass(frozen=True, eq=False)
+class Motion:
+    """``robot``, ``human``: ``(T, 7)`` world poses; ``axes`` ``(T, 10)``; ``stand`` ``(T,)`` bool;
+    ``events``: ``(frame, behavior name)`` pairs."""
+
+    robot: np.ndarray
+    human: np.ndarray
+    axes: np.ndarray
+    stand: np.ndarray
+    events: tuple[tuple[int, str], ...]
+
+    def __len__(self) -> int:
+        return len(self.robot)
+
+    def window(self, start: int, stop: int) -> Motion:
+        return Motion(self.robot[start:stop], self.human[start:stop], self.axes[start:stop],
+                      self.stand[start:stop], tuple((f - start, b) for f, b in self.events if start <= f < stop))
+
+
+def from_episode(episode) -> Motion:
+    """A recorded :class:`~autoop.data.Episode` (what the scripted operator did)."""
+    c = episode.commands
+    stand = np.asarray(c.mode) == MODES.index("stand")
+    beh = np.asarray(c.behavior)
+    events = tuple((int(i), BEHAVIOR_NAMES[int(beh[i])]) for i in np.nonzero(beh)[0])
+    return Motion(np.asarray(episode.robot_pose, float), np.asarray(episode.human_pose, float),
+                  np.asarray(c.axes, float), stand, events)
+
+
+def from_rollout(r) -> Motion:
+    """A closed-loop :class:`~autoop.eval.Rollout`."""
+    stand = np.array([m == "stand" for m in r.modes], dtype=bool)
+    events = tuple((round(t / DT), b) for t, b in r.behaviors)
+    return Motion(np.asarray(r.robot_poses, float), np.asarray(r.human_poses, float), np.asarray(r.axes, float),
+                  stand, events)
+
+
+def windows(motion: Motion, seconds: float, stride: float | None = None) -> list[Motion]:
+    """Consecutive windows ``seconds`` long every ``stride`` seconds (default: no overlap); a motion
+    shorter than one window is returned whole when it is at least half a window long."""
+    n = max(1, round(seconds / DT))
+    step = max(1, round((stride or seconds) / DT))
+    if len(motion) < n:
+        return [motion] if len(motion) >= n // 2 else []
+    return [motion.window(s, s + n) for s in range(0, len(motion) - n + 1, step)]
+
+
+def features(m: Motion) -> np.ndarray:
+    """The :data:`FEATURE_NAMES` vector of one window."""
+    if len(m) < 2:
+        raise ValueError("a window needs at least two frames")
+    xy = m.robot[:, :2]
+    step = np.linalg.norm(np.diff(xy, axis=0), axis=1)
+    speed = step / DT
+    yaw = yaw_of(m.robot[:, 3:])
+    turn = np.abs(wrap_angle(np.diff(yaw))) / DT
+    rel = m.human[:, :2] - xy
+    dist = np.linalg.norm(rel, axis=1)
+    facing = np.abs(wrap_angle(np.arctan2(rel[:, 1], rel[:, 0]) - yaw))
+    path = step.sum()
+    minutes = len(m) * DT / 60.0
+    counts = {b: 0 for b in VISIBLE_BEHAVIORS}
+    for _, b in m.events:
+        if b in counts:
+            counts[b] += 1
+    chans = [CHANNEL_NAMES.index(c) for c in _POSE_CHANNELS]
+    out = [
+        speed.mean(), speed.std(), np.percentile(speed, 90), turn.mean(), dist.mean(), dist.std(), dist.min(),
+        (dist[-1] - dist[0]) / (len(m) * DT), np.degrees(facing.mean()), float(np.mean(facing < np.radians(30))),
+        np.linalg.norm(xy[-1] - xy[0]) / path if path > 1e-6 else 0.0, float(m.stand.mean()),
+        len(m.events) / minutes,
+        *m.axes[:, chans].mean(0), *m.axes[:, chans].std(0),
+        *(counts[b] / minutes for b in VISIBLE_BEHAVIORS),
+    ]
+    return np.asarray(out, dtype=np.float64)
+
+
+def feature_matrix(motions: list[Motion]) -> np.ndarray:
+    return np.stack([features(m) for m in motions]) if motions else np.zeros((0, len(FEATURE_NAMES)))

@@ -1,0 +1,100 @@
+"""Scripted observers: a mood observer and an operator-vs-model discriminator, both scikit-learn
+logistic regressions on standardized :mod:`studies.features` (linear on purpose: an observer that sees a
+handful of summary cues, not a detector of simulator artefacts).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from sklearn.linear_model import LogisticRegression
+from sklearn.model_selection import StratifiedGroupKFold, cross_val_predict
+from sklearn.pipeline import Pipeline, make_pipeline
+from sklearn.preprocessing import StandardScaler
+
+from studies.features import Motion, feature_matrix
+
+
+@dataclass(frozen=True)
+class ObserverConfig:
+    """``c``: inverse L2 strength; ``folds``: grouped cross-validation folds; ``seed`` for the folds."""
+
+    c: float = 0.5
+    folds: int = 4
+    seed: int = 0
+
+
+def _pipeline(cfg: ObserverConfig) -> Pipeline:
+    return make_pipeline(StandardScaler(), LogisticRegression(C=cfg.c, max_iter=5000))
+
+
+def _folds(labels: Sequence[str], groups: Sequence[object], cfg: ObserverConfig) -> StratifiedGroupKFold:
+    n_groups = min(len({g for g, lab in zip(groups, labels) if lab == c}) for c in set(labels))
+    k = max(2, min(cfg.folds, n_groups))
+    return StratifiedGroupKFold(n_splits=k, shuffle=True, random_state=cfg.seed)
+
+
+@dataclass(frozen=True, eq=False)
+class MoodObserver:
+    """Trained on labelled motions; ``cv_accuracy`` is its grouped cross-validated accuracy there."""
+
+    labels: tuple[str, ...]
+    model: Pipeline
+    cv_accuracy: float
+    windows: int
+
+    def predict(self, motions: Sequence[Motion]) -> list[str]:
+        return [str(x) for x in self.model.predict(feature_matrix(list(motions)))]
+
+    def predict_proba(self, motions: Sequence[Motion]) -> np.ndarray:
+        """``(n, len(labels))`` in :attr:`labels` order."""
+        p = self.model.predict_proba(feature_matrix(list(motions)))
+        order = [list(self.model.classes_).index(lab) for lab in self.labels]
+        return p[:, order]
+
+
+def train_mood_observer(motions: Sequence[Motion], labels: Sequence[str], groups: Sequence[object],
+                        cfg: ObserverConfig = ObserverConfig()) -> MoodObserver:
+    """Fit on windows ``motions`` labelled by mood; ``groups`` (the episode of each window) keep windows of
+    one episode in one cross-validation fold."""
+    if len(set(labels)) < 2:
+        raise ValueError("a mood observer needs at least two moods")
+    x = feature_matrix(list(motions))
+    y = np.asarray(labels)
+    pred = cross_val_predict(_pipeline(cfg), x, y, groups=groups, cv=_folds(labels, groups, cfg))
+    model = _pipeline(cfg).fit(x, y)
+    return MoodObserver(tuple(sorted(set(labels), key=list(labels).index)), model, float(np.mean(pred == y)), len(y))
+
+
+@dataclass(frozen=True)
+class TwoSample:
+    """Out-of-fold probabilities that each window is class ``b`` (classifier two-sample test)."""
+
+    prob_b: np.ndarray
+    is_b: np.ndarray
+    groups: tuple
+    correct: int
+    n: int
+
+    @property
+    def accuracy(self) -> float:
+        return self.correct / self.n if self.n else float("nan")
+
+
+def two_sample(a: Sequence[Motion], b: Sequence[Motion], groups_a: Sequence[object], groups_b: Sequence[object],
+               cfg: ObserverConfig = ObserverConfig()) -> TwoSample:
+    """Classifier two-sample test: can a classifier tell windows ``a`` from ``b`` on held-out groups?
+
+    Groups are the replayed human motions: windows of one episode (either policy) are held out together,
+    so the classifier never sees the human motion it is tested on.
+    """
+    x = feature_matrix(list(a) + list(b))
+    y = np.array([0] * len(a) + [1] * len(b))
+    groups = list(groups_a) + list(groups_b)
+    labels = ["a" if v == 0 else "b" for v in y]
+    prob = cross_val_predict(_pipeline(cfg), x, y, groups=groups, cv=_folds(labels, groups, cfg),
+                             method="predict_proba")[:, 1]
+    correct = int(np.sum((prob > 0.5) == (y == 1)))
+    return TwoSample(prob, y == 1, tuple(groups), correct, len(y))

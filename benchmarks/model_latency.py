@@ -3,12 +3,14 @@
 One prediction = normalization, the 8 denoising steps (with guidance: conditional and unconditional
 passes in one batch of 2), the classifier heads and denormalization: what the runtime calls per window.
 Measures p50/p99 over ``--calls`` calls at batch 1 after a warm-up, for the default-size ``ours``
-(fused inference path and, interleaved call by call so that load from other processes hits both alike,
-the plain ``nn.TransformerEncoder`` path), ``ours`` without guidance, and the ``transformer`` baseline;
-then throughput at batch 64. Untrained weights: latency does not depend on the weight values. ``min``
-is the fastest call: on a machine shared with other jobs it is the closest to the unloaded latency.
+(fused inference path and the plain ``nn.TransformerEncoder`` path), ``ours`` without guidance, and the
+``transformer`` baseline, each with both history layouts (``history_tokens`` ``single``: one token per
+history group, 31 tokens; ``frame``: one per past frame, 59 tokens), all interleaved call by call so that
+load from other processes hits every case alike; then throughput at batch 64. Untrained weights: latency
+does not depend on the weight values. ``min`` is the fastest call: on a machine shared with other jobs it
+is the closest to the unloaded latency. The load average is printed before and after.
 
-    python benchmarks/model_latency.py [--calls 300] [--threads 1]
+    python benchmarks/model_latency.py [--calls 300] [--threads 1] [--history single,frame]
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from __future__ import annotations
 import argparse
 import os
 import time
+from dataclasses import replace
 
 import numpy as np
 import torch
@@ -23,9 +26,9 @@ import torch
 from autoop.model import CommandModel, Normalizer, model_config
 
 
-def _model(variant: str, seed: int = 0) -> CommandModel:
+def _model(variant: str, history: str = "single", seed: int = 0) -> CommandModel:
     rng = np.random.default_rng(seed)
-    cfg = model_config("default", variant)
+    cfg = replace(model_config("default", variant), history_tokens=history)
     m, n = cfg.past_frames, cfg.future_frames
     norm = Normalizer.fit(rng.normal(size=(64, m, 8)), rng.normal(size=(64, m, 11)), rng.normal(size=(64, n, 10)))
     with torch.random.fork_rng():
@@ -55,45 +58,62 @@ def _time_calls(cases: dict[str, tuple], calls: int, warmup: int) -> dict[str, n
     return {k: np.asarray(v) for k, v in out.items()}
 
 
+def _load() -> str:
+    return " ".join(f"{v:.2f}" for v in os.getloadavg())
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--calls", type=int, default=300)
     ap.add_argument("--warmup", type=int, default=30)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--throughput-batch", type=int, default=64)
+    ap.add_argument("--history", default="single,frame", help="comma-separated history_tokens layouts")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
+    layouts = [h.strip() for h in args.history.split(",") if h.strip()]
 
-    ours, base = _model("ours"), _model("transformer")
-    w = ours.config.guidance
-    x1, xb1 = _inputs(ours, 1), _inputs(base, 1)
-    cases = {
-        f"ours, guidance {w:g} (fused)": (ours, True, None, x1),
-        f"ours, guidance {w:g} (plain encoder)": (ours, False, None, x1),
-        "ours, guidance 1 (fused)": (ours, True, 1.0, x1),
-        "transformer baseline": (base, True, None, xb1),
-    }
+    cases: dict[str, tuple] = {}
+    models: dict[str, tuple[CommandModel, CommandModel]] = {}
+    for hist in layouts:
+        ours, base = _model("ours", hist), _model("transformer", hist)
+        models[hist] = (ours, base)
+        w = ours.config.guidance
+        x1, xb1 = _inputs(ours, 1), _inputs(base, 1)
+        cases[f"{hist}: ours, guidance {w:g} (fused)"] = (ours, True, None, x1)
+        cases[f"{hist}: ours, guidance {w:g} (plain encoder)"] = (ours, False, None, x1)
+        cases[f"{hist}: ours, guidance 1 (fused)"] = (ours, True, 1.0, x1)
+        cases[f"{hist}: transformer baseline"] = (base, True, None, xb1)
+    before = _load()
     times = _time_calls(cases, args.calls, args.warmup)
     print(f"torch {torch.__version__}, {torch.get_num_threads()} thread(s), {os.cpu_count()} CPUs, "
-          f"load average {os.getloadavg()[0]:.2f}; batch 1, {args.calls} calls after {args.warmup} warm-up")
-    print(f"{'case':42s} {'p50 ms':>8s} {'p99 ms':>8s} {'min ms':>8s}")
+          f"load average {before} before, {_load()} after; batch 1, {args.calls} calls after {args.warmup} "
+          f"warm-up, cases interleaved")
+    print(f"{'case':48s} {'p50 ms':>8s} {'p99 ms':>8s} {'min ms':>8s}")
     for name, t in times.items():
-        print(f"{name:42s} {np.percentile(t, 50) * 1e3:8.2f} {np.percentile(t, 99) * 1e3:8.2f} "
+        print(f"{name:48s} {np.percentile(t, 50) * 1e3:8.2f} {np.percentile(t, 99) * 1e3:8.2f} "
               f"{t.min() * 1e3:8.2f}")
 
     b = args.throughput_batch
-    print(f"\nthroughput at batch {b}")
-    for name, model in (("ours (guided, fused)", ours), ("transformer baseline", base)):
-        model.fused_inference = True
-        inputs = _inputs(model, b)
-        g = torch.Generator().manual_seed(0)
-        model.predict(*inputs, generator=g)
-        reps = 10
-        t0 = time.perf_counter()
-        for _ in range(reps):
+    reps = 10
+    print(f"\nthroughput at batch {b} (mean of {reps} calls, layouts interleaved; load average {_load()})")
+    tp: dict[str, list[float]] = {}
+    runs = []
+    for hist, (ours, base) in models.items():
+        for name, model in ((f"{hist}: ours (guided, fused)", ours), (f"{hist}: transformer baseline", base)):
+            model.fused_inference = True
+            runs.append((name, model, _inputs(model, b)))
+            tp[name] = []
+    g = torch.Generator().manual_seed(0)
+    for rep in range(reps + 1):
+        for name, model, inputs in runs:
+            t0 = time.perf_counter()
             model.predict(*inputs, generator=g)
-        dt = (time.perf_counter() - t0) / reps
-        print(f"{name:42s} {dt * 1e3:8.2f} ms/batch {b / dt:10.0f} windows/s")
+            if rep:  # the first round warms up
+                tp[name].append(time.perf_counter() - t0)
+    for name, ts in tp.items():
+        dt = float(np.mean(ts))
+        print(f"{name:48s} {dt * 1e3:8.2f} ms/batch {b / dt:10.0f} windows/s")
 
 
 if __name__ == "__main__":

@@ -150,18 +150,29 @@ def test_guided_sampler_matches_the_written_out_reference(w, history):
 
 
 @pytest.mark.parametrize("fused", [True, False])
-def test_guidance_one_is_a_single_pass_and_other_weights_differ(fused):
+def test_guidance_one_is_a_single_pass_and_other_weights_differ(fused, monkeypatch):
+    from autoop.model.fused import FusedDenoiser
+    from autoop.model.network import CommandNetwork
+
     model = make_model("ours").eval()
     model.fused_inference = fused
     batch = make_batch(0, 2)
     args = (batch["human"], batch["past"], batch["mood"])
     rows = []
-    hook = model.network.command_head.register_forward_hook(lambda mod, inp, out: rows.append(inp[0].shape[0]))
+    cls, name = (FusedDenoiser, "__call__") if fused else (CommandNetwork, "run")
+    original = getattr(cls, name)
+
+    def recording(self, *a):
+        out = original(self, *a)
+        rows.append(out[0].shape[0])
+        return out
+
+    monkeypatch.setattr(cls, name, recording)
     one = model.predict(*args, generator=torch.Generator().manual_seed(0), guidance=1.0)
     calls_one = list(rows)
     rows.clear()
     two = model.predict(*args, generator=torch.Generator().manual_seed(0), guidance=2.0)
-    hook.remove()
+    monkeypatch.undo()
     assert calls_one == [2] * 8  # 8 steps of batch B
     assert rows == [4] * 8  # conditional and unconditional halves in one batch of 2B
     assert not torch.allclose(one.commands, two.commands)
@@ -185,6 +196,33 @@ def test_fused_path_matches_the_plain_encoder(variant, layers, history):
     assert torch.allclose(a.commands, b.commands, atol=1e-4)
     assert torch.allclose(a.behavior_logits, b.behavior_logits, atol=1e-4)
     assert torch.allclose(a.mode_logits, b.mode_logits, atol=1e-4)
+
+
+def test_fused_path_follows_weight_changes():
+    """The fused path caches weight-derived tensors; any in-place edit or loaded state must show."""
+    model = make_model("ours").eval()
+    batch = make_batch(2, 1)
+    args = (batch["human"], batch["past"], batch["mood"])
+
+    def both():
+        out = []
+        for fused in (True, False):
+            model.fused_inference = fused
+            out.append(model.predict(*args, generator=torch.Generator().manual_seed(3)).commands)
+        return out
+
+    a, b = both()
+    assert torch.allclose(a, b, atol=1e-4)
+    state = {k: v.clone() for k, v in model.state_dict().items()}
+    with torch.no_grad():
+        model.network.encoder.layers[0].linear1.weight.mul_(1.5)
+        model.network.command_head.bias.add_(0.3)
+        model.network.step_mlp[0].bias.add_(0.2)
+    c, d = both()
+    assert torch.allclose(c, d, atol=1e-4) and not torch.allclose(a, c, atol=1e-3)
+    model.load_state_dict(state)
+    e, _ = both()
+    assert torch.equal(e, a)
 
 
 @pytest.mark.parametrize("variant", ["transformer", "wo_commands"])

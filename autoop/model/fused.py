@@ -1,18 +1,23 @@
 """A faster inference path of :class:`CommandNetwork` for the diffusion sampler (eval mode, no dropout).
 
-It computes exactly what ``nn.TransformerEncoder`` (post-norm, GELU) computes on the token sequence, but
-skips the work whose result is known or unused:
+It computes exactly what ``nn.TransformerEncoder`` (post-norm, GELU) computes on the token sequence, for
+either history layout (``history_tokens`` ``single`` or ``frame``: the condition tokens are opaque here),
+but skips the work whose result is known or unused:
 
 * first layer: the Q/K/V projections of the condition tokens and of the 8 step tokens do not change over
-  the denoising steps; they are projected once per prediction. With guidance, the output and step tokens
-  are the same in the conditional and the unconditional half, so they are encoded and projected once.
+  the denoising steps; they are projected once per prediction (the step tokens: once per weights). With
+  guidance, the output and step tokens are the same in the conditional and the unconditional half, so
+  they are encoded and projected once.
 * last layer: only the query tokens and the output tokens are read, so only their rows get the query
   projection, the attention output, the feed-forward and the layer norms (keys/values still use all rows).
+* everything that depends on the weights only (transposed and pre-scaled weights, step tokens, the output
+  token map folded into the first layer) is built once and cached on the network (:func:`fused_weights`),
+  keyed by every parameter's and buffer's identity, storage and in-place version counter, so optimizer
+  steps, ``load_state_dict`` and in-place edits invalidate it.
 
-For the default sizes at batch 1 with guidance this is about 23 M instead of 35 M multiply-adds per step;
-it also works on 2-D rows with pre-transposed weights, which cuts the number of small tensor ops (the
-per-op overhead dominates at batch 1). See ``benchmarks/model_latency.py``;
-``tests/test_model_network.py`` checks it against the plain ``nn.TransformerEncoder`` forward pass.
+It works on 2-D rows with pre-transposed weights, which cuts the number of small tensor ops (the per-op
+overhead dominates at batch 1). See ``benchmarks/model_latency.py``; ``tests/test_model_network.py``
+checks it against the plain ``nn.TransformerEncoder`` forward pass.
 """
 
 from __future__ import annotations
@@ -85,13 +90,67 @@ def _attend_and_feed(p: _Layer, rows: int, heads: int, x: Tensor, q: Tensor, k: 
     return F.layer_norm(f.add_(h), (d,), p.ln2[0], p.ln2[1], p.ln2[2])
 
 
+class FusedWeights:
+    """Everything of the fused path that depends on the weights only: the unpacked layers, the step tokens
+    and their first-layer q/k/v, the output-token map and the command head (transposed for ``addmm``).
+
+    Built by :func:`fused_weights`, which keeps one per network and rebuilds it when a weight changes.
+    """
+
+    def __init__(self, net: nn.Module) -> None:
+        cfg = net.config
+        self.layers = [_unpack(layer, cfg.num_heads) for layer in net.encoder.layers]
+        first = self.layers[0]
+        self.w_in_t = first.w_in.t()  # (3d, d), for F.linear on the 3-D condition tokens
+        self.step_tokens = net.step_tokens()  # (T, d)
+        self.step_qkv = torch.addmm(first.b_in, self.step_tokens, first.w_in)  # (T, 3d)
+        # output tokens and their first-layer q/k/v in one affine map of x_t:
+        # tok = x_t W^T + (b + pe);  qkv = tok W_in^T + b_in
+        enc = net.output_encoder
+        bias = enc.bias + net.pe_future  # (N, d)
+        self.out_w = torch.cat([enc.weight, (enc.weight.t() @ first.w_in).t()])  # (4d, 10)
+        self.out_w_t = self.out_w.t().contiguous()  # (10, 4d)
+        self.out_b = torch.cat([bias, torch.addmm(first.b_in, bias, first.w_in)], dim=1)  # (N, 4d)
+        self.head_w = net.command_head.weight.t()  # (d, 10)
+        self.head_b = net.command_head.bias
+
+
+def _tensors(module: nn.Module, out: list[Tensor]) -> list[Tensor]:
+    """Every parameter and buffer of ``module`` and its children (a plain walk: ``module.parameters()``
+    costs several times more, and this runs once per prediction)."""
+    out.extend(t for t in module._parameters.values() if t is not None)
+    out.extend(t for t in module._buffers.values() if t is not None)
+    for child in module._modules.values():
+        if child is not None:
+            _tensors(child, out)
+    return out
+
+
+def _weights_key(net: nn.Module) -> tuple:
+    """Identity, storage and in-place version of every tensor the fused weights derive from."""
+    return tuple((id(t), t.data_ptr(), t._version) for t in _tensors(net, []))
+
+
+def fused_weights(net: nn.Module) -> FusedWeights:
+    """The network's :class:`FusedWeights`, cached on it; rebuilt when any parameter or buffer was replaced
+    or modified in place (optimizer steps, ``load_state_dict``, ``.to()``, in-place edits bump a tensor's
+    version counter or change its storage)."""
+    key = _weights_key(net)
+    cached = net.__dict__.get("_fused_weights")
+    if cached is None or cached[0] != key:
+        cached = (key, FusedWeights(net))
+        net.__dict__["_fused_weights"] = cached
+    return cached[1]
+
+
 class FusedDenoiser:
     """One prediction's denoiser: ``x0_hat, queries = denoiser(x_t, t)``.
 
     Args:
-        net: the network (eval mode). Weights are read when the denoiser is built (once per prediction).
+        net: the network (eval mode). Weight-derived tensors come from :func:`fused_weights` (rebuilt only
+            when a weight changed).
         cond: ``(R, Lc, d)`` condition tokens from ``net.condition_tokens`` (R = B, or 2B with guidance:
-            conditional rows first, then the unconditional ones).
+            conditional rows first, then the unconditional ones). Any ``Lc`` works (both history layouts).
         guided: whether ``cond`` holds the two halves.
     """
 
@@ -99,20 +158,12 @@ class FusedDenoiser:
         cfg = net.config
         d = cfg.latent_dim
         self.heads, self.n, self.guided, self.d = cfg.num_heads, cfg.future_frames, guided, d
-        self.layers = [_unpack(layer, cfg.num_heads) for layer in net.encoder.layers]
-        self.head = net.command_head
-        first = self.layers[0]
+        w = fused_weights(net)
+        self.w = w
+        self.layers = w.layers
         self.rows = cond.shape[0]
         self.cond = cond
-        self.step_tokens = net.step_tokens()  # (T, d)
-        self.cond_qkv = F.linear(cond, first.w_in.t(), first.b_in)  # (R, Lc, 3d)
-        self.step_qkv = torch.addmm(first.b_in, self.step_tokens, first.w_in)  # (T, 3d)
-        # output tokens and their first-layer q/k/v in one affine map of x_t:
-        # tok = x_t W^T + (b + pe);  qkv = tok W_in^T + b_in
-        enc = net.output_encoder
-        bias = enc.bias + net.pe_future  # (N, d)
-        self.out_w = torch.cat([enc.weight, (enc.weight.t() @ first.w_in).t()])  # (4d, 10)
-        self.out_b = torch.cat([bias, torch.addmm(first.b_in, bias, first.w_in)], dim=1)  # (N, 4d)
+        self.cond_qkv = F.linear(cond, w.w_in_t, w.layers[0].b_in)  # (R, Lc, 3d)
         # rows read from the last layer: the two query tokens and the N output tokens (contiguous)
         self.keep = self.n + 2
 
@@ -123,11 +174,14 @@ class FusedDenoiser:
 
     def __call__(self, x_t: Tensor, t: int) -> tuple[Tensor, Tensor]:
         """``x_t (B, N, 10)`` -> ``x0_hat (R, N, 10)`` and the query tokens ``(R, 2, d)``."""
-        d, rows, keep, heads = self.d, self.rows, self.keep, self.heads
-        both = F.linear(x_t, self.out_w) + self.out_b  # (B, N, 4d), shared by both halves
+        d, rows, keep, heads, w = self.d, self.rows, self.keep, self.heads, self.w
+        if x_t.shape[0] == 1:  # (1, N, 4d), shared by both halves
+            both = torch.addmm(w.out_b, x_t[0], w.out_w_t)[None]
+        else:
+            both = F.linear(x_t, w.out_w) + w.out_b
         out, out_qkv = self._repeat(both[..., :d]), self._repeat(both[..., d:])
-        x = torch.cat([self.step_tokens[t].expand(rows, 1, d), self.cond, out], dim=1)
-        qkv = torch.cat([self.step_qkv[t].expand(rows, 1, 3 * d), self.cond_qkv, out_qkv], dim=1)
+        x = torch.cat([w.step_tokens[t].expand(rows, 1, d), self.cond, out], dim=1)
+        qkv = torch.cat([w.step_qkv[t].expand(rows, 1, 3 * d), self.cond_qkv, out_qkv], dim=1)
         x = x.view(-1, d)  # (R * L, d)
         qkv = qkv.view(-1, 3 * d)
         last = len(self.layers) - 1
@@ -145,5 +199,7 @@ class FusedDenoiser:
             else:
                 q, k, v = _heads(qkv, rows, heads, 3)
                 q = q[:, -keep:]
-            x = _attend_and_feed(p, rows, heads, kept, q, k, v).view(rows, keep, d)
-        return self.head(x[:, 2:]), x[:, :2]
+            x = _attend_and_feed(p, rows, heads, kept, q, k, v)
+        # the head on all kept rows as one addmm (2 query rows more than needed: cheaper than a gather)
+        y = torch.addmm(w.head_b, x, w.head_w).view(rows, keep, -1)
+        return y[:, 2:], x.view(rows, keep, d)[:, :2]

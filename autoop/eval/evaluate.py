@@ -138,9 +138,16 @@ def run_jobs(data: str | Path, jobs: Sequence[EvalJob], workers: int | None = No
     """Run ``jobs`` (in parallel processes when ``workers`` > 1); yields rows as they finish."""
     workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
     if workers == 1:
-        worker = _Worker(str(data))
-        results: Iterable[dict] = (worker.run(j) for j in jobs)
-        yield from (progress(results, len(jobs)) if progress else results)
+        import torch
+
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)  # as in the worker processes: small models run fastest on one thread
+        try:
+            worker = _Worker(str(data))
+            results: Iterable[dict] = (worker.run(j) for j in jobs)
+            yield from (progress(results, len(jobs)) if progress else results)
+        finally:
+            torch.set_num_threads(threads)
         return
     pool = mp.get_context("spawn").Pool(workers, initializer=_init, initargs=(str(data), 1))
     try:

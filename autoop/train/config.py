@@ -52,7 +52,7 @@ class TrainConfig:
 
     model_preset: str = "default"
     model_overrides: Mapping[str, Any] = field(default_factory=dict)
-    steps: int = 10_000
+    steps: int = 6_000
     batch_size: int = 128
     lr: float = 1e-4
     weight_decay: float = 0.0

@@ -1,0 +1,204 @@
+"""Pilot a study in simulation: the protocol's trials as closed-loop rollouts, answered by scripted observers.
+
+* Mood recognition: a :class:`~studies.observers.MoodObserver` is trained on the scripted operator's
+  labelled recordings (train split, windows as long as a trial), then shown the model's rollouts of each
+  mood on each embodiment; its answers fill the response sheet.
+* Operator recognition: the scripted operator and the model drive the robot on the same replayed human
+  motions; a classifier two-sample test (:func:`~studies.observers.two_sample`) is trained on windows of
+  both and tested on windows of held-out human motions. Each trial's answer is its windows' mean held-out
+  probability (> 0.5: "model").
+
+Virtual participant ``i`` sees, for a condition, episode ``i mod E`` of that condition's episodes and
+seed ``i div E`` (times the repeats, plus the repeat), so no rollout answers two trials. The result is an
+ordinary study directory per embodiment, which ``autoop study analyze`` and ``report`` read as any other.
+"""
+
+from __future__ import annotations
+
+import re
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from autoop.data.store import Dataset
+from autoop.eval.evaluate import SCRIPTED, EvalJob, run_jobs, select_episodes
+from autoop.runtime import RuntimeConfig
+from studies import stats
+from studies.errors import StudyError
+from studies.features import Motion, from_episode, from_rollout, windows
+from studies.observers import MoodObserver, ObserverConfig, train_mood_observer, two_sample
+from studies.protocol import MOOD_RECOGNITION, OPERATOR_RECOGNITION, Protocol, load_protocol, parse_protocol
+from studies.schedule import Schedule, Trial, make_schedule
+from studies.sheets import SCHEDULE, Response, append_responses, now, write_study
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    """``seconds`` replaces every block's trial length; ``episodes`` caps the replayed human motions per
+    condition (E above; None: every episode of the split); ``window_seconds``: discriminator windows."""
+
+    checkpoint: str
+    data: str
+    embodiments: tuple[str, ...] = ("bdx",)
+    protocol: str = "paper"
+    participants: int = 8
+    seconds: float = 20.0
+    episodes: int | None = None
+    window_seconds: float = 10.0
+    mood_split: str = "test"
+    operator_split: str = "all"
+    seed: int = 0
+    workers: int | None = None
+    observer: ObserverConfig = field(default_factory=ObserverConfig)
+
+
+def with_trial_seconds(protocol: Protocol, seconds: float) -> Protocol:
+    """The protocol with every ``trial_seconds`` set to ``seconds`` (text rewritten and parsed again)."""
+    text = re.sub(r"(?m)^(\s*trial_seconds\s*=\s*)[-+0-9.eE]+", lambda m: f"{m.group(1)}{seconds:g}", protocol.text)
+    text = f"# Simulated study: trial_seconds set to {seconds:g} s by `autoop study simulate`.\n" + text
+    return parse_protocol(text, "<simulated protocol>")
+
+
+def train_observer(dataset: Dataset, moods: tuple[str, ...], seconds: float, cfg: ObserverConfig) -> MoodObserver:
+    """The mood observer, on windows of the scripted operator's train-split recordings of ``moods``."""
+    motions: list[Motion] = []
+    labels: list[str] = []
+    groups: list[int] = []
+    for i in select_episodes(dataset, "train", moods):
+        mood = dataset.episodes[i].meta.mood
+        ws = windows(from_episode(dataset.episode(i)), seconds, seconds / 4)
+        motions += ws
+        labels += [mood] * len(ws)
+        groups += [i] * len(ws)
+    return train_mood_observer(motions, labels, groups, cfg)
+
+
+@dataclass(frozen=True)
+class Assignment:
+    """Which rollout answers a scheduled trial."""
+
+    trial: Trial
+    policy: str
+    episode: int
+    seed: int
+
+
+def assign(dataset: Dataset, protocol: Protocol, schedule: Schedule, cfg: SimulationConfig) -> list[Assignment]:
+    out = []
+    for block in protocol.blocks:
+        if block.kind == MOOD_RECOGNITION:
+            pools = {c: select_episodes(dataset, cfg.mood_split, [c])[:cfg.episodes] for c in block.conditions}
+        else:
+            pool = select_episodes(dataset, cfg.operator_split, [block.mood or "default"])[:cfg.episodes]
+            pools = {c: pool for c in block.conditions}
+        for i, pid in enumerate(schedule.participants):
+            seen: dict[str, int] = {}
+            for t in schedule.of(pid, block.id):
+                eps = pools[t.condition]
+                r = seen.get(t.condition, 0)
+                seen[t.condition] = r + 1
+                policy = SCRIPTED if t.condition == "operator" else cfg.checkpoint
+                out.append(Assignment(t, policy, eps[i % len(eps)], (i // len(eps)) * block.repeats + r))
+    return out
+
+
+def _motion(rollouts: dict, a: Assignment) -> Motion:
+    return from_rollout(rollouts[(a.policy, a.episode, a.seed)])
+
+
+def _windows(m: Motion, seconds: float) -> list[Motion]:
+    ws = windows(m, seconds)
+    return ws or ([m] if len(m) >= 2 else [])
+
+
+def answer(protocol: Protocol, assignments: list[Assignment], rollouts: dict, observer: MoodObserver,
+           cfg: SimulationConfig) -> tuple[list[Response], dict]:
+    """Responses for every assignment, and what the observers measured."""
+    stamp = now()
+    responses: list[Response] = []
+    measured: dict[str, Any] = {}
+    for block in protocol.blocks:
+        mine = [a for a in assignments if a.trial.block == block.id]
+        if block.kind == MOOD_RECOGNITION:
+            preds = observer.predict([_motion(rollouts, a) for a in mine])
+            for a, p in zip(mine, preds):
+                label = p if p in block.labels else block.labels[0]
+                responses.append(Response(a.trial.participant, block.id, a.trial.trial, a.trial.condition, label,
+                                          stamp, "sim:mood-observer"))
+            continue
+        keys = sorted({(a.policy, a.episode, a.seed) for a in mine}, key=str)
+        wins = {k: _windows(from_rollout(rollouts[k]), cfg.window_seconds) for k in keys}
+        a_keys = [k for k in keys if k[0] == SCRIPTED]
+        b_keys = [k for k in keys if k[0] != SCRIPTED]
+        test = two_sample([w for k in a_keys for w in wins[k]], [w for k in b_keys for w in wins[k]],
+                          [k[1] for k in a_keys for _ in wins[k]], [k[1] for k in b_keys for _ in wins[k]],
+                          cfg.observer)
+        owner = [k for k in a_keys for _ in wins[k]] + [k for k in b_keys for _ in wins[k]]
+        prob = {k: float(np.mean([p for o, p in zip(owner, test.prob_b) if o == k])) for k in keys}
+        for a in mine:
+            label = "model" if prob[(a.policy, a.episode, a.seed)] > 0.5 else "operator"
+            responses.append(Response(a.trial.participant, block.id, a.trial.trial, a.trial.condition, label,
+                                      stamp, "sim:discriminator"))
+        per_group: dict[object, list[int]] = {}
+        for g, p, b in zip(test.groups, test.prob_b, test.is_b):
+            per_group.setdefault(g, [0, 0])
+            per_group[g][0] += int((p > 0.5) == b)
+            per_group[g][1] += 1
+        groups = sorted(per_group, key=str)
+        measured[block.id] = {
+            "discriminator": "classifier two-sample test: standardized logistic regression, windows of "
+                             f"{cfg.window_seconds:g} s, held out by replayed human motion",
+            "windows": test.n,
+            "accuracy": stats.proportion(test.correct, test.n, 0.5).to_dict(),
+            "equivalence": stats.tost_binomial(test.correct, test.n, block.equivalence_margin).to_dict(),
+            "bootstrap_ci_by_episode": list(stats.cluster_bootstrap([per_group[g][0] for g in groups],
+                                                                    [per_group[g][1] for g in groups], cfg.seed)),
+        }
+    return responses, measured
+
+
+def simulate(cfg: SimulationConfig, out: str | Path,
+             progress: Callable[[Iterable[dict], int], Iterable[dict]] | None = None) -> dict[str, Path]:
+    """Run the simulated study on every embodiment; returns the study directory of each."""
+    out = Path(out)
+    for emb in cfg.embodiments:
+        if (out / emb / SCHEDULE).exists():
+            raise StudyError(out / emb, "already holds a study; choose a new --out (nothing is overwritten)")
+    protocol = with_trial_seconds(load_protocol(cfg.protocol), cfg.seconds)
+    kinds = {b.kind for b in protocol.blocks}
+    if not kinds <= {MOOD_RECOGNITION, OPERATOR_RECOGNITION}:
+        raise StudyError(cfg.protocol, f"cannot simulate block kinds {sorted(kinds)}")
+    dataset = Dataset.open(cfg.data)
+    schedule = make_schedule(protocol, cfg.participants, cfg.seed)
+    mood_blocks = [b for b in protocol.blocks if b.kind == MOOD_RECOGNITION]
+    moods = tuple(dict.fromkeys(c for b in mood_blocks for c in b.conditions))
+    observer = train_observer(dataset, moods, cfg.seconds, cfg.observer) if moods else None
+    assignments = assign(dataset, protocol, schedule, cfg)
+    dirs = {}
+    for emb in cfg.embodiments:
+        runtime = RuntimeConfig()
+        jobs = sorted({EvalJob(a.policy, emb, a.episode, a.seed, cfg.seconds, runtime, True) for a in assignments},
+                      key=lambda j: (j.policy, j.episode, j.seed))
+        t1 = time.perf_counter()
+        rows = list(run_jobs(cfg.data, jobs, cfg.workers, progress))
+        rollouts = {(r["policy"], r["episode"], r["seed"]): r["_rollout"] for r in rows}
+        responses, measured = answer(protocol, assignments, rollouts, observer, cfg)
+        falls = sum(1 for r in rows if r["fell"])
+        sim = {
+            "embodiment": emb, "checkpoint": cfg.checkpoint, "data": cfg.data,
+            "config": {k: v for k, v in asdict(cfg).items() if k != "embodiments"},
+            "rollouts": len(rows), "falls": falls, "rollout_wall_s": round(time.perf_counter() - t1, 1),
+            "mood_observer": None if observer is None else {
+                "trained_on": "scripted operator's train-split recordings", "windows": observer.windows,
+                "labels": list(observer.labels), "cv_accuracy": observer.cv_accuracy,
+                "model": f"standardized logistic regression (C={cfg.observer.c})"},
+            "operator": measured,
+        }
+        root = write_study(out / emb, protocol, schedule, extra={"simulation": sim})
+        append_responses(root, responses)
+        dirs[emb] = root
+    return dirs

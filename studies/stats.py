@@ -14,6 +14,7 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
@@ -92,7 +93,9 @@ def kappa(table: np.ndarray) -> dict:
     table = np.asarray(table, dtype=float)
     if table.sum() == 0:
         return {"kappa": float("nan"), "ci": [float("nan"), float("nan")]}
-    r = cohens_kappa(table)
+    with warnings.catch_warnings():  # its z statistic divides by zero on degenerate tables; unused here
+        warnings.simplefilter("ignore", RuntimeWarning)
+        r = cohens_kappa(table)
     return {"kappa": float(r.kappa), "ci": [float(r.kappa_low), float(r.kappa_upp)]}
 
 

@@ -7,7 +7,7 @@ import sys
 from collections.abc import Sequence
 
 from autoop import __version__
-from autoop.cli import data_cmd, embodiment_cmd, eval_cmd, experiments_cmd, schema_cmd, train_cmd
+from autoop.cli import data_cmd, embodiment_cmd, eval_cmd, experiments_cmd, schema_cmd, study_cmd, train_cmd
 from autoop.errors import AutoOpError
 from interface import InterfaceError
 
@@ -26,6 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
     train_cmd.add_parser(sub)
     eval_cmd.add_parser(sub)
     experiments_cmd.add_parser(sub)
+    study_cmd.add_parser(sub)
     return parser
 
 

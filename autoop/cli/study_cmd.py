@@ -1,0 +1,235 @@
+"""``autoop study``: user studies, run for real or piloted in simulation (docs/studies.md)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from autoop.cli.output import print_json, table
+from autoop.errors import AutoOpError
+
+#: Where the project's trained default model is installed (the --checkpoint default when present).
+DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[1] / "checkpoints" / "default"
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("study", help="user studies: schedules, responses, analysis, reports, simulation",
+                       description="Protocols, counterbalanced schedules, append-only response sheets, "
+                                   "statistics and reports for the paper's user studies, and scripted "
+                                   "observers that pilot them in simulation (docs/studies.md).")
+    s = p.add_subparsers(dest="study_command", metavar="STEP")
+    s.required = True
+
+    q = s.add_parser("schedule", help="write a counterbalanced schedule for a protocol")
+    q.add_argument("study", help="protocol TOML file, or a shipped protocol name (paper)")
+    q.add_argument("--participants", type=int, default=None, help="default: the protocol's")
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--out", type=Path, required=True, help="new study directory")
+    q.set_defaults(func=_schedule)
+
+    q = s.add_parser("enter", help="type forced-choice answers trial by trial (appends; resumable)")
+    q.add_argument("dir", type=Path)
+    q.add_argument("--participant", required=True)
+    q.add_argument("--no-questionnaire", action="store_true")
+    q.set_defaults(func=_enter)
+
+    q = s.add_parser("import", help="validate a sheet filled elsewhere and append it (all rows or none)")
+    q.add_argument("dir", type=Path)
+    q.add_argument("sheet", type=Path)
+    q.add_argument("--kind", choices=["responses", "questionnaire"], default="responses")
+    q.set_defaults(func=_import)
+
+    q = s.add_parser("analyze", help="confusion matrices, exact tests, kappa, TOST, Likert statistics")
+    q.add_argument("dir", type=Path)
+    q.add_argument("--alpha", type=float, default=0.05)
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=_analyze)
+
+    q = s.add_parser("report", help="report.md with tables, sentences and PNG figures")
+    q.add_argument("dir", type=Path)
+    q.add_argument("--out", type=Path, required=True)
+    q.add_argument("--alpha", type=float, default=0.05)
+    q.set_defaults(func=_report)
+
+    q = s.add_parser("simulate", help="pilot a protocol with rollouts and scripted observers")
+    q.add_argument("--checkpoint", type=Path, default=DEFAULT_CHECKPOINT if DEFAULT_CHECKPOINT.exists() else None,
+                   help=f"trained run directory (default: {DEFAULT_CHECKPOINT} when present)")
+    q.add_argument("--data", type=Path, required=True, help="dataset: observer training and replayed humans")
+    q.add_argument("--embodiment", default="bdx", help="robot name, or 'all'")
+    q.add_argument("--protocol", default="paper", help="protocol TOML file or shipped name")
+    q.add_argument("--participants", type=int, default=8, help="virtual participants")
+    q.add_argument("--seconds", type=float, default=20.0, help="trial (rollout) length in s")
+    q.add_argument("--episodes", type=int, default=None, help="replayed human motions per condition (max)")
+    q.add_argument("--window-seconds", type=float, default=10.0, help="discriminator window length in s")
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--workers", type=int, default=None, help="processes (default: the available cores)")
+    q.add_argument("--out", type=Path, required=True, help="writes OUT/<embodiment>/ study directories")
+    q.set_defaults(func=_simulate)
+
+    q = s.add_parser("power", help="power analysis with virtual participants from a target confusion matrix")
+    q.add_argument("--target", default="paper-mood",
+                   help="paper-mood, paper-operator, or a CSV of rates (header: labels; one row per shown class)")
+    q.add_argument("--participants", default="5,10,20,40", help="comma-separated counts")
+    q.add_argument("--repeats", type=int, default=None, help="trials per condition and participant "
+                   "(default: 2 for paper-operator, else 1)")
+    q.add_argument("--margin", type=float, default=None, help="TOST margin (default 0.15 for paper-operator)")
+    q.add_argument("--sims", type=int, default=1000)
+    q.add_argument("--alpha", type=float, default=0.05)
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=_power)
+
+
+def _schedule(args: argparse.Namespace) -> int:
+    from studies.protocol import load_protocol
+    from studies.schedule import make_schedule
+    from studies.sheets import write_study
+
+    protocol = load_protocol(args.study)
+    if args.participants is not None and args.participants < 1:
+        raise AutoOpError("--participants must be at least 1")
+    schedule = make_schedule(protocol, args.participants, args.seed)
+    write_study(args.out, protocol, schedule)
+    for block, counts in schedule.order_counts.items():
+        note = "" if schedule.balanced(block) else "  (NOT balanced: participants not a multiple of orders)"
+        print(f"{block}: {len(counts)} orders, used {', '.join(map(str, counts))} times{note}")
+    print(f"{args.out}: {len(schedule.participants)} participants, {len(schedule.trials)} trials, seed {args.seed}")
+    return 0
+
+
+def _enter(args: argparse.Namespace) -> int:
+    from studies.entry import enter
+
+    enter(args.dir, args.participant, questionnaire=not args.no_questionnaire)
+    return 0
+
+
+def _import(args: argparse.Namespace) -> int:
+    from studies.sheets import import_sheet
+
+    n = import_sheet(args.dir, args.sheet, args.kind)
+    print(f"{args.dir}: appended {n} {args.kind} row(s) from {args.sheet}")
+    return 0
+
+
+def _analyze(args: argparse.Namespace) -> int:
+    from studies.analyze import analyze_dir
+    from studies.report import block_sentences, confusion_table
+
+    result = analyze_dir(args.dir, args.alpha)
+    if args.json:
+        print_json(result)
+        return 0
+    for bid, b in result["blocks"].items():
+        print(f"== {bid} ({b['kind']})")
+        print(confusion_table(b))
+        for line in block_sentences(bid, b):
+            print(line)
+        print()
+    rows = [[q["text"], q["n"], q.get("median"), q.get("mean"), q.get("sd"),
+             q["wilcoxon"]["p_value"] if q.get("n") else None] for q in result["questionnaire"].values()]
+    if rows:
+        print(table(["item", "n", "median", "mean", "sd", "Wilcoxon p"], rows))
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    from studies.analyze import analyze
+    from studies.report import write_report
+    from studies.sheets import load_study
+
+    study = load_study(args.dir)
+    scores = {q.id: [a.score for a in study.answers if a.item == q.id] for q in study.protocol.questions}
+    path = write_report(analyze(study, args.alpha), scores, args.out)
+    print(f"report: {path}")
+    return 0
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    import embodiments as emb_pkg
+    from studies.simulate import SimulationConfig, simulate
+
+    if args.checkpoint is None:
+        raise AutoOpError(f"give --checkpoint (no default model at {DEFAULT_CHECKPOINT})")
+    from autoop.model import load_checkpoint
+
+    load_checkpoint(args.checkpoint)  # a bad checkpoint is refused before any rollout
+    names = tuple(emb_pkg.names()) if args.embodiment == "all" else (args.embodiment,)
+    for n in names:
+        if n not in emb_pkg.names():
+            raise AutoOpError(f"unknown embodiment {n!r}; registered: {', '.join(emb_pkg.names())}")
+    if args.participants < 1 or args.seconds <= 0 or args.window_seconds <= 0:
+        raise AutoOpError("--participants, --seconds and --window-seconds must be positive")
+    cfg = SimulationConfig(str(args.checkpoint), str(args.data), names, args.protocol, args.participants,
+                           args.seconds, args.episodes, args.window_seconds, seed=args.seed, workers=args.workers)
+
+    def bar(results, total):
+        return tqdm(results, total=total, desc="rollouts", unit="rollout", file=sys.stderr)
+
+    dirs = simulate(cfg, args.out, progress=bar)
+    from studies.analyze import analyze_dir
+
+    for emb, d in dirs.items():
+        r = analyze_dir(d)
+        for bid, b in r["blocks"].items():
+            a = b["accuracy"]
+            print(f"{emb} {bid}: {a['k']}/{a['n']} correct ({100 * a['p']:.1f}%, 95% CI "
+                  f"[{100 * a['ci'][0]:.1f}, {100 * a['ci'][1]:.1f}])")
+        for bid, m in r["simulation"]["operator"].items():
+            a = m["accuracy"]
+            print(f"{emb} {bid} discriminator: {a['k']}/{a['n']} windows ({100 * a['p']:.1f}%, 95% CI "
+                  f"[{100 * a['ci'][0]:.1f}, {100 * a['ci'][1]:.1f}]), TOST p = {m['equivalence']['p_value']:.3f}")
+        print(f"{emb}: {d}")
+    return 0
+
+
+def _power(args: argparse.Namespace) -> int:
+    from studies import power as pw
+
+    if args.target == "paper-mood":
+        labels, target, repeats, margin = pw.PAPER_MOOD_LABELS, pw.PAPER_MOOD, 1, None
+    elif args.target == "paper-operator":
+        labels, target, repeats, margin = pw.PAPER_OPERATOR_LABELS, pw.PAPER_OPERATOR, 2, 0.15
+    else:
+        labels, target = _read_target(Path(args.target))
+        repeats, margin = 1, None
+    repeats = args.repeats or repeats
+    margin = args.margin if args.margin is not None else margin
+    try:
+        counts = [int(x) for x in args.participants.split(",") if x.strip()]
+    except ValueError:
+        raise AutoOpError(f"--participants: expected comma-separated integers, got {args.participants!r}") from None
+    try:
+        rows = pw.power(target, counts, repeats, args.sims, args.alpha, margin, args.seed)
+    except ValueError as e:
+        raise AutoOpError(f"{args.target}: {e}") from None
+    if args.json:
+        from dataclasses import asdict
+
+        print_json({"labels": list(labels), "repeats": repeats, "margin": margin, "rows": [asdict(r) for r in rows]})
+        return 0
+    print(table(["participants", "trials", "P(all classes > chance)", "P(overall > chance)", "P(equivalent)"],
+                [[r.participants, r.trials, r.power_all_classes, r.power_overall, r.power_equivalence]
+                 for r in rows]))
+    return 0
+
+
+def _read_target(path: Path):
+    import csv
+
+    from studies.sheets import read_csv
+
+    try:
+        header = next(csv.reader(path.open(encoding="utf-8")))
+    except (OSError, StopIteration) as e:
+        raise AutoOpError(f"{path}: cannot read the target matrix: {e}") from None
+    rows = []
+    for line, row in read_csv(path, header):
+        try:
+            rows.append([float(row[h]) for h in header])
+        except ValueError:
+            raise AutoOpError(f"{path}: line {line}: rates must be numbers") from None
+    return tuple(header), rows

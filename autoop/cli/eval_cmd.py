@@ -57,6 +57,23 @@ def markdown(summary: dict) -> str:
     return "\n".join(lines)
 
 
+def transfer_notes(names: list[str]) -> dict[str, list[str]]:
+    """Per embodiment, what of the interface does not transfer to it (its capability declarations)."""
+    import embodiments as emb_pkg
+
+    notes: dict[str, list[str]] = {}
+    for name in names:
+        robot = emb_pkg.make(name)
+        try:
+            caps = robot.capabilities()
+        finally:
+            robot.close()
+        lines = [f"channel {c.channel}: {c.note}" for c in caps.channels if not c.supported]
+        lines += [f"behavior {b}: {why}" for b, why in caps.unsupported_behaviors.items()]
+        notes[name] = lines
+    return notes
+
+
 def _video(args: argparse.Namespace, policy: str, embodiment: str, moods: list[str], rt) -> None:
     import embodiments as emb_pkg
     from autoop.data.store import Dataset
@@ -115,12 +132,16 @@ def run(args: argparse.Namespace) -> int:
     report = evaluate(args.data, policies, names, split=args.split, moods=moods, seeds=args.seeds,
                       seconds=args.seconds, runtime=rt, workers=args.workers, progress=bar,
                       keep_rollouts=args.out is not None)
+    notes = transfer_notes(names)
     if args.out is not None:
         from autoop.eval.plots import plot_trajectories
 
         args.out.mkdir(parents=True, exist_ok=True)
-        (args.out / "eval.json").write_text(json.dumps(report.to_dict(), indent=2))
-        (args.out / "eval.md").write_text(markdown(report.summary) + "\n")
+        (args.out / "eval.json").write_text(json.dumps({**report.to_dict(), "not_transferred": notes}, indent=2))
+        md = markdown(report.summary) + "\n"
+        for name, lines in notes.items():
+            md += f"\nNot transferred to {name}: " + ("; ".join(lines) if lines else "nothing (every channel and behavior)") + "\n"
+        (args.out / "eval.md").write_text(md)
         groups: dict[tuple[str, str], list] = {}
         for row in report.rows:
             if row.get("_rollout") is not None:
@@ -131,7 +152,7 @@ def run(args: argparse.Namespace) -> int:
     if args.video is not None:
         _video(args, policies[0], names[0], moods, rt)
     if args.json:
-        print_json(report.to_dict())
+        print_json({**report.to_dict(), "not_transferred": notes})
         return 0
     rows = []
     for policy, per_emb in report.summary.items():
@@ -141,4 +162,7 @@ def run(args: argparse.Namespace) -> int:
                              _fmt(s["te_m"]), _fmt(s["msd"]), f"{s['fell'][0]:.2f}",
                              f"{s['behaviors_per_min'][0]:.1f}", f"{s['real_time_factor'][0]:.1f}x"])
     print(table(["policy", "embodiment", "mood", "FAE deg", "TE m", "MSD", "falls", "beh/min", "RTF"], rows))
+    for name, lines in notes.items():
+        if lines:
+            print(f"\nnot transferred to {name}:\n  " + "\n  ".join(lines))
     return 0

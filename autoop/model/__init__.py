@@ -4,12 +4,12 @@ Public API: :class:`ModelConfig`, :func:`model_config`, :data:`VARIANTS`, :class
 :class:`Prediction`, :class:`Normalizer`, :func:`save_checkpoint`, :func:`load_checkpoint`.
 """
 
-from autoop.model.checkpoint import load_checkpoint, save_checkpoint
+from autoop.model.checkpoint import DEFAULT_CHECKPOINT, default_checkpoint, load_checkpoint, save_checkpoint
 from autoop.model.config import PRESETS, VARIANTS, ModelConfig, model_config
 from autoop.model.model import CommandModel, Prediction
 from autoop.model.normalization import Normalizer
 
 __all__ = [
-    "PRESETS", "VARIANTS", "CommandModel", "ModelConfig", "Normalizer", "Prediction", "load_checkpoint",
+    "DEFAULT_CHECKPOINT", "PRESETS", "default_checkpoint", "VARIANTS", "CommandModel", "ModelConfig", "Normalizer", "Prediction", "load_checkpoint",
     "model_config", "save_checkpoint",
 ]

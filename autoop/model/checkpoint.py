@@ -153,6 +153,17 @@ def _read_weights(path: Path, sha256: str) -> dict[str, torch.Tensor]:
     return tensors
 
 
+#: Directory of the default checkpoint shipped with the package (see its README.md for how it was made).
+DEFAULT_CHECKPOINT: Path = Path(__file__).resolve().parents[1] / "checkpoints" / "default"
+
+
+def default_checkpoint() -> Path:
+    """The shipped default checkpoint's directory; :class:`CheckpointError` if this install lacks it."""
+    if not (DEFAULT_CHECKPOINT / "config.json").is_file():
+        raise CheckpointError(DEFAULT_CHECKPOINT, "the default checkpoint is not installed (config.json missing)")
+    return DEFAULT_CHECKPOINT
+
+
 def load_checkpoint(run_dir_or_file: str | Path) -> tuple[CommandModel, dict[str, Any]]:
     """Load a checkpoint saved by :func:`save_checkpoint`.
 

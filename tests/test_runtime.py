@@ -136,3 +136,99 @@ def test_bad_settings_are_refused():
         StreamingPredictor(make_model(), "default", RuntimeConfig(replan_every=26))
     with pytest.raises(LookupError, match="mood"):
         StreamingPredictor(make_model(), "grumpy")
+
+
+class _Slow:
+    """Wraps a model's predict with an injected latency (s), to play a model that misses its deadline."""
+
+    def __init__(self, model, delay):
+        self.model, self.delay = model, delay
+        self._predict = model.predict
+
+    def __enter__(self):
+        import time
+
+        def slow(*a, **k):
+            time.sleep(self.delay)
+            return self._predict(*a, **k)
+
+        self.model.predict = slow
+        return self.model
+
+    def __exit__(self, *exc):
+        del self.model.predict
+
+
+def _paced(rt, ticks, robot=None, human=None):
+    """Run ``rt`` at real 50 Hz; return (frames, worst wall time of one step call in s)."""
+    import time
+
+    robot = _pose(0, 0, 0.38, 0) if robot is None else robot
+    human = _pose(2, 0, 1.7, np.pi) if human is None else human
+    frames, worst = [], 0.0
+    start = time.perf_counter()
+    for j in range(ticks):
+        t0 = time.perf_counter()
+        frames.append(rt.step(j * DT, robot, human))
+        worst = max(worst, time.perf_counter() - t0)
+        time.sleep(max(0.0, start + (j + 1) * DT - time.perf_counter()))
+    return frames, worst
+
+
+def test_async_runtime_never_blocks_on_a_late_model_and_resumes():
+    model = make_model(seed=5)
+    rt = StreamingPredictor(model, "default", RuntimeConfig(asynchronous=True, replan_every=10))
+    try:
+        _paced(rt, 5)  # first plan (synchronous) and a few ticks at full speed
+        with _Slow(model, 0.3):  # 15 frames late: the plan (N = 25) runs out before the next arrives
+            frames, worst = _paced(rt, 40)
+        assert worst < 0.1  # the 50 Hz loop never waited the 0.3 s
+        assert any(f is None for f in frames) and rt.stats.no_command_ticks > 0
+        assert all(f is None or isinstance(f, CommandFrame) for f in frames)
+        frames, _ = _paced(rt, 30)  # the model is fast again: commands resume
+        assert all(f is not None for f in frames[-15:])
+        assert rt.stats.plans >= 4
+    finally:
+        rt.close()
+
+
+def test_async_plan_arriving_after_its_window_is_dropped():
+    model = make_model(seed=5)
+    rt = StreamingPredictor(model, "default", RuntimeConfig(asynchronous=True))
+    try:
+        _paced(rt, 1)
+        with _Slow(model, 0.7):  # longer than the whole 0.5 s window
+            _paced(rt, 70)
+        assert rt.stats.late_plans >= 1
+    finally:
+        rt.close()
+
+
+def test_async_none_brings_the_robot_to_a_safe_stand_through_its_adapter():
+    import threading
+
+    import embodiments
+    from autoop.eval.plots import static_human_episode
+    from autoop.eval.rollout import ModelPolicy, rollout
+
+    model = make_model(seed=6)
+    predict, release, calls = model.predict, threading.Event(), []
+
+    def hangs_after_the_first(*a, **k):  # a model that stops answering after its first plan
+        calls.append(1)
+        if len(calls) > 1:
+            release.wait()
+        return predict(*a, **k)
+
+    model.predict = hangs_after_the_first
+    robot = embodiments.make("bdx")
+    policy = ModelPolicy(model, RuntimeConfig(asynchronous=True))
+    try:
+        r = rollout(robot, static_human_episode("default", 2.0), policy, seed=0)
+    finally:
+        release.set()
+        policy.predictor.close()
+        robot.close()
+    assert not r.fell
+    assert policy.predictor.stats.no_command_ticks >= 100 - 25  # after the first window: nothing sent
+    assert r.modes[-1] == "stand"  # the adapter's safety layer stood the robot up (dead-man timeout)

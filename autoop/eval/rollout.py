@@ -33,8 +33,9 @@ class Policy(Protocol):
     def reset(self, mood: str, robot: Any, seed: int) -> None:
         """Start an episode in ``mood`` on ``robot`` (an :class:`embodiments.Embodiment`)."""
 
-    def act(self, t: float, robot_pose: np.ndarray, human_pose: np.ndarray | None, obs: Any) -> CommandFrame:
-        """Command for time ``t``: world robot root pose, world human head pose (None: untracked)."""
+    def act(self, t: float, robot_pose: np.ndarray, human_pose: np.ndarray | None, obs: Any) -> CommandFrame | None:
+        """Command for time ``t``: world robot root pose, world human head pose (None: untracked); None
+        sends nothing this tick (the robot's safety layer then holds, and after its timeout stands)."""
 
 
 class ModelPolicy:
@@ -55,7 +56,7 @@ class ModelPolicy:
 
         self.predictor = StreamingPredictor(self.model, mood, replace(self.runtime, seed=seed))
 
-    def act(self, t: float, robot_pose: np.ndarray, human_pose: np.ndarray | None, obs: Any) -> CommandFrame:
+    def act(self, t: float, robot_pose: np.ndarray, human_pose: np.ndarray | None, obs: Any) -> CommandFrame | None:
         return self.predictor.step(t, robot_pose, human_pose)
 
     @property
@@ -167,7 +168,8 @@ def rollout(robot: Any, episode: Episode, policy: Policy, seed: int, seconds: fl
         t0 = time.perf_counter()
         frame = policy.act(t, obs.root_pose, human[k] if tracked[k] else None, obs)
         t1 = time.perf_counter()
-        robot.apply(frame)
+        applied = robot.apply(frame)  # None (an asynchronous runtime with no plan yet): the safety layer decides
+        frame = frame if frame is not None else applied.frame
         obs = robot.step()
         t_physics += time.perf_counter() - t1
         t_policy += t1 - t0

@@ -8,7 +8,11 @@ frame**, ``x, y, z, qw, qx, qy, qz``), and returns one validated :class:`interfa
   windows (docs/model.md): a plan for frames ``j..j+N-1`` is made from frames ``j-M..j-1``. Before M frames
   exist the history is padded with the first frame (human) and a neutral stand (commands).
 - **Planning.** A new window is sampled every K frames (``replan_every``; default N: execute the whole window,
-  as the paper). With K < N the rest of the previous plan is dropped.
+  as the paper). With K < N the rest of the previous plan is dropped. By default the plan is made in the
+  calling thread (deterministic: simulation and evaluation). ``asynchronous=True`` (a robot's 50 Hz loop)
+  plans in a background thread, requested a few frames early; :meth:`StreamingPredictor.step` never waits
+  for the model: a late plan leaves the current one running to its end, then ``step`` returns None (no
+  command), which the robot's safety layer answers with its dead-man stand until plans arrive again.
 - **Smoothing.** The paper's Gaussian filter, applied across plan boundaries: the commands already sent and
   the new plan are filtered as one sequence and only the plan's part is kept, so a new window starts where
   the last one left off instead of jumping.
@@ -28,6 +32,7 @@ from __future__ import annotations
 
 import time
 from collections import deque
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -64,6 +69,13 @@ class RuntimeConfig:
         behavior_threshold: minimum probability of a behavior class for it to fire.
         guidance: classifier-free guidance weight (None: the model's default).
         seed: seeds the sampler's noise (one generator per predictor).
+        asynchronous: plan in a background thread (a real robot's 50 Hz loop): the next plan is requested
+            ``lead_frames`` before the current one is due and adopted when it arrives, its first frames (the
+            ticks that passed meanwhile) skipped; until then the rest of the current plan runs, and when
+            that is spent :meth:`StreamingPredictor.step` returns None (no fresh command: the robot's
+            safety layer's dead-man timeout brings it to a stand). False (simulation, evaluation): plan in
+            the calling thread, deterministic.
+        lead_frames: how early an asynchronous plan is requested (frames).
     """
 
     replan_every: int | None = None
@@ -71,12 +83,16 @@ class RuntimeConfig:
     behavior_threshold: float = 0.5
     guidance: float | None = None
     seed: int = 0
+    asynchronous: bool = False
+    lead_frames: int = 5
 
     def __post_init__(self) -> None:
         if self.replan_every is not None and (isinstance(self.replan_every, bool) or self.replan_every < 1):
             raise ValueError(f"runtime replan_every: expected a positive number of frames, got {self.replan_every!r}")
         if not self.smoothing_sigma >= 0:
             raise ValueError(f"runtime smoothing_sigma: expected >= 0 frames, got {self.smoothing_sigma!r}")
+        if isinstance(self.lead_frames, bool) or not isinstance(self.lead_frames, int) or self.lead_frames < 0:
+            raise ValueError(f"runtime lead_frames: expected a non-negative number of frames, got {self.lead_frames!r}")
         if not 0.0 < self.behavior_threshold <= 1.0:
             raise ValueError(f"runtime behavior_threshold: expected a probability in (0, 1], got "
                              f"{self.behavior_threshold!r}")
@@ -98,6 +114,8 @@ class RuntimeStats:
     behaviors_debounced: int = 0
     behaviors_dropped_for_mode: int = 0
     mode_switches: int = 0
+    no_command_ticks: int = 0
+    late_plans: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         ms = np.asarray(self.plan_ms) if self.plan_ms else np.zeros(1)
@@ -108,6 +126,7 @@ class RuntimeStats:
             "nonfinite_plans": self.nonfinite_plans, "clamped_values": self.clamped_values,
             "behaviors": dict(self.behaviors), "behaviors_debounced": self.behaviors_debounced,
             "behaviors_dropped_for_mode": self.behaviors_dropped_for_mode, "mode_switches": self.mode_switches,
+            "no_command_ticks": self.no_command_ticks, "late_plans": self.late_plans,
         }
 
 
@@ -143,10 +162,14 @@ class StreamingPredictor:
         self._sent: deque[np.ndarray] = deque(maxlen=max(1, int(np.ceil(4 * self.config.smoothing_sigma))))
         self._last_human_world: np.ndarray | None = None
         self._last_robot: np.ndarray | None = None
+        self.close()
         self._plan: np.ndarray | None = None
         self._plan_mode = "stand"
         self._plan_behavior: str | None = None
         self._cursor = 0
+        self._tick = 0
+        self._future: Future | None = None
+        self._requested_at = 0
         self._busy_until = -np.inf  # no behavior starts before this time (s): one is playing
         self._quiet_until: dict[str, float] = {}  # behavior -> no re-trigger before this time (s)
         self._mode = "stand"
@@ -196,30 +219,70 @@ class StreamingPredictor:
         past = [stand] * (m - len(past)) + past
         return (torch.from_numpy(np.stack(human))[None], torch.from_numpy(np.stack(past))[None])
 
-    def _new_plan(self, t: float) -> None:
-        human, past = self._history()
+    def _sample(self, human: torch.Tensor, past: torch.Tensor, sent: np.ndarray | None) -> _Plan | None:
+        """One window from the model, smoothed onto the commands already sent; None if not finite.
+        Touches no predictor state but the noise generator (safe in the planning thread)."""
         start = time.perf_counter()
         pred = self.model.predict(human, past, self._mood, generator=self._gen, guidance=self.config.guidance)
-        self.stats.plan_ms.append(1e3 * (time.perf_counter() - start))
-        self.stats.plans += 1
+        ms = 1e3 * (time.perf_counter() - start)
         plan = pred.commands[0].numpy().astype(np.float64)
         logits_b = pred.behavior_logits[0].numpy().astype(np.float64)
         logits_m = pred.mode_logits[0].numpy().astype(np.float64)
         if not (np.isfinite(plan).all() and np.isfinite(logits_m).all()):
+            return _Plan(None, logits_b, logits_m, ms)
+        sigma = self.config.smoothing_sigma
+        if sigma > 0 and sent is not None and len(sent):
+            plan = gaussian_filter1d(np.concatenate([sent, plan]), sigma, axis=0, mode="nearest")[len(sent):]
+        elif sigma > 0:
+            plan = gaussian_filter1d(plan, sigma, axis=0, mode="nearest")
+        return _Plan(plan, logits_b, logits_m, ms)
+
+    def _request(self) -> tuple[torch.Tensor, torch.Tensor, np.ndarray | None]:
+        human, past = self._history()
+        return human, past, (np.stack(self._sent) if self._sent else None)
+
+    def _adopt(self, plan: _Plan, t: float, offset: int = 0) -> None:
+        self.stats.plan_ms.append(plan.ms)
+        self.stats.plans += 1
+        if plan.commands is None:
             self.stats.nonfinite_plans += 1
-            self._plan = None  # retry on the next tick; this one sends a neutral stand
+            self._plan = None  # retry on the next tick; this one sends a neutral stand (or nothing, async)
             return
-        if self.config.smoothing_sigma > 0 and self._sent:
-            sent = np.stack(self._sent)
-            both = gaussian_filter1d(np.concatenate([sent, plan]), self.config.smoothing_sigma, axis=0,
-                                     mode="nearest")
-            plan = both[len(sent):]
-        elif self.config.smoothing_sigma > 0:
-            plan = gaussian_filter1d(plan, self.config.smoothing_sigma, axis=0, mode="nearest")
-        self._plan = plan
-        self._cursor = 0
-        self._plan_mode = MODES[int(np.argmax(logits_m))]
-        self._plan_behavior = self._pick_behavior(logits_b, t)
+        self._plan = plan.commands
+        self._cursor = offset
+        self._plan_mode = MODES[int(np.argmax(plan.mode_logits))]
+        self._plan_behavior = self._pick_behavior(plan.behavior_logits, t)
+
+    def _new_plan(self, t: float) -> None:
+        self._adopt(self._sample(*self._request()), t)
+
+    def _plan_async(self, t: float) -> None:
+        """Asynchronous planning: request ahead, adopt when due and ready; never wait for the model."""
+        k, n = self.replan_every, self.future_frames
+        if self._plan is None and self._future is None and self.stats.plans == 0:
+            self._new_plan(t)  # the very first plan: nothing to execute meanwhile
+            return
+        due = self._plan is None or self._cursor >= k
+        if self._future is None and (due or self._cursor >= k - self.config.lead_frames):
+            if self._executor is None:
+                self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="autoop-planner")
+            self._requested_at = self._tick
+            self._future = self._executor.submit(self._sample, *self._request())
+        if self._future is not None and self._future.done() and due:
+            plan, self._future = self._future.result(), None
+            offset = self._tick - self._requested_at
+            if offset >= n:  # arrived after its whole window: useless
+                self.stats.late_plans += 1
+                self._plan = None
+                return
+            self._adopt(plan, t, offset)
+
+    def close(self) -> None:
+        """Stop the planning thread (asynchronous mode); the predictor can be used again after reset()."""
+        ex = getattr(self, "_executor", None)
+        if ex is not None:
+            ex.shutdown(wait=True, cancel_futures=True)
+        self._executor: ThreadPoolExecutor | None = None
 
     def _pick_behavior(self, logits: np.ndarray, t: float) -> str | None:
         finite = np.where(np.isfinite(logits), logits, -np.inf)
@@ -240,23 +303,34 @@ class StreamingPredictor:
         return name
 
     # -------------------------------------------------------------------------------------------- tick
-    def step(self, t: float, robot_pose: Any, human_pose: Any | None) -> CommandFrame:
+    def step(self, t: float, robot_pose: Any, human_pose: Any | None) -> CommandFrame | None:
         """One 50 Hz tick at time ``t`` (s): world robot root pose, world human head pose or None (lost).
 
-        Returns the command for this tick: validated, clamped into the channel ranges.
+        Returns the command for this tick: validated, clamped into the channel ranges. In asynchronous mode
+        it returns None on ticks with no plan left to execute (the model is late): send nothing then, and
+        the robot's dead-man timeout engages.
         """
         robot = self._robot(robot_pose)
         row = self._human_row(human_pose, robot)
         self._pending_human = row
-        if self._plan is None or self._cursor >= self.replan_every:
+        if self.config.asynchronous:
+            self._plan_async(t)
+        elif self._plan is None or self._cursor >= self.replan_every:
             self._new_plan(t)
         behavior_now = None
-        if self._plan is None:
+        if self._plan is None or self._cursor >= len(self._plan):
+            if self.config.asynchronous and self.stats.plans > 0:
+                self._plan = None
+                self._history_append(row, None)
+                self.stats.no_command_ticks += 1
+                self.stats.ticks += 1
+                self._tick += 1
+                return None
             axes, mode = NEUTRAL.copy(), "stand"
         else:
             axes, mode = self._plan[self._cursor], self._plan_mode
-            if self._cursor == 0 and self._plan_behavior is not None:
-                behavior_now = self._plan_behavior
+            if self._plan_behavior is not None:
+                behavior_now, self._plan_behavior = self._plan_behavior, None  # fires on its first frame
                 duration = behavior(behavior_now).duration
                 self._busy_until = t + duration
                 self._quiet_until[behavior_now] = t + max(duration, self.future_frames * DT)
@@ -268,12 +342,29 @@ class StreamingPredictor:
         if mode != self._mode:
             self.stats.mode_switches += 1
             self._mode = mode
-        # history for the next plan: this tick's human row and the command actually sent
-        self._human.append(row)
-        self._past.append(np.concatenate([frame.axes, [1.0 if mode == "walk" else 0.0]]).astype(np.float32))
-        self._sent.append(frame.axes.copy())
+        self._history_append(row, frame)
         self.stats.ticks += 1
+        self._tick += 1
         return frame
+
+    def _history_append(self, row: np.ndarray, frame: CommandFrame | None) -> None:
+        """This tick's human row and the command actually sent (a neutral stand when none was)."""
+        axes = NEUTRAL if frame is None else frame.axes
+        walk = frame is not None and frame.mode == "walk"
+        self._human.append(row)
+        self._past.append(np.concatenate([axes, [1.0 if walk else 0.0]]).astype(np.float32))
+        self._sent.append(np.array(axes, dtype=np.float64))
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """A sampled window: smoothed commands ``(N, 10)`` (None if the model gave non-finite numbers), the
+    behavior and mode logits, and the model's wall time (ms)."""
+
+    commands: np.ndarray | None
+    behavior_logits: np.ndarray
+    mode_logits: np.ndarray
+    ms: float
 
 
 def from_local_default(robot: np.ndarray) -> np.ndarray:

@@ -26,6 +26,15 @@ def _plt():
     return plt
 
 
+def _save(plt, fig, path: str | Path) -> Path:
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def _robot_marker(ax, pose: np.ndarray, color: str, size: float = 0.25) -> None:
     """A trapezoid at the robot pose, wide side at the back (as the paper's figure)."""
     yaw = float(yaw_of(pose[3:]))
@@ -61,12 +70,7 @@ def plot_trajectories(rollouts: Sequence[Rollout], path: str | Path, title: str 
     axes.ravel()[0].legend(fontsize=8, loc="best")
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def static_human_episode(mood: str, seconds: float, human_xy: tuple[float, float] = (2.0, 0.0),
@@ -100,9 +104,4 @@ def plot_diversity(rollouts: Sequence[Rollout], path: str | Path, title: str = "
     ax.set_ylabel("y [m]")
     ax.legend(fontsize=7, loc="best", ncol=2)
     ax.set_title(title or "same start, fixed human, different seeds", fontsize=10)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)

@@ -331,31 +331,25 @@ class BipedController:
         g = self.gait
         # the foot that carried the last single support (after a stop both are planted: take the left)
         anchor = "left" if g.step is None else OTHER[g.step.stance]
-        planned = g.feet[anchor]
-        measured = self._measured_feet(data)[anchor]
-        dyaw = wrap(measured[2] - planned[2])
-        c, s = np.cos(dyaw), np.sin(dyaw)
-        rotated = np.array([c * planned[0] - s * planned[1], s * planned[0] + c * planned[1]])
-        T = np.array([measured[0] - rotated[0], measured[1] - rotated[1], dyaw])
-        if np.hypot(T[0], T[1]) > self.cfg.reanchor_max or abs(dyaw) > 0.3:
-            return
-        g.transform(T)
-        self.preview.transform(T)
+        self._move_plan(g.feet[anchor], self._measured_feet(data)[anchor])
 
     def _reanchor_stand(self, data: mujoco.MjData) -> None:
         """While standing, move the plan rigidly so the planned feet's midpoint and mean yaw sit on the
         measured ones (both feet carry the robot: neither is the better anchor)."""
         g = self.gait
         measured = self._measured_feet(data)
-        planned_mid = _se2_mid(g.feet["left"], g.feet["right"])
-        measured_mid = _se2_mid(measured["left"], measured["right"])
-        dyaw = wrap(measured_mid[2] - planned_mid[2])
+        self._move_plan(_se2_mid(g.feet["left"], g.feet["right"]), _se2_mid(measured["left"], measured["right"]))
+
+    def _move_plan(self, planned: np.ndarray, measured: np.ndarray) -> None:
+        """Move gait plan and CoM preview rigidly so the ground-plane pose ``planned`` (x, y, yaw) lands on
+        ``measured``; skipped beyond ``reanchor_max`` metres or 0.3 rad (a fall, not a drift)."""
+        dyaw = wrap(measured[2] - planned[2])
         c, s = np.cos(dyaw), np.sin(dyaw)
-        rotated = np.array([c * planned_mid[0] - s * planned_mid[1], s * planned_mid[0] + c * planned_mid[1]])
-        T = np.array([measured_mid[0] - rotated[0], measured_mid[1] - rotated[1], dyaw])
+        rotated = np.array([c * planned[0] - s * planned[1], s * planned[0] + c * planned[1]])
+        T = np.array([measured[0] - rotated[0], measured[1] - rotated[1], dyaw])
         if np.hypot(T[0], T[1]) > self.cfg.reanchor_max or abs(dyaw) > 0.3:
             return
-        g.transform(T)
+        self.gait.transform(T)
         self.preview.transform(T)
 
     def _measured_feet(self, data: mujoco.MjData) -> dict[str, np.ndarray]:

@@ -12,7 +12,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import stats as sps
-from statsmodels.stats.multitest import multipletests
 
 from studies.stats import tost_binomial
 
@@ -23,6 +22,18 @@ PAPER_MOOD: tuple[tuple[float, ...], ...] = (
 #: Table III of the paper (rows: shown operator, model; columns: answered operator, model).
 PAPER_OPERATOR_LABELS: tuple[str, ...] = ("operator", "model")
 PAPER_OPERATOR: tuple[tuple[float, ...], ...] = ((0.55, 0.45), (0.46, 0.54))
+
+
+def holm_rejects_all(p: np.ndarray, alpha: float) -> np.ndarray:
+    """Whether Holm's procedure rejects every hypothesis of each row of ``p`` (sims x K).
+
+    Holm rejects all K exactly when the i-th smallest p-value is below alpha / (K - i + 1) for every i;
+    vectorized because ``multipletests`` runs a garbage collection per call (0.2 s each in a busy
+    process). :func:`tests.test_studies_stats` checks it against ``multipletests``.
+    """
+    p = np.sort(np.asarray(p, dtype=float), axis=1)
+    k = p.shape[1]
+    return np.all(p <= alpha / (k - np.arange(k)), axis=1)
 
 
 @dataclass(frozen=True)
@@ -59,10 +70,7 @@ def power(target: Sequence[Sequence[float]], participants: Sequence[int], repeat
         counts = np.stack([rng.multinomial(n, t[i], size=sims) for i in range(k)], axis=1)  # sims x k x k
         diag = counts[:, np.arange(k), np.arange(k)]
         p_class = np.array([sps.binomtest(x, n, chance).pvalue for x in range(n + 1)])
-        unique, inverse = np.unique(diag, axis=0, return_inverse=True)  # Holm once per distinct outcome
-        ok = np.array([bool(np.all((multipletests(p_class[d], alpha=alpha, method="holm")[1] < alpha)
-                                   & (d > n * chance))) for d in unique])
-        all_ok = ok[inverse.reshape(-1)]
+        all_ok = holm_rejects_all(p_class[diag], alpha) & np.all(diag > n * chance, axis=1)
         total = diag.sum(1)
         big_n = n * k
         p_all = np.array([sps.binomtest(x, big_n, chance).pvalue for x in range(big_n + 1)])

@@ -1,0 +1,163 @@
+"""Response sheets: validation, append-only entry that survives interruption, import, analysis, report, CLI."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from autoop.cli.main import main
+from studies.analyze import analyze_dir
+from studies.entry import enter, parse_choice
+from studies.errors import StudyError
+from studies.protocol import load_protocol
+from studies.schedule import make_schedule
+from studies.sheets import RESPONSES, import_sheet, load_study, write_study
+
+HEAD = "participant,block,trial,response\n"
+
+
+@pytest.fixture
+def study(tmp_path):
+    p = load_protocol("paper")
+    return write_study(tmp_path / "study", p, make_schedule(p, 20, seed=0))
+
+
+def _sheet(tmp_path, text, name="sheet.csv"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def _trial(study, pid, block, condition, skip=0):
+    return [t for t in load_study(study).schedule.of(pid, block) if t.condition == condition][skip].trial
+
+
+@pytest.mark.parametrize(("row", "field", "words"), [
+    ("P01,mood,1,bored", "response", "unknown label 'bored'"),
+    ("P99,mood,1,happy", "participant", "not in the schedule"),
+    ("P01,mood,9,happy", "trial", "no trial 9"),
+    ("P01,quiz,1,happy", "block", "unknown block"),
+    ("P01,mood,x,happy", "trial", "expected an integer"),
+])
+def test_bad_rows_are_refused_with_line_and_field(study, tmp_path, row, field, words):
+    sheet = _sheet(tmp_path, HEAD + "P01,mood,2,happy\n" + row + "\n")
+    with pytest.raises(StudyError) as e:
+        import_sheet(study, sheet, "responses")
+    assert e.value.line == 3 and e.value.field == field and words in str(e.value)
+    assert not (study / RESPONSES).exists()  # all rows or none
+
+
+def test_duplicates_are_refused_within_a_sheet_and_against_recorded_answers(study, tmp_path):
+    with pytest.raises(StudyError, match="duplicated trial") as e:
+        import_sheet(study, _sheet(tmp_path, HEAD + "P01,mood,1,happy\nP01,mood,1,sad\n"), "responses")
+    assert e.value.line == 3
+    assert import_sheet(study, _sheet(tmp_path, HEAD + "P01,mood,1,happy\n"), "responses") == 1
+    before = (study / RESPONSES).read_bytes()
+    with pytest.raises(StudyError, match="already answered"):
+        import_sheet(study, _sheet(tmp_path, HEAD + "P01,mood,2,sad\nP01,mood,1,sad\n", "b.csv"), "responses")
+    assert (study / RESPONSES).read_bytes() == before
+
+
+def test_condition_mismatch_and_corrupt_files(study, tmp_path):
+    t = load_study(study).schedule.of("P01", "mood")[0]
+    wrong = next(c for c in ("happy", "sad") if c != t.condition)
+    with pytest.raises(StudyError, match="does not match the schedule"):
+        import_sheet(study, _sheet(tmp_path, f"participant,block,trial,condition,response\nP01,mood,1,{wrong},sad\n"),
+                     "responses")
+    bad = tmp_path / "bin.csv"
+    bad.write_bytes(HEAD.encode() + b"P01,mood,1,\xff\xfe\n")
+    with pytest.raises(StudyError, match="corrupt file: not UTF-8"):
+        import_sheet(study, bad, "responses")
+    with pytest.raises(StudyError, match=r"line 2: expected 4 fields, got 2"):
+        import_sheet(study, _sheet(tmp_path, HEAD + "P01,mood\n"), "responses")
+    with pytest.raises(StudyError, match="header lacks column"):
+        import_sheet(study, _sheet(tmp_path, "who,what\nP01,1\n"), "responses")
+    (study / RESPONSES).write_text("participant,block,trial,condition,response,recorded_at,source\nP01,mo")
+    with pytest.raises(StudyError, match=r"responses.csv: line 2: expected 7 fields"):
+        load_study(study)
+
+
+def test_questionnaire_import_checks_items_and_scores(study, tmp_path):
+    head = "participant,item,score\n"
+    with pytest.raises(StudyError, match="score 6 outside 1..5"):
+        import_sheet(study, _sheet(tmp_path, head + "P01,engaging,6\n"), "questionnaire")
+    with pytest.raises(StudyError, match="unknown item 'fun'"):
+        import_sheet(study, _sheet(tmp_path, head + "P01,fun,3\n"), "questionnaire")
+    assert import_sheet(study, _sheet(tmp_path, head + "P01,engaging,5\nP02,engaging,4\n"), "questionnaire") == 2
+    assert [a.score for a in load_study(study).answers] == [5, 4]
+
+
+def test_entry_appends_each_answer_and_resumes_after_an_interruption(study):
+    said = []
+    answers = iter(["2", "nonsense", "operator", "q"])
+    assert enter(study, "P01", ask=lambda _: next(answers), say=said.append) == 2
+    assert any("not an answer" in s for s in said)
+    first = (study / RESPONSES).read_bytes()
+
+    def eof(_):
+        raise EOFError
+
+    assert enter(study, "P01", ask=eof, say=said.append) == 0  # Ctrl-D: nothing lost, nothing added
+    more = iter(["model", "op", "1", "2", "3", "4", "5", "4", "3"])
+    assert enter(study, "P01", ask=lambda _: next(more), say=said.append) == 9
+    assert (study / RESPONSES).read_bytes().startswith(first)  # recorded answers never rewritten
+    s = load_study(study)
+    assert [r.trial for r in s.responses if r.block == "operator"] == [1, 2, 3, 4]
+    assert len(s.responses) == 8 and not s.pending("P01") and len(s.answers) == 3
+    with pytest.raises(StudyError, match="not in the schedule"):
+        enter(study, "P42", ask=eof, say=said.append)
+    assert parse_choice("sh", ("happy", "sad", "angry", "shy")) == "shy"
+    assert parse_choice("s", ("happy", "sad", "angry", "shy")) is None  # ambiguous prefix
+
+
+def _paper_answers(study):
+    """Sheets reproducing the paper's operator matrix (22/40 and 22/40 correct) and perfect moods."""
+    s = load_study(study)
+    rows = []
+    for i, pid in enumerate(s.schedule.participants):
+        for t in s.schedule.of(pid, "operator"):
+            k = [u.trial for u in s.schedule.of(pid, "operator") if u.condition == t.condition].index(t.trial)
+            right = (2 * i + k) % 40 < 22 if t.condition == "operator" else (2 * i + k + 7) % 40 < 22
+            other = "model" if t.condition == "operator" else "operator"
+            rows.append(f"{pid},operator,{t.trial},{t.condition if right else other}")
+        for t in s.schedule.of(pid, "mood"):
+            rows.append(f"{pid},mood,{t.trial},{t.condition}")
+    return HEAD + "\n".join(rows) + "\n"
+
+
+def test_analysis_reproduces_the_paper_check_and_writes_a_report(study, tmp_path):
+    import_sheet(study, _sheet(tmp_path, _paper_answers(study)), "responses")
+    likert = "participant,item,score\n" + "".join(f"P{i + 1:02d},engaging,{5 if i < 18 else 4}\n" for i in range(20))
+    import_sheet(study, _sheet(tmp_path, likert, "q.csv"), "questionnaire")
+    r = analyze_dir(study)
+    op = r["blocks"]["operator"]
+    assert op["counts"] == [[22, 18], [18, 22]] and op["accuracy"]["k"] == 44 and op["accuracy"]["n"] == 80
+    assert op["accuracy"]["p_value"] == pytest.approx(0.434, abs=1e-3)
+    assert op["equivalence"]["equivalent"] and op["independence"]["test"] == "Fisher's exact test"
+    mood = r["blocks"]["mood"]
+    assert mood["accuracy"]["p"] == 1.0 and all(c["p_holm"] < 0.001 for c in mood["per_class"].values())
+    assert r["questionnaire"]["engaging"]["mean"] == pytest.approx(4.9) and r["complete"]
+    out = tmp_path / "rep" / "report.md"
+    assert main(["study", "report", str(study), "--out", str(out)]) == 0
+    text = out.read_text()
+    assert "44 were correct (55.0%, 95% Clopper-Pearson CI [43.5, 66.2]" in text and "p = 0.434" in text
+    assert (tmp_path / "rep" / "report_operator_confusion.png").stat().st_size > 1000
+    assert (tmp_path / "rep" / "report_likert.png").exists()
+
+
+def test_cli_schedule_analyze_and_errors(tmp_path, capsys):
+    d = tmp_path / "cli"
+    assert main(["study", "schedule", "paper", "--participants", "12", "--seed", "5", "--out", str(d)]) == 0
+    assert "operator: 6 orders, used 2, 2, 2, 2, 2, 2 times" in capsys.readouterr().out
+    assert json.loads((d / "schedule.json").read_text())["seed"] == 5
+    assert main(["study", "schedule", "paper", "--out", str(d)]) == 2  # never overwritten
+    assert "already exists" in capsys.readouterr().err
+    (tmp_path / "s.csv").write_text(HEAD + "P01,mood,1,bored\n")
+    assert main(["study", "import", str(d), str(tmp_path / "s.csv")]) == 2
+    assert "line 2, field 'response': unknown label 'bored'" in capsys.readouterr().err
+    assert main(["study", "analyze", str(d), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["responses"] == 0
+    assert main(["study", "power", "--target", "paper-operator", "--participants", "10", "--sims", "50",
+                 "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["rows"][0]["trials"] == 40

@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from autoop.errors import AutoOpError
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("experiments", help="the paper's simulation table and diversity figure",
@@ -26,6 +28,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--embodiment", default="bdx", help="robot to evaluate on")
     t.add_argument("--variants", default=None, help="comma-separated subset of the variants")
     t.add_argument("--workers", type=int, default=None, help="evaluation processes")
+    t.add_argument("--threads", type=int, default=1,
+                   help="torch threads for training (default 1: on a shared 2-core machine two threads wait for each other)")
     t.set_defaults(func=run_table)
     d = esub.add_parser("diversity", help="the diversity figure: K runs from one start with a fixed human",
                         description="Runs the model K times (one seed each) from the same start with a person standing "
@@ -40,8 +44,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run_table(args: argparse.Namespace) -> int:
+    import torch
+
     from autoop.eval.experiments import paper_table
 
+    if args.threads < 1:
+        raise AutoOpError(f"--threads: expected a positive integer, got {args.threads}")
+    torch.set_num_threads(args.threads)
     variants = None if args.variants is None else [v.strip() for v in args.variants.split(",") if v.strip()]
     paper_table(args.data, args.out, config=args.config, seeds=args.seeds, steps=args.steps,
                 embodiment=args.embodiment, seconds=args.seconds, variants=variants, workers=args.workers,

@@ -1,0 +1,73 @@
+"""Visible motion features and the scripted observers, on motions made up by hand."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from interface import CHANNEL_NAMES, quat_from_yaw
+from interface.timing import DT
+from studies.features import FEATURE_NAMES, Motion, features, from_rollout, windows
+from studies.observers import train_mood_observer, two_sample
+from studies.stats import proportion
+
+
+def _motion(speed=1.0, pitch=0.0, seconds=10.0, human_dist=2.0, events=(), noise=0.0, seed=0):
+    rng = np.random.default_rng(seed)
+    n = round(seconds / DT)
+    x = speed * DT * np.arange(n) + noise * rng.normal(size=n).cumsum() * DT
+    robot = np.zeros((n, 7))
+    robot[:, 0] = x
+    robot[:, 3:] = quat_from_yaw(0.0)
+    human = robot.copy()
+    human[:, 0] += human_dist
+    axes = np.zeros((n, 10))
+    axes[:, CHANNEL_NAMES.index("head.pitch")] = pitch + noise * rng.normal(size=n)
+    return Motion(robot, human, axes, np.zeros(n, bool), tuple(events))
+
+
+def test_features_by_hand():
+    f = dict(zip(FEATURE_NAMES, features(_motion(speed=0.5, pitch=-0.4, events=((10, "dance"), (99, "nod"))))))
+    assert f["speed_mean"] == pytest.approx(0.5) and f["distance_mean"] == pytest.approx(2.0)
+    assert f["facing_error_mean"] == pytest.approx(0.0, abs=1e-6) and f["facing_fraction"] == 1.0
+    assert f["path_directness"] == pytest.approx(1.0) and f["head.pitch_mean"] == pytest.approx(-0.4)
+    assert f["behaviors_per_min"] == pytest.approx(12.0) and f["dance_per_min"] == pytest.approx(6.0)
+    assert f["approach_rate"] == pytest.approx(0.0)
+
+
+def test_windows_and_rollout_conversion():
+    m = _motion(seconds=10.0, events=((260, "nod"),))
+    ws = windows(m, 4.0, 2.0)
+    assert len(ws) == 4 and all(len(w) == 200 for w in ws) and ws[1].events == ((160, "nod"),)
+    assert windows(_motion(seconds=1.0), 4.0) == []
+    r = SimpleNamespace(robot_poses=m.robot, human_poses=m.human, axes=m.axes, modes=("stand",) * len(m),
+                        behaviors=((5.2, "nod"),))
+    back = from_rollout(r)
+    assert back.events == ((260, "nod"),) and back.stand.all()
+
+
+def test_the_mood_observer_learns_visible_differences():
+    moods = {"happy": (1.2, 0.2), "sad": (0.3, -0.8), "shy": (0.5, -0.5)}
+    ms, labels, groups = [], [], []
+    for g, (mood, (speed, pitch)) in enumerate(moods.items()):
+        for k in range(6):
+            ms.append(_motion(speed, pitch, noise=0.3, seed=10 * g + k))
+            labels.append(mood)
+            groups.append(f"{mood}{k // 2}")
+    obs = train_mood_observer(ms, labels, groups)
+    assert obs.cv_accuracy > 0.9 and obs.labels == ("happy", "sad", "shy")
+    assert obs.predict([_motion(1.1, 0.1, noise=0.3, seed=99)]) == ["happy"]
+    assert obs.predict_proba([_motion(0.3, -0.8)]).argmax() == 1
+
+
+def test_the_discriminator_is_at_chance_on_one_distribution_and_perfect_on_two():
+    a = [_motion(0.8, 0.0, noise=0.5, seed=i) for i in range(16)]
+    same = [_motion(0.8, 0.0, noise=0.5, seed=100 + i) for i in range(16)]
+    groups = [i // 2 for i in range(16)]
+    t = two_sample(a, same, groups, groups)
+    ci = proportion(t.correct, t.n, 0.5).ci
+    assert t.n == 32 and ci[0] < 0.5 < ci[1]
+    other = [_motion(1.6, -0.5, noise=0.5, seed=200 + i) for i in range(16)]
+    assert two_sample(a, other, groups, groups).accuracy == 1.0

@@ -14,7 +14,7 @@ from sklearn.model_selection import StratifiedGroupKFold, cross_val_predict
 from sklearn.pipeline import Pipeline, make_pipeline
 from sklearn.preprocessing import StandardScaler
 
-from studies.features import Motion, feature_matrix
+from studies.features import FEATURE_NAMES, Motion, feature_matrix
 
 
 @dataclass(frozen=True)
@@ -77,6 +77,7 @@ class TwoSample:
     groups: tuple
     correct: int
     n: int
+    cues: tuple[tuple[str, float], ...] = ()
 
     @property
     def accuracy(self) -> float:
@@ -97,4 +98,7 @@ def two_sample(a: Sequence[Motion], b: Sequence[Motion], groups_a: Sequence[obje
     prob = cross_val_predict(_pipeline(cfg), x, y, groups=groups, cv=_folds(labels, groups, cfg),
                              method="predict_proba")[:, 1]
     correct = int(np.sum((prob > 0.5) == (y == 1)))
-    return TwoSample(prob, y == 1, tuple(groups), correct, len(y))
+    coef = _pipeline(cfg).fit(x, y)[-1].coef_[0]  # on standardized features: comparable magnitudes
+    top = np.argsort(-np.abs(coef))[:5]
+    cues = tuple((FEATURE_NAMES[i], round(float(coef[i]), 3)) for i in top)
+    return TwoSample(prob, y == 1, tuple(groups), correct, len(y), cues)

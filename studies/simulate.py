@@ -153,6 +153,7 @@ def answer(protocol: Protocol, assignments: list[Assignment], rollouts: dict, ob
             "discriminator": "classifier two-sample test: standardized logistic regression, windows of "
                              f"{cfg.window_seconds:g} s, held out by replayed human motion",
             "windows": test.n,
+            "top_cues": [list(c) for c in test.cues],
             "accuracy": stats.proportion(test.correct, test.n, 0.5).to_dict(),
             "equivalence": stats.tost_binomial(test.correct, test.n, block.equivalence_margin).to_dict(),
             "bootstrap_ci_by_episode": list(stats.cluster_bootstrap([per_group[g][0] for g in groups],

@@ -96,7 +96,8 @@ def kappa(table: np.ndarray) -> dict:
     with warnings.catch_warnings():  # its z statistic divides by zero on degenerate tables; unused here
         warnings.simplefilter("ignore", RuntimeWarning)
         r = cohens_kappa(table)
-    return {"kappa": float(r.kappa), "ci": [float(r.kappa_low), float(r.kappa_upp)]}
+    # the asymptotic interval can leave [-1, 1] near perfect agreement; kappa cannot
+    return {"kappa": float(r.kappa), "ci": [max(-1.0, float(r.kappa_low)), min(1.0, float(r.kappa_upp))]}
 
 
 def independence(table: np.ndarray, seed: int = 0) -> dict:

@@ -128,7 +128,7 @@ def _analyze(args: argparse.Namespace) -> int:
             print(line)
         print()
     rows = [[q["text"], q["n"], q.get("median"), q.get("mean"), q.get("sd"),
-             q["wilcoxon"]["p_value"] if q.get("n") else None] for q in result["questionnaire"].values()]
+             q["wilcoxon"]["p_value"]] for q in result["questionnaire"].values() if q.get("n")]
     if rows:
         print(table(["item", "n", "median", "mean", "sd", "Wilcoxon p"], rows))
     return 0
@@ -180,6 +180,7 @@ def _simulate(args: argparse.Namespace) -> int:
                   f"[{100 * a['ci'][0]:.1f}, {100 * a['ci'][1]:.1f}])")
         for bid, m in r["simulation"]["operator"].items():
             a = m["accuracy"]
+            print(f"{emb} {bid} discriminator cues: {m['top_cues']}")
             print(f"{emb} {bid} discriminator: {a['k']}/{a['n']} windows ({100 * a['p']:.1f}%, 95% CI "
                   f"[{100 * a['ci'][0]:.1f}, {100 * a['ci'][1]:.1f}]), TOST p = {m['equivalence']['p_value']:.3f}")
         print(f"{emb}: {d}")

@@ -136,9 +136,9 @@ def write_report(result: dict, scores: dict[str, list[int]], out: str | Path) ->
             lines.append(f"Discriminator ({bid}): {m['discriminator']}; {a['k']}/{a['n']} held-out windows "
                          f"correct ({_pct(a['p'])}, 95% CI {_ci(a['ci'])}, by-episode bootstrap "
                          f"{_ci(m['bootstrap_ci_by_episode'])}); TOST +-{100 * e['margin']:.0f} points: "
-                         f"{_p(e['p_value'])} ({'equivalent' if e['equivalent'] else 'not shown equivalent'}). "
-                         "Strongest cues (standardized logistic coefficient, > 0 means model): "
-                         + ", ".join(f"{n} {c:+.2f}" for n, c in m.get("top_cues", [])) + ".")
+                         f"{_p(e['p_value'])} ({'equivalent' if e['equivalent'] else 'not shown equivalent'})."
+                         + (" Strongest cues (standardized logistic coefficient, > 0 means model): "
+                            + ", ".join(f"{n} {c:+.2f}" for n, c in m["top_cues"]) + "." if m.get("top_cues") else ""))
         lines.append("")
     for bid, b in result["blocks"].items():
         lines += [f"## Block `{bid}` ({b['kind'].replace('_', ' ')})", "", confusion_table(b), ""]

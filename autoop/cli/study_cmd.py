@@ -9,8 +9,13 @@ from pathlib import Path
 from autoop.cli.output import print_json, table
 from autoop.errors import AutoOpError
 
-#: Where the project's trained default model is installed (the --checkpoint default when present).
+#: autoop.model.checkpoint.DEFAULT_CHECKPOINT, restated so that building the parser does not import torch.
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[1] / "checkpoints" / "default"
+
+
+def _default_checkpoint() -> Path | None:
+    """The shipped checkpoint when this install has it (its config.json), else None."""
+    return DEFAULT_CHECKPOINT if (DEFAULT_CHECKPOINT / "config.json").is_file() else None
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -53,7 +58,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     q.set_defaults(func=_report)
 
     q = s.add_parser("simulate", help="pilot a protocol with rollouts and scripted observers")
-    q.add_argument("--checkpoint", type=Path, default=DEFAULT_CHECKPOINT if DEFAULT_CHECKPOINT.exists() else None,
+    q.add_argument("--checkpoint", type=Path, default=_default_checkpoint(),
                    help=f"trained run directory (default: {DEFAULT_CHECKPOINT} when present)")
     q.add_argument("--data", type=Path, required=True, help="dataset: observer training and replayed humans")
     q.add_argument("--embodiment", default="bdx", help="robot name, or 'all'")

@@ -161,3 +161,9 @@ def test_cli_schedule_analyze_and_errors(tmp_path, capsys):
     assert main(["study", "power", "--target", "paper-operator", "--participants", "10", "--sims", "50",
                  "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["rows"][0]["trials"] == 40
+
+
+def test_cli_simulate_refuses_a_missing_checkpoint_before_any_rollout(tmp_path, capsys):
+    assert main(["study", "simulate", "--checkpoint", str(tmp_path / "none"), "--data", str(tmp_path),
+                 "--out", str(tmp_path / "sim")]) == 2
+    assert str(tmp_path / "none") in capsys.readouterr().err and not (tmp_path / "sim").exists()

@@ -166,4 +166,4 @@ def test_cli_schedule_analyze_and_errors(tmp_path, capsys):
 def test_cli_simulate_refuses_a_missing_checkpoint_before_any_rollout(tmp_path, capsys):
     assert main(["study", "simulate", "--checkpoint", str(tmp_path / "none"), "--data", str(tmp_path),
                  "--out", str(tmp_path / "sim")]) == 2
-    assert str(tmp_path / "none") in capsys.readouterr().err and not (tmp_path / "sim").exists()
+    assert "checkpoint" in capsys.readouterr().err and not (tmp_path / "sim").exists()

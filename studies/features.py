@@ -26,6 +26,14 @@ FEATURE_NAMES: tuple[str, ...] = (
 )
 
 
+#: Feature sets: ``all``, or ``motion`` (root path, distance, facing, stand/walk and behaviors; without
+#: the commanded head/torso/gait channels, whose small offsets a person may not perceive).
+FEATURE_SETS: dict[str, tuple[str, ...]] = {
+    "all": FEATURE_NAMES,
+    "motion": tuple(n for n in FEATURE_NAMES if not n.startswith(tuple(f"{c}_" for c in _POSE_CHANNELS))),
+}
+
+
 @dataclass(frozen=True, eq=False)
 class Motion:
     """``robot``, ``human``: ``(T, 7)`` world poses; ``axes`` ``(T, 10)``; ``stand`` ``(T,)`` bool;

@@ -14,16 +14,18 @@ from sklearn.model_selection import StratifiedGroupKFold, cross_val_predict
 from sklearn.pipeline import Pipeline, make_pipeline
 from sklearn.preprocessing import StandardScaler
 
-from studies.features import FEATURE_NAMES, Motion, feature_matrix
+from studies.features import FEATURE_NAMES, FEATURE_SETS, Motion, feature_matrix
 
 
 @dataclass(frozen=True)
 class ObserverConfig:
-    """``c``: inverse L2 strength; ``folds``: grouped cross-validation folds; ``seed`` for the folds."""
+    """``c``: inverse L2 strength; ``folds``: grouped cross-validation folds; ``seed`` for the folds;
+    ``features``: a key of :data:`~studies.features.FEATURE_SETS` (used by the discriminator)."""
 
     c: float = 0.5
     folds: int = 4
     seed: int = 0
+    features: str = "all"
 
 
 def _pipeline(cfg: ObserverConfig) -> Pipeline:
@@ -91,7 +93,10 @@ def two_sample(a: Sequence[Motion], b: Sequence[Motion], groups_a: Sequence[obje
     Groups are the replayed human motions: windows of one episode (either policy) are held out together,
     so the classifier never sees the human motion it is tested on.
     """
-    x = feature_matrix(list(a) + list(b))
+    if cfg.features not in FEATURE_SETS:
+        raise ValueError(f"unknown feature set {cfg.features!r}; known: {', '.join(FEATURE_SETS)}")
+    names = FEATURE_SETS[cfg.features]
+    x = feature_matrix(list(a) + list(b))[:, [FEATURE_NAMES.index(n) for n in names]]
     y = np.array([0] * len(a) + [1] * len(b))
     groups = list(groups_a) + list(groups_b)
     labels = ["a" if v == 0 else "b" for v in y]
@@ -100,5 +105,5 @@ def two_sample(a: Sequence[Motion], b: Sequence[Motion], groups_a: Sequence[obje
     correct = int(np.sum((prob > 0.5) == (y == 1)))
     coef = _pipeline(cfg).fit(x, y)[-1].coef_[0]  # on standardized features: comparable magnitudes
     top = np.argsort(-np.abs(coef))[:5]
-    cues = tuple((FEATURE_NAMES[i], round(float(coef[i]), 3)) for i in top)
+    cues = tuple((names[i], round(float(coef[i]), 3)) for i in top)
     return TwoSample(prob, y == 1, tuple(groups), correct, len(y), cues)

@@ -150,8 +150,9 @@ def answer(protocol: Protocol, assignments: list[Assignment], rollouts: dict, ob
             per_group[g][1] += 1
         groups = sorted(per_group, key=str)
         measured[block.id] = {
-            "discriminator": "classifier two-sample test: standardized logistic regression, windows of "
-                             f"{cfg.window_seconds:g} s, held out by replayed human motion",
+            "discriminator": "classifier two-sample test: standardized logistic regression on the "
+                             f"'{cfg.observer.features}' features, windows of {cfg.window_seconds:g} s, held out by "
+                             "replayed human motion",
             "windows": test.n,
             "top_cues": [list(c) for c in test.cues],
             "accuracy": stats.proportion(test.correct, test.n, 0.5).to_dict(),

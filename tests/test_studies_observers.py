@@ -71,3 +71,18 @@ def test_the_discriminator_is_at_chance_on_one_distribution_and_perfect_on_two()
     assert t.n == 32 and ci[0] < 0.5 < ci[1]
     other = [_motion(1.6, -0.5, noise=0.5, seed=200 + i) for i in range(16)]
     assert two_sample(a, other, groups, groups).accuracy == 1.0
+
+
+def test_the_motion_feature_set_ignores_commanded_body_channels():
+    from studies.features import FEATURE_SETS
+    from studies.observers import ObserverConfig
+
+    assert "head.pitch_mean" not in FEATURE_SETS["motion"] and "speed_mean" in FEATURE_SETS["motion"]
+    a = [_motion(0.8, 0.0, noise=0.3, seed=i) for i in range(12)]
+    b = [_motion(0.8, -0.9, noise=0.3, seed=50 + i) for i in range(12)]  # differ only in head pitch
+    groups = [i // 2 for i in range(12)]
+    assert two_sample(a, b, groups, groups).accuracy == 1.0
+    t = two_sample(a, b, groups, groups, ObserverConfig(features="motion"))
+    assert proportion(t.correct, t.n, 0.5).ci[0] < 0.5 and all(not n.startswith("head") for n, _ in t.cues)
+    with pytest.raises(ValueError, match="unknown feature set"):
+        two_sample(a, b, groups, groups, ObserverConfig(features="eyes"))

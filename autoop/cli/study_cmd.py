@@ -67,6 +67,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--seconds", type=float, default=20.0, help="trial (rollout) length in s")
     q.add_argument("--episodes", type=int, default=None, help="replayed human motions per condition (max)")
     q.add_argument("--window-seconds", type=float, default=10.0, help="discriminator window length in s")
+    q.add_argument("--discriminator-features", choices=["all", "motion"], default="all",
+                   help="'motion': root path, distance, facing, stand/walk and behaviors only (no commanded "
+                        "head/torso/gait channels)")
     q.add_argument("--seed", type=int, default=0)
     q.add_argument("--workers", type=int, default=None, help="processes (default: the available cores)")
     q.add_argument("--out", type=Path, required=True, help="writes OUT/<embodiment>/ study directories")
@@ -155,6 +158,7 @@ def _simulate(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     import embodiments as emb_pkg
+    from studies.observers import ObserverConfig
     from studies.simulate import SimulationConfig, simulate
 
     if args.checkpoint is None:
@@ -169,7 +173,8 @@ def _simulate(args: argparse.Namespace) -> int:
     if args.participants < 1 or args.seconds <= 0 or args.window_seconds <= 0:
         raise AutoOpError("--participants, --seconds and --window-seconds must be positive")
     cfg = SimulationConfig(str(args.checkpoint), str(args.data), names, args.protocol, args.participants,
-                           args.seconds, args.episodes, args.window_seconds, seed=args.seed, workers=args.workers)
+                           args.seconds, args.episodes, args.window_seconds, seed=args.seed, workers=args.workers,
+                           observer=ObserverConfig(features=args.discriminator_features))
 
     def bar(results, total):
         return tqdm(results, total=total, desc="rollouts", unit="rollout", file=sys.stderr)

@@ -8,8 +8,10 @@
   both and tested on windows of held-out human motions. Each trial's answer is its windows' mean held-out
   probability (> 0.5: "model").
 
-Virtual participant ``i`` sees, for a condition, episode ``i mod E`` of that condition's episodes and
-seed ``i div E`` (times the repeats, plus the repeat), so no rollout answers two trials. The result is an
+Virtual participant ``i`` sees, for a condition, episode ``i mod E`` of that condition's episodes with
+seed ``i * repeats + r`` for its ``r``-th showing, so no rollout answers two trials and every participant
+meets its own scripted-operator style (the scripted operator draws its style from the seed; seeds shared
+by all participants would give the discriminator a few styles to learn rather than "the operator"). The result is an
 ordinary study directory per embodiment, which ``autoop study analyze`` and ``report`` read as any other.
 """
 
@@ -102,7 +104,7 @@ def assign(dataset: Dataset, protocol: Protocol, schedule: Schedule, cfg: Simula
                 r = seen.get(t.condition, 0)
                 seen[t.condition] = r + 1
                 policy = SCRIPTED if t.condition == "operator" else cfg.checkpoint
-                out.append(Assignment(t, policy, eps[i % len(eps)], (i // len(eps)) * block.repeats + r))
+                out.append(Assignment(t, policy, eps[i % len(eps)], i * block.repeats + r))
     return out
 
 

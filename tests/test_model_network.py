@@ -135,7 +135,10 @@ def _reference_sample(model, batch, seed, w):
                 unc = net(x, tt, h, p, mood, torch.ones(b, dtype=torch.bool)).x0
                 x0 = unc + w * (cond.x0 - unc)
             x = diff.posterior_step(x0, x, t, g)
-    return nz.denormalize_future(x), cond.behavior_logits
+    out = nz.denormalize_future(x)
+    if model.config.residual:  # the model predicts the change from the last past command
+        out = out + batch["past"][:, -1:, :10]
+    return out, cond.behavior_logits
 
 
 @pytest.mark.parametrize("history", HISTORY_TOKENS)

@@ -87,8 +87,9 @@ def test_heads_learn_a_planted_discrete_pattern(history):
 
 def test_loss_is_seeded_and_masking_happens_only_in_training_mode():
     model = make_model("ours", seed=1)
-    model = type(model)(replace(model.config, cond_mask_prob=1.0), model.normalizer, model.behavior_weights,
-                        model.mode_weights)
+    # residual off: with it the target itself (future minus the last past command) depends on the past
+    model = type(model)(replace(model.config, cond_mask_prob=1.0, residual=False), model.normalizer,
+                        model.behavior_weights, model.mode_weights)
     batch = make_batch(0, 8)
     other = dict(batch, past=torch.rand_like(batch["past"]))
     a = model.loss(batch, torch.Generator().manual_seed(1))["total"]

@@ -44,6 +44,11 @@ class ModelConfig:
             1.5 by default: a moderate push toward coherence with the past commands (the paper's
             ``wo_commands`` ablation shows what losing that coherence costs: jerky window transitions)
             without the over-saturation large weights give; tune on validation metrics.
+        residual: the continuous target is the future commands minus the last past command (what the sticks
+            will do from where they are), added back at inference. Without it the model's first predicted
+            frame missed the last sent command by 0.09-0.15 on the head and turn channels (the data moves
+            0.01 per frame) and it lost to repeating the last command on every channel. Needs past commands
+            (False for ``wo_commands``).
         lambda_behavior: weight of the behavior cross-entropy in the total loss.
         lambda_mode: weight of the mode cross-entropy in the total loss.
         history_tokens: how the past M frames enter the sequence (docs/model.md "Network"). ``"single"``
@@ -68,6 +73,7 @@ class ModelConfig:
     pe_dropout: float = 0.0
     cond_mask_prob: float = 0.1
     guidance: float = 1.5
+    residual: bool = True
     lambda_behavior: float = 1.0
     lambda_mode: float = 1.0
     history_tokens: str = "single"
@@ -83,7 +89,9 @@ class ModelConfig:
                              f"num_heads {self.num_heads}")
         if self.latent_dim % 2:
             raise ValueError(f"model config latent_dim: must be even (sinusoidal encodings), got {self.latent_dim}")
-        for name in ("diffusion", "use_human", "use_commands"):
+        if self.residual and not self.use_commands:
+            raise ValueError("model config residual: needs the past commands (use_commands) to add back")
+        for name in ("diffusion", "use_human", "use_commands", "residual"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"model config {name}: expected true/false, got {getattr(self, name)!r}")  # noqa: TRY004
         for name in ("dropout", "pe_dropout", "cond_mask_prob"):
@@ -158,7 +166,7 @@ def model_config(preset: str = "default", variant: str = "ours") -> ModelConfig:
         "transformer": {"diffusion": False, "cond_mask_prob": 0.0, "guidance": 1.0},
         "w_dropout": {"pe_dropout": 0.1},
         "wo_human": {"use_human": False},
-        "wo_commands": {"use_commands": False, "cond_mask_prob": 0.0, "guidance": 1.0},
+        "wo_commands": {"use_commands": False, "cond_mask_prob": 0.0, "guidance": 1.0, "residual": False},
         "ours50": {"future_frames": 50},
         "ours75": {"future_frames": 75},
     }[variant]

@@ -9,6 +9,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+from typing import Any
+
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
@@ -39,6 +41,14 @@ class Prediction:
     commands: Tensor
     behavior_logits: Tensor
     mode_logits: Tensor
+
+
+def continuous_target(future: Any, past: Any, config: ModelConfig) -> Any:
+    """What the continuous head learns for raw ``future (..., N, 10)`` given raw ``past (..., M, 11)``: the
+    future commands, or with ``config.residual`` their difference to the last past command (numpy or torch)."""
+    if not config.residual:
+        return future
+    return future - past[..., -1:, :NUM_CHANNELS]
 
 
 def _weights(w: Tensor, n: int, name: str) -> Tensor:
@@ -129,7 +139,7 @@ class CommandModel(nn.Module):
                              f"{MOODS[int(mood[bad])]!r} (interface.mood_behavior_mask)")
         human = self.normalizer.normalize_human(batch["human"].to(dtype))
         past = self.normalizer.normalize_past(batch["past"].to(dtype))
-        x0 = self.normalizer.normalize_future(future.to(dtype))
+        x0 = self.normalizer.normalize_future(continuous_target(future.to(dtype), batch["past"].to(dtype), cfg))
 
         drop = None
         if self.training and cfg.guided and cfg.cond_mask_prob > 0:
@@ -202,4 +212,7 @@ class CommandModel(nn.Module):
             x0 = self.diffusion.sample(denoise, (b, cfg.future_frames, NUM_CHANNELS), h, generator)
             queries = last["queries"]
         behavior, mode = net.classify(queries, mood)
-        return Prediction(self.normalizer.denormalize_future(x0), behavior, mode)
+        commands = self.normalizer.denormalize_future(x0)
+        if cfg.residual:
+            commands = commands + past[:, -1:, :NUM_CHANNELS].to(commands.dtype)
+        return Prediction(commands, behavior, mode)

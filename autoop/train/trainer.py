@@ -235,10 +235,10 @@ def evaluate(model: torch.nn.Module, val: dict[str, torch.Tensor], seed: int, ba
 
 def build_model(model_cfg: ModelConfig, data: TrainData, seed: int) -> torch.nn.Module:
     """The model with its normalizer and class weights fitted on the training windows, seeded init."""
-    from autoop.model.model import CommandModel
+    from autoop.model.model import CommandModel, continuous_target
 
     w = data.train
-    normalizer = Normalizer.fit(w.human, w.past, w.future)
+    normalizer = Normalizer.fit(w.human, w.past, continuous_target(w.future, w.past, model_cfg))
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(stream_seed(seed, _MODEL, 0))
         return CommandModel(model_cfg, normalizer, torch.from_numpy(behavior_weights(w)),

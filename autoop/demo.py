@@ -51,6 +51,7 @@ class DemoConfig:
         diversity_runs, diversity_seconds: the diversity figure (seeds 0..runs-1, same start, fixed human).
         video_seconds, video_size: one MP4 per embodiment (0 seconds: no video).
         workers: processes for the rollouts.
+        embodiments: robots to use (None: every registered one that can be built here).
     """
 
     checkpoint: Path | None = None
@@ -68,6 +69,7 @@ class DemoConfig:
     video_seconds: float = 7.0
     video_size: tuple[int, int] = (512, 384)
     workers: int = 2
+    embodiments: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
         positive = {"minutes_per_mood": self.minutes_per_mood, "episode_seconds": self.episode_seconds,
@@ -87,8 +89,8 @@ class DemoConfig:
 
 def quick_config(**overrides: Any) -> DemoConfig:
     """Tiny sizes (seconds of rollouts): for trying the pipeline and for the tests, not for numbers."""
-    base = DemoConfig(minutes_per_mood=0.25, episode_seconds=5.0, eval_moods=("default", "happy"), eval_seeds=2,
-                      eval_seconds=5.0, participants=2, trial_seconds=5.0, window_seconds=2.5, diversity_runs=2,
+    base = DemoConfig(minutes_per_mood=0.25, episode_seconds=5.0, eval_moods=("default",), eval_seeds=2,
+                      eval_seconds=3.0, participants=2, trial_seconds=3.0, window_seconds=1.5, diversity_runs=2,
                       diversity_seconds=2.0, video_seconds=1.0, video_size=(160, 128), workers=1)
     return replace(base, **overrides)
 
@@ -121,13 +123,17 @@ def _bar(desc: str, unit: str) -> Callable[[Iterable[Any], int], Iterable[Any]]:
     return bar
 
 
-def usable_embodiments() -> tuple[list[str], dict[str, str]]:
-    """Registered embodiments that can be built here, and ``{name: why not}`` for the others (missing
-    robot data or policy weights)."""
+def usable_embodiments(wanted: tuple[str, ...] | None = None) -> tuple[list[str], dict[str, str]]:
+    """Of ``wanted`` (None: every registered embodiment), those that can be built here, and ``{name: why
+    not}`` for the others (missing robot data or policy weights)."""
     import embodiments
 
+    known = embodiments.names()
+    for name in wanted or ():
+        if name not in known:
+            raise AutoOpError(f"unknown embodiment {name!r}; registered: {', '.join(known)}")
     ok, skipped = [], {}
-    for name in embodiments.names():
+    for name in wanted or known:
         try:
             embodiments.make(name).close()
         except (FileNotFoundError, ImportError, OSError) as e:
@@ -214,32 +220,66 @@ def study_stage(data: Path, checkpoint: Path, names: list[str], cfg: DemoConfig,
             "window_seconds": cfg.window_seconds, "per_embodiment": result}
 
 
-def video_stage(data: Path, checkpoint: Path, names: list[str], cfg: DemoConfig, out: Path) -> dict[str, str]:
+@dataclass(frozen=True)
+class VideoJob:
+    """One MP4: the model on ``embodiment`` replaying ``episode`` of ``data`` with seed 0."""
+
+    data: str
+    episode: int
+    checkpoint: str
+    embodiment: str
+    seconds: float
+    size: tuple[int, int]
+    path: str
+
+
+def render_video(job: VideoJob) -> str | None:
+    """Render ``job`` (in a fresh process, so the GL back end is chosen here); None, or why it failed."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
     import embodiments
     from autoop.data.store import Dataset
-    from autoop.eval.evaluate import select_episodes
     from autoop.eval.rollout import ModelPolicy, rollout
     from autoop.model import load_checkpoint
     from autoop.video import video_writer
 
-    ds = Dataset.open(data)
-    episode = ds.episode(select_episodes(ds, "all", ["default"])[0])
-    model = load_checkpoint(checkpoint)[0]
-    videos = {}
-    for emb in names:
-        robot = embodiments.make(emb)
-        path = out / f"video_{emb}.mp4"
+    episode = Dataset.open(job.data).episode(job.episode)
+    model = load_checkpoint(job.checkpoint)[0]
+    robot = embodiments.make(job.embodiment)
+    try:
+        writer, on_tick = video_writer(Path(job.path), robot, *job.size)
         try:
-            writer, on_tick = video_writer(path, robot, *cfg.video_size)
-            try:
-                rollout(robot, episode, ModelPolicy(model), 0, cfg.video_seconds, on_tick=on_tick)
-            finally:
-                writer.close()
+            rollout(robot, episode, ModelPolicy(model), 0, job.seconds, on_tick=on_tick)
         finally:
-            robot.close()
-        videos[emb] = f"{out.name}/{path.name}"
-        print(f"[demo] video: {path}", file=sys.stderr, flush=True)
-    return videos
+            writer.close()
+    except AutoOpError as e:  # no offscreen GL here: the report says so instead of failing the whole demo
+        return str(e)
+    finally:
+        robot.close()
+    return None
+
+
+def video_stage(data: Path, checkpoint: Path, names: list[str], cfg: DemoConfig, out: Path) -> dict[str, Any]:
+    """One MP4 per embodiment, rendered in parallel spawned processes; ``{"files": ..., "errors": ...}``."""
+    import multiprocessing as mp
+
+    from autoop.data.store import Dataset
+    from autoop.eval.evaluate import select_episodes
+
+    episode = select_episodes(Dataset.open(data), "all", ["default"])[0]
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = [VideoJob(str(data), episode, str(checkpoint), emb, cfg.video_seconds, cfg.video_size,
+                     str(out / f"video_{emb}.mp4")) for emb in names]
+    with mp.get_context("spawn").Pool(max(1, min(cfg.workers, len(jobs)))) as pool:
+        errors = pool.map(render_video, jobs)
+    files, failed = {}, {}
+    for job, err in zip(jobs, errors):
+        if err is None:
+            files[job.embodiment] = f"{out.name}/{Path(job.path).name}"
+            print(f"[demo] video: {job.path}", file=sys.stderr, flush=True)
+        else:
+            failed[job.embodiment] = err
+            print(f"[demo] no video for {job.embodiment}: {err}", file=sys.stderr, flush=True)
+    return {"files": files, "errors": failed, "episode": episode, "seconds": cfg.video_seconds}
 
 
 def run_demo(out: str | Path, cfg: DemoConfig = DemoConfig(), stream: Any = None) -> Path:
@@ -254,7 +294,7 @@ def run_demo(out: str | Path, cfg: DemoConfig = DemoConfig(), stream: Any = None
     stages = Stages(stream or sys.stderr, total=5 if cfg.video_seconds > 0 else 4)  # + the report
     t0 = time.perf_counter()
     checkpoint = _checkpoint(cfg)
-    names, skipped = usable_embodiments()
+    names, skipped = usable_embodiments(cfg.embodiments)
     for name, why in skipped.items():
         print(f"[demo] skipping embodiment {name}: {why}", file=stages.stream, flush=True)
     if not names:
@@ -272,7 +312,7 @@ def run_demo(out: str | Path, cfg: DemoConfig = DemoConfig(), stream: Any = None
         doc["evaluation"] = eval_stage(out / "data", checkpoint, names, cfg, figures)
     with stages.stage("study", f"simulated mood and operator recognition, {cfg.participants} virtual participants"):
         doc["study"] = study_stage(out / "data", checkpoint, names, cfg, out / "study")
-    doc["videos"] = {}
+    doc["videos"] = {"files": {}, "errors": {}}
     if cfg.video_seconds > 0:
         with stages.stage("video", f"{cfg.video_seconds:g} s of the model per embodiment"):
             doc["videos"] = video_stage(out / "data", checkpoint, names, cfg, out / "videos")

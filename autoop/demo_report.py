@@ -163,12 +163,14 @@ def _study(doc: dict) -> list[Block]:
 
 
 def _videos(doc: dict) -> list[Block]:
-    if not doc["videos"]:
+    v = doc["videos"]
+    if not v["files"] and not v["errors"]:
         return []
-    secs = doc["config"]["video_seconds"]
-    return [Heading(2, "4. Videos"),
-            *(Video(src, f"{emb}: the model, first default-mood episode, seed 0, {secs:g} s")
-              for emb, src in doc["videos"].items())]
+    out: list[Block] = [Heading(2, "4. Videos")]
+    out += [Video(src, f"{emb}: the model replaying episode {v['episode']} (default mood), seed 0, {v['seconds']:g} s")
+            for emb, src in v["files"].items()]
+    out += [Para(f"{emb}: no video ({why}).") for emb, why in v["errors"].items()]
+    return out
 
 
 def blocks(doc: dict) -> list[Block]:

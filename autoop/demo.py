@@ -89,7 +89,7 @@ class DemoConfig:
 
 def quick_config(**overrides: Any) -> DemoConfig:
     """Tiny sizes (seconds of rollouts): for trying the pipeline and for the tests, not for numbers."""
-    base = DemoConfig(minutes_per_mood=0.25, episode_seconds=5.0, eval_moods=("default",), eval_seeds=2,
+    base = DemoConfig(minutes_per_mood=10 / 60, episode_seconds=5.0, eval_moods=("default",), eval_seeds=2,
                       eval_seconds=3.0, participants=2, trial_seconds=3.0, window_seconds=1.5, diversity_runs=2,
                       diversity_seconds=2.0, video_seconds=1.0, video_size=(160, 128), workers=1)
     return replace(base, **overrides)
@@ -181,10 +181,12 @@ def eval_stage(data: Path, checkpoint: Path, names: list[str], cfg: DemoConfig, 
     for policy in (str(checkpoint), SCRIPTED):
         label = "model" if policy != SCRIPTED else SCRIPTED
         for emb in names:
-            rs = [r["_rollout"] for r in report.rows if r["policy"] == policy and r["embodiment"] == emb
-                  and r.get("_rollout") is not None]
-            png = plot_trajectories(rs[:6], figures / f"trajectories_{label}_{emb}.png",
-                                    f"{label} on {emb}, seed 0 (first {min(len(rs), 6)} episodes)")
+            first: dict[str, Any] = {}  # the first episode of each mood, seed 0
+            for r in report.rows:
+                if r["policy"] == policy and r["embodiment"] == emb and r.get("_rollout") is not None:
+                    first.setdefault(r["mood"], r["_rollout"])
+            png = plot_trajectories(list(first.values()), figures / f"trajectories_{label}_{emb}.png",
+                                    f"{label} on {emb}: the first episode of each mood, seed 0")
             plots[f"{label}/{emb}"] = f"{figures.name}/{png.name}"
     div = {}
     for emb in names:

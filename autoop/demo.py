@@ -58,16 +58,16 @@ class DemoConfig:
     seed: int = 1
     minutes_per_mood: float = 1.0
     episode_seconds: float = 20.0
-    eval_moods: tuple[str, ...] = ALL_MOODS
+    eval_moods: tuple[str, ...] = ("default",)
     eval_seeds: int = 2
     eval_seconds: float = 20.0
     participants: int = 4
     trial_seconds: float = 10.0
     window_seconds: float = 5.0
-    diversity_runs: int = 6
-    diversity_seconds: float = 6.0
-    video_seconds: float = 7.0
-    video_size: tuple[int, int] = (512, 384)
+    diversity_runs: int = 5
+    diversity_seconds: float = 5.0
+    video_seconds: float = 5.0
+    video_size: tuple[int, int] = (320, 240)
     workers: int = 2
     embodiments: tuple[str, ...] | None = None
 

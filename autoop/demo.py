@@ -13,6 +13,10 @@ Stages (each timed, every number computed in this run):
 5. **report**: ``demo.json`` with every number, ``report.md`` and ``report.html`` rendered from it
    (:mod:`autoop.demo_report`).
 
+Measured (2026-12-14, shipped checkpoint, bdx + g1, 2 cores shared with another session's test run, load
+about 3): setup 2.3 s, collect 31.2 s, evaluate 63.4 s, study 100.2 s, video 54.0 s; 251 s in all (4 min 13 s
+with the process start). ``--quick`` with a tiny checkpoint on bdx: about 25 s.
+
 An embodiment that cannot be built here (the G1 without Unitree's policy, say) is skipped and the report
 says why.
 """

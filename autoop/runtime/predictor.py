@@ -41,6 +41,7 @@ import torch
 from scipy.ndimage import gaussian_filter1d
 
 from autoop.model import CommandModel
+from autoop.model.inputs import human_rows, past_rows
 from interface import (
     MODES,
     NEUTRAL,
@@ -53,7 +54,6 @@ from interface import (
     from_heading_frame,
     mood_index,
     quat_from_yaw,
-    to_heading_frame,
 )
 from interface.errors import InterfaceError
 from interface.timing import DT
@@ -200,12 +200,9 @@ class StreamingPredictor:
         if not tracked:
             self.stats.untracked += 1
         held = self._last_human_world
-        row = np.zeros(8, dtype=np.float32)
         if held is None:  # never seen: a person 2 m ahead at head height, flagged untracked
             held = from_local_default(robot)
-        row[:7] = to_heading_frame(held, robot)
-        row[7] = 1.0 if tracked else 0.0
-        return row
+        return human_rows(held, robot, tracked)
 
     # ---------------------------------------------------------------------------------------- planning
     def _history(self) -> tuple[torch.Tensor, torch.Tensor]:
@@ -215,7 +212,7 @@ class StreamingPredictor:
             human = [self._pending_human]
         m = self.past_frames
         human = [human[0]] * (m - len(human)) + human
-        stand = np.concatenate([NEUTRAL, [0.0]]).astype(np.float32)
+        stand = past_rows(NEUTRAL, False)
         past = [stand] * (m - len(past)) + past
         return (torch.from_numpy(np.stack(human))[None], torch.from_numpy(np.stack(past))[None])
 
@@ -350,9 +347,8 @@ class StreamingPredictor:
     def _history_append(self, row: np.ndarray, frame: CommandFrame | None) -> None:
         """This tick's human row and the command actually sent (a neutral stand when none was)."""
         axes = NEUTRAL if frame is None else frame.axes
-        walk = frame is not None and frame.mode == "walk"
         self._human.append(row)
-        self._past.append(np.concatenate([axes, [1.0 if walk else 0.0]]).astype(np.float32))
+        self._past.append(past_rows(axes, frame is not None and frame.mode == "walk"))
         self._sent.append(np.array(axes, dtype=np.float64))
 
 

@@ -28,7 +28,8 @@ import numpy as np
 from autoop.data.episode import Episode
 from autoop.data.store import Dataset
 from autoop.errors import DatasetError
-from interface import MODES, NUM_BEHAVIOR_CLASSES, mood_index, to_heading_frame
+from autoop.model.inputs import human_rows, past_rows
+from interface import MODES, NUM_BEHAVIOR_CLASSES, mood_index
 
 #: Mode flag in the past-command features: 1.0 where the frame's mode is this one.
 WALK: int = MODES.index("walk")
@@ -96,17 +97,10 @@ def _empty(m: int, n: int) -> WindowSet:
 
 
 def frame_features(episode: Episode) -> tuple[np.ndarray, np.ndarray]:
-    """Per-frame model inputs of one episode: human ``(T, 8)`` and past-command ``(T, 11)`` float32 rows.
-
-    The human row of frame ``j`` is its head pose in the heading frame of robot pose ``j`` + tracked flag.
-    """
-    human = np.empty((len(episode), 8), dtype=np.float32)
-    human[:, :7] = to_heading_frame(episode.human_pose, episode.robot_pose)
-    human[:, 7] = episode.human_tracked
-    past = np.empty((len(episode), 11), dtype=np.float32)
-    past[:, :10] = episode.commands.axes
-    past[:, 10] = episode.commands.mode == WALK
-    return human, past
+    """Per-frame model inputs of one episode: human ``(T, 8)`` and past-command ``(T, 11)`` float32 rows
+    (:mod:`autoop.model.inputs`, the same rows the runtime builds tick by tick)."""
+    return (human_rows(episode.human_pose, episode.robot_pose, episode.human_tracked),
+            past_rows(episode.commands.axes, episode.commands.mode == WALK))
 
 
 def _check_sizes(past: int, future: int, stride: int) -> None:

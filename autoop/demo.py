@@ -242,25 +242,17 @@ class VideoJob:
 def render_video(job: VideoJob) -> str | None:
     """Render ``job`` (in a fresh process, so the GL back end is chosen here); None, or why it failed."""
     os.environ.setdefault("MUJOCO_GL", "egl")
-    import embodiments
     from autoop.data.store import Dataset
-    from autoop.eval.rollout import ModelPolicy, rollout
+    from autoop.eval.rollout import ModelPolicy
     from autoop.model import load_checkpoint
-    from autoop.video import video_writer
+    from autoop.video import record_rollout
 
     episode = Dataset.open(job.data).episode(job.episode)
     model = load_checkpoint(job.checkpoint)[0]
-    robot = embodiments.make(job.embodiment)
     try:
-        writer, on_tick = video_writer(Path(job.path), robot, *job.size)
-        try:
-            rollout(robot, episode, ModelPolicy(model), 0, job.seconds, on_tick=on_tick)
-        finally:
-            writer.close()
+        record_rollout(Path(job.path), job.embodiment, episode, ModelPolicy(model), job.seconds, job.size)
     except AutoOpError as e:  # no offscreen GL here: the report says so instead of failing the whole demo
         return str(e)
-    finally:
-        robot.close()
     return None
 
 

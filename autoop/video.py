@@ -36,3 +36,22 @@ def video_writer(path: Path, robot: Any, width: int = 640, height: int = 480) ->
             writer.append_data(r.render(width, height))
 
     return writer, on_tick
+
+
+def record_rollout(path: Path, embodiment: str, episode: Any, policy: Any, seconds: float | None = None,
+                   size: tuple[int, int] = (640, 480), seed: int = 0) -> Any:
+    """Run :func:`autoop.eval.rollout` of ``policy`` on ``episode`` with a new ``embodiment`` and write it
+    to the MP4 ``path``; returns the rollout. Set ``MUJOCO_GL`` before mujoco is first imported."""
+    import embodiments
+    from autoop.eval.rollout import rollout
+
+    robot = embodiments.make(embodiment)
+    try:
+        robot.reset(seed)
+        writer, on_tick = video_writer(Path(path), robot, *size)
+        try:
+            return rollout(robot, episode, policy, seed, seconds, on_tick=on_tick)
+        finally:
+            writer.close()
+    finally:
+        robot.close()

@@ -75,28 +75,20 @@ def transfer_notes(names: list[str]) -> dict[str, list[str]]:
 
 
 def _video(args: argparse.Namespace, policy: str, embodiment: str, moods: list[str], rt) -> None:
-    import embodiments as emb_pkg
     from autoop.data.store import Dataset
     from autoop.eval.evaluate import SCRIPTED, select_episodes
-    from autoop.eval.rollout import ModelPolicy, ScriptedPolicy, rollout
-    from autoop.video import video_writer
+    from autoop.eval.rollout import ModelPolicy, ScriptedPolicy
+    from autoop.video import record_rollout
 
     ds = Dataset.open(args.data)
     episode = ds.episode(select_episodes(ds, args.split, moods)[0])
-    robot = emb_pkg.make(embodiment)
     if policy == SCRIPTED:
         pol = ScriptedPolicy()
     else:
         from autoop.model import load_checkpoint
 
         pol = ModelPolicy(load_checkpoint(policy)[0], rt)
-    robot.reset(0)
-    writer, on_tick = video_writer(args.video, robot)
-    try:
-        rollout(robot, episode, pol, 0, args.seconds, on_tick=on_tick)
-    finally:
-        writer.close()
-        robot.close()
+    record_rollout(args.video, embodiment, episode, pol, args.seconds)
     print(f"video: {args.video}", file=sys.stderr)
 
 

@@ -173,8 +173,7 @@ def collect_stage(out: Path, cfg: DemoConfig) -> dict[str, Any]:
 
 
 def eval_stage(data: Path, checkpoint: Path, names: list[str], cfg: DemoConfig, figures: Path) -> dict[str, Any]:
-    from autoop.cli.eval_cmd import transfer_notes
-    from autoop.eval.evaluate import SCRIPTED, evaluate
+    from autoop.eval.evaluate import SCRIPTED, evaluate, transfer_notes
     from autoop.eval.experiments import diversity
     from autoop.eval.plots import plot_trajectories
 

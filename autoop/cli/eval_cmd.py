@@ -57,23 +57,6 @@ def markdown(summary: dict) -> str:
     return "\n".join(lines)
 
 
-def transfer_notes(names: list[str]) -> dict[str, list[str]]:
-    """Per embodiment, what of the interface does not transfer to it (its capability declarations)."""
-    import embodiments as emb_pkg
-
-    notes: dict[str, list[str]] = {}
-    for name in names:
-        robot = emb_pkg.make(name)
-        try:
-            caps = robot.capabilities()
-        finally:
-            robot.close()
-        lines = [f"channel {c.channel}: {c.note}" for c in caps.channels if not c.supported]
-        lines += [f"behavior {b}: {why}" for b, why in caps.unsupported_behaviors.items()]
-        notes[name] = lines
-    return notes
-
-
 def _video(args: argparse.Namespace, policy: str, embodiment: str, moods: list[str], rt) -> None:
     from autoop.data.store import Dataset
     from autoop.eval.evaluate import SCRIPTED, select_episodes
@@ -124,6 +107,8 @@ def run(args: argparse.Namespace) -> int:
     report = evaluate(args.data, policies, names, split=args.split, moods=moods, seeds=args.seeds,
                       seconds=args.seconds, runtime=rt, workers=args.workers, progress=bar,
                       keep_rollouts=args.out is not None)
+    from autoop.eval.evaluate import transfer_notes
+
     notes = transfer_notes(names)
     if args.out is not None:
         from autoop.eval.plots import plot_trajectories

@@ -192,3 +192,20 @@ def evaluate(data: str | Path, policies: Sequence[str], embodiments: Sequence[st
 def runtime_config(**overrides: Any) -> RuntimeConfig:
     """A :class:`RuntimeConfig` with the given fields changed (None values ignored)."""
     return replace(RuntimeConfig(), **{k: v for k, v in overrides.items() if v is not None})
+
+
+def transfer_notes(names: list[str]) -> dict[str, list[str]]:
+    """Per embodiment, what of the interface does not transfer to it (its capability declarations)."""
+    import embodiments as emb_pkg
+
+    notes: dict[str, list[str]] = {}
+    for name in names:
+        robot = emb_pkg.make(name)
+        try:
+            caps = robot.capabilities()
+        finally:
+            robot.close()
+        lines = [f"channel {c.channel}: {c.note}" for c in caps.channels if not c.supported]
+        lines += [f"behavior {b}: {why}" for b, why in caps.unsupported_behaviors.items()]
+        notes[name] = lines
+    return notes

@@ -47,6 +47,9 @@ class TrainConfig:
         checkpoint_every: steps between saved checkpoints (also at the last step and on Ctrl-C).
         log_every: steps averaged into one training-loss point of ``history.json``.
         height_aug: half-width (m) of the uniform per-window offset added to the human z (0 disables).
+        command_aug: standard deviation, in units of each channel's standard deviation, of the constant
+            per-window offset added to the past commands (0 disables; :mod:`autoop.train.augment`).
+        command_aug_prob: fraction of the windows whose past commands are shifted.
         stride: frames between window starts.
     """
 
@@ -64,6 +67,8 @@ class TrainConfig:
     checkpoint_every: int = 500
     log_every: int = 50
     height_aug: float = 0.3
+    command_aug: float = 0.0
+    command_aug_prob: float = 0.5
     stride: int = 1
 
     def __post_init__(self) -> None:
@@ -72,7 +77,7 @@ class TrainConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ConfigError(f"train config {name}: expected a positive integer, got {v!r}")
-        for name in ("lr", "weight_decay", "grad_clip", "height_aug"):
+        for name in ("lr", "weight_decay", "grad_clip", "height_aug", "command_aug"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not v >= 0.0:
                 raise ConfigError(f"train config {name}: expected a non-negative number, got {v!r}")
@@ -82,6 +87,9 @@ class TrainConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 <= v < 1.0:
                 raise ConfigError(f"train config {name}: expected a number in [0, 1), got {v!r}")
+        v = self.command_aug_prob
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 <= v <= 1.0:
+            raise ConfigError(f"train config command_aug_prob: expected a probability in [0, 1], got {v!r}")
         if not isinstance(self.model_preset, str):
             raise ConfigError(f"train config model_preset: expected a name, got {self.model_preset!r}")
         if not isinstance(self.model_overrides, Mapping):

@@ -31,6 +31,7 @@ from autoop.data.store import Dataset
 from autoop.errors import DatasetError
 from autoop.model.config import ModelConfig
 from autoop.model.normalization import Normalizer
+from autoop.train.augment import augment_batch
 from autoop.train.config import TrainConfig
 from autoop.train.history import LOSS_KEYS, History
 from autoop.train.state import (
@@ -318,13 +319,10 @@ def train(data: str | Path, run_dir: str | Path, config: TrainConfig, *, variant
                     perm = np.random.default_rng(stream_seed(seed, _BATCH, epoch)).permutation(n_train)
                     perm_epoch = epoch
                 idx = torch.from_numpy(perm[pos * batch:(pos + 1) * batch])
-                b = {k: v[idx] for k, v in train_t.items()}
-                if config.height_aug > 0:
-                    ga = torch.Generator().manual_seed(stream_seed(seed, _AUG, s))
-                    dz = (torch.rand(len(idx), 1, generator=ga) * 2.0 - 1.0) * config.height_aug
-                    human = b["human"].clone()
-                    human[..., 2] += dz
-                    b["human"] = human
+                b = augment_batch({k: v[idx] for k, v in train_t.items()}, height_aug=config.height_aug,
+                                  command_aug=config.command_aug, command_aug_prob=config.command_aug_prob,
+                                  past_std=model.normalizer.past_std,
+                                  generator=torch.Generator().manual_seed(stream_seed(seed, _AUG, s)))
                 with torch.random.fork_rng(devices=[]):
                     torch.manual_seed(stream_seed(seed, _TORCH, s))
                     losses = model.loss(b, generator=torch.Generator().manual_seed(stream_seed(seed, _MODEL, s)))

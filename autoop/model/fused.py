@@ -16,7 +16,10 @@ but skips the work whose result is known or unused:
   steps, ``load_state_dict`` and in-place edits invalidate it.
 
 It works on 2-D rows with pre-transposed weights, which cuts the number of small tensor ops (the per-op
-overhead dominates at batch 1). See ``benchmarks/model_latency.py``; ``tests/test_model_network.py``
+overhead dominates at batch 1). The encoder layers' GEMMs use MKL's pre-packed weights
+(``torch.ops.mkl._mkl_linear``, what TorchInductor's CPU freezing uses) where the torch build has them, so
+the weights are not re-packed on every call; elsewhere they fall back to ``addmm`` (same results to float
+rounding). See ``benchmarks/model_latency.py``; ``tests/test_model_network.py``
 checks it against the plain ``nn.TransformerEncoder`` forward pass.
 """
 
@@ -27,6 +30,34 @@ from dataclasses import dataclass
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
+
+
+def _packed_linear_available() -> bool:
+    try:
+        w = torch.zeros(2, 2)
+        torch.ops.mkl._mkl_linear(torch.zeros(1, 2), torch.ops.mkl._mkl_reorder_linear_weight(w, 1), w, None, 1)
+    except (AttributeError, RuntimeError):
+        return False
+    return True
+
+
+_PACKED = _packed_linear_available()
+
+
+class _Affine:
+    """``x W^T + b`` on 2-D rows: MKL's pre-packed GEMM where torch has it, else ``addmm``."""
+
+    __slots__ = ("w", "w_t", "b", "packed")
+
+    def __init__(self, w_t: Tensor, b: Tensor) -> None:
+        self.w_t, self.b = w_t, b
+        self.w = w_t.t().contiguous()
+        self.packed = torch.ops.mkl._mkl_reorder_linear_weight(self.w, 64) if _PACKED else None
+
+    def __call__(self, x: Tensor) -> Tensor:
+        if self.packed is None:
+            return torch.addmm(self.b, x, self.w_t)
+        return torch.ops.mkl._mkl_linear(x, self.packed, self.w, self.b, x.shape[0])
 
 
 @dataclass(frozen=True)
@@ -47,6 +78,12 @@ class _Layer:
     b2: Tensor
     ln1: tuple[Tensor, Tensor, float]
     ln2: tuple[Tensor, Tensor, float]
+    f_in: _Affine
+    f_q: _Affine
+    f_kv: _Affine
+    f_out: _Affine
+    f1: _Affine
+    f2: _Affine
 
 
 def _unpack(layer: nn.TransformerEncoderLayer, heads: int) -> _Layer:
@@ -60,7 +97,10 @@ def _unpack(layer: nn.TransformerEncoderLayer, heads: int) -> _Layer:
     return _Layer(w_in, b_in, w_in[:, :d], b_in[:d], w_in[:, d:], b_in[d:], a.out_proj.weight.t(),
                   a.out_proj.bias, layer.linear1.weight.t(), layer.linear1.bias, layer.linear2.weight.t(),
                   layer.linear2.bias, (layer.norm1.weight, layer.norm1.bias, layer.norm1.eps),
-                  (layer.norm2.weight, layer.norm2.bias, layer.norm2.eps))
+                  (layer.norm2.weight, layer.norm2.bias, layer.norm2.eps),
+                  _Affine(w_in, b_in), _Affine(w_in[:, :d], b_in[:d]), _Affine(w_in[:, d:], b_in[d:]),
+                  _Affine(a.out_proj.weight.t(), a.out_proj.bias), _Affine(layer.linear1.weight.t(), layer.linear1.bias),
+                  _Affine(layer.linear2.weight.t(), layer.linear2.bias))
 
 
 def _heads(x: Tensor, rows: int, heads: int, parts: int) -> Tensor:
@@ -85,8 +125,8 @@ def _attend_and_feed(p: _Layer, rows: int, heads: int, x: Tensor, q: Tensor, k: 
     lq, hd = q.shape[1], q.shape[2]
     a = a.view(rows, heads, lq, hd).transpose(1, 2).reshape(rows * lq, heads * hd)
     d = x.shape[1]
-    h = F.layer_norm(torch.addmm(p.b_out, a, p.w_out).add_(x), (d,), p.ln1[0], p.ln1[1], p.ln1[2])
-    f = torch.addmm(p.b2, F.gelu(torch.addmm(p.b1, h, p.w1)), p.w2)
+    h = F.layer_norm(p.f_out(a).add_(x), (d,), p.ln1[0], p.ln1[1], p.ln1[2])
+    f = p.f2(F.gelu(p.f1(h)))
     return F.layer_norm(f.add_(h), (d,), p.ln2[0], p.ln2[1], p.ln2[2])
 
 
@@ -188,14 +228,14 @@ class FusedDenoiser:
         for i, p in enumerate(self.layers):
             if i < last:
                 if i > 0:
-                    qkv = torch.addmm(p.b_in, x, p.w_in)
+                    qkv = p.f_in(x)
                 q, k, v = _heads(qkv, rows, heads, 3)
                 x = _attend_and_feed(p, rows, heads, x, q, k, v)
                 continue
             kept = x.view(rows, -1, d)[:, -keep:].reshape(rows * keep, d)
             if i > 0:
-                k, v = _heads(torch.addmm(p.b_kv, x, p.w_kv), rows, heads, 2)
-                q = _heads(torch.addmm(p.b_q, kept, p.w_q), rows, heads, 1)[0]
+                k, v = _heads(p.f_kv(x), rows, heads, 2)
+                q = _heads(p.f_q(kept), rows, heads, 1)[0]
             else:
                 q, k, v = _heads(qkv, rows, heads, 3)
                 q = q[:, -keep:]

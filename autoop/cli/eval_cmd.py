@@ -57,6 +57,17 @@ def markdown(summary: dict) -> str:
     return "\n".join(lines)
 
 
+def falls_line(rows: list[dict]) -> str:
+    """Which rollouts fell and when ("" if none did): a fall is reported, never only averaged."""
+    fallen = [r for r in rows if r["fell"]]
+    if not fallen:
+        return ""
+    where = "; ".join(f"{Path(r['policy']).name if r['policy'] != 'scripted' else r['policy']} on {r['embodiment']}, "
+                      f"episode {r['episode']}, seed {r['seed']}, at {r['fall_time']:.2f} s" for r in fallen)
+    return (f"{len(fallen)} of {len(rows)} rollouts fell: {where} (their metrics cover the frames before the "
+            "fall)")
+
+
 def _video(args: argparse.Namespace, policy: str, embodiment: str, moods: list[str], rt) -> None:
     from autoop.data.store import Dataset
     from autoop.eval.evaluate import SCRIPTED, select_episodes
@@ -116,6 +127,8 @@ def run(args: argparse.Namespace) -> int:
         args.out.mkdir(parents=True, exist_ok=True)
         (args.out / "eval.json").write_text(json.dumps({**report.to_dict(), "not_transferred": notes}, indent=2))
         md = markdown(report.summary) + "\n"
+        if falls_line(report.rows):
+            md += "\n" + falls_line(report.rows) + "\n"
         for name, lines in notes.items():
             md += f"\nNot transferred to {name}: " + ("; ".join(lines) if lines else "nothing (every channel and behavior)") + "\n"
         (args.out / "eval.md").write_text(md)
@@ -139,6 +152,8 @@ def run(args: argparse.Namespace) -> int:
                              _fmt(s["te_m"]), _fmt(s["msd"]), f"{s['fell'][0]:.2f}",
                              f"{s['behaviors_per_min'][0]:.1f}", f"{s['real_time_factor'][0]:.1f}x"])
     print(table(["policy", "embodiment", "mood", "FAE deg", "TE m", "MSD", "falls", "beh/min", "RTF"], rows))
+    if falls_line(report.rows):
+        print("\n" + falls_line(report.rows))
     for name, lines in notes.items():
         if lines:
             print(f"\nnot transferred to {name}:\n  " + "\n  ".join(lines))

@@ -160,7 +160,9 @@ def run_jobs(data: str | Path, jobs: Sequence[EvalJob], workers: int | None = No
 
 def summarize(rows: Sequence[dict[str, Any]]) -> dict[str, dict[str, dict[str, dict[str, list[float]]]]]:
     """``summary[policy][embodiment][mood][metric] = [mean, std]`` over seeds of the per-seed,
-    length-weighted mean over episodes (``fell`` is the fraction of rollouts that fell)."""
+    length-weighted mean over episodes, except ``fell``: the fraction of rollouts that fell, unweighted (a
+    fall ends its rollout, so by length a fallen rollout would all but vanish from it); ``falls`` and
+    ``rollouts`` are counts (``[n, 0]``). A fallen rollout's other metrics cover its frames before the fall."""
     out: dict[str, Any] = {}
     keys = sorted({(r["policy"], r["embodiment"], r["mood"]) for r in rows})
     for policy, emb, mood in keys:
@@ -169,10 +171,12 @@ def summarize(rows: Sequence[dict[str, Any]]) -> dict[str, dict[str, dict[str, d
         for seed in sorted({r["seed"] for r in mine}):
             rs = [r for r in mine if r["seed"] == seed]
             w = np.array([max(r["seconds"], 1e-9) for r in rs])
-            per_seed.append({m: float(np.average([r[m] for r in rs], weights=w)) for m in METRICS})
+            per_seed.append({m: float(np.average([r[m] for r in rs], weights=None if m == "fell" else w))
+                             for m in METRICS})
         stats = {m: [float(np.mean([s[m] for s in per_seed])), float(np.std([s[m] for s in per_seed]))]
                  for m in METRICS}
         stats["rollouts"] = [float(len(mine)), 0.0]
+        stats["falls"] = [float(sum(bool(r["fell"]) for r in mine)), 0.0]
         out.setdefault(policy, {}).setdefault(emb, {})[mood] = stats
     return out
 

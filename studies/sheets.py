@@ -186,10 +186,16 @@ def load_study(root: str | Path) -> Study:
     if not (root / SCHEDULE).exists():
         raise StudyError(root, f"not a study directory: no {SCHEDULE} (run `autoop study schedule` first)")
     try:
-        protocol = parse_protocol((root / PROTOCOL).read_text(encoding="utf-8"), root / PROTOCOL)
+        text = (root / PROTOCOL).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise StudyError(root / PROTOCOL, f"cannot read the protocol: {e}") from None
+    protocol = parse_protocol(text, root / PROTOCOL)
+    try:
         meta = json.loads((root / SCHEDULE_META).read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise StudyError(root, f"cannot read the protocol or schedule.json: {e}") from None
+        raise StudyError(root / SCHEDULE_META, f"corrupt or unreadable: {e}") from None
+    if not isinstance(meta, dict):
+        raise StudyError(root / SCHEDULE_META, "corrupt: expected a JSON object")
     people = []
     for line, row in read_csv(root / PARTICIPANTS, ["participant"], ["notes"]):
         if row["participant"] in people:

@@ -309,3 +309,333 @@ def test_a_pushed_robot_falls_and_is_flagged_and_counted_not_averaged_in(pushed_
     assert main(args) == 0
     out = capsys.readouterr().out
     assert "0.50" in out and f"1 of 2 rollouts fell: scripted on {pushed_bdx}, episode 1, seed 0, at" in out
+
+
+# ------------------------------------------------------------------------------------------ damaged files
+
+
+def _snapshot(root: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def _damage(path: Path, how: str) -> None:
+    data = path.read_bytes()
+    if how == "truncate":
+        path.write_bytes(data[: len(data) // 2])
+    elif how == "garbage":
+        path.write_bytes(np.random.default_rng(0).bytes(len(data)))
+    elif how == "flip":  # one byte near the end (in the weights, past any header)
+        b = bytearray(data)
+        b[-10] ^= 0xFF
+        path.write_bytes(bytes(b))
+    else:
+        raise ValueError(how)
+
+
+SMALL_TRAIN = {"preset": "tiny", "batch_size": 16, "eval_every": 4, "checkpoint_every": 4, "log_every": 2,
+               "val_max_windows": 32}
+
+
+def _train_dataset(root: Path) -> Path:
+    from autoop.data.store import DatasetWriter
+    from factories import make_episode
+
+    with DatasetWriter(root) as writer:
+        for i in range(4):
+            writer.add(make_episode(i, n=70, mood="happy", extra={"split": "train"}))
+        writer.add(make_episode(9, n=70, mood="happy", extra={"split": "test"}))
+    return root
+
+
+@pytest.fixture(scope="module")
+def train_config(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("cfg") / "small.json"
+    path.write_text(json.dumps(SMALL_TRAIN))
+    return path
+
+
+@pytest.mark.parametrize("rel,how", [
+    ("data/chunk-000/file-000.parquet", "truncate"),
+    ("data/chunk-000/file-000.parquet", "garbage"),
+    ("meta/episodes/chunk-000/file-000.parquet", "truncate"),
+    ("meta/info.json", "truncate"),
+    ("meta/autoop.json", "truncate"),
+])
+def test_damaged_dataset_file_is_refused_naming_it_and_nothing_is_overwritten(tmp_path, train_config, capsys, rel,
+                                                                               how):
+    """Reading, `autoop data info`, `autoop train` and a new writer (an append, as a resumed collection
+    makes) refuse a damaged dataset file naming it; no byte of the dataset changes and no run is created."""
+    from autoop.cli.main import main
+    from autoop.data.store import Dataset, DatasetWriter
+    from autoop.errors import DatasetError
+
+    root = _train_dataset(tmp_path / "ds")
+    _damage(root / rel, how)
+    before = _snapshot(root)
+    bad = str(root / rel)
+    with pytest.raises(DatasetError) as e:
+        ds = Dataset.open(root)
+        for i in range(len(ds)):
+            ds.episode(i)
+    assert e.value.path == bad
+    assert main(["data", "info", str(root)]) == 2
+    assert bad in capsys.readouterr().err
+    run = tmp_path / "run"
+    assert main(["train", "--data", str(root), "--out", str(run), "--config", str(train_config), "--quiet"]) == 2
+    assert bad in capsys.readouterr().err and not run.exists()
+    if rel.startswith("meta/"):  # the writer reads the metadata: it refuses before writing anything
+        with pytest.raises(DatasetError) as e:
+            DatasetWriter(root)
+        assert e.value.path == bad
+    assert _snapshot(root) == before
+    if not rel.startswith("meta/"):  # the metadata is sound: an append goes to new files, the damaged one stays
+        from factories import make_episode
+
+        extra = make_episode(30, n=70, mood="happy", extra={"split": "train"})
+        with DatasetWriter(root) as w:
+            assert w.add(extra) == 5
+        after = _snapshot(root)
+        assert after[rel] == before[rel] and "data/chunk-000/file-001.parquet" in after
+        assert all(after[k] == v for k, v in before.items() if k.startswith(("data/", "meta/episodes/")))
+        assert Dataset.open(root).episode(5) == extra
+
+
+def test_damaged_derived_aggregates_are_not_trusted_and_are_rewritten(tmp_path):
+    """meta/stats.json and meta/tasks.parquet are derived (the per-episode stats in meta/episodes are the
+    source of truth): damaged, they change nothing that is read, and the next append rewrites them."""
+    from autoop.data.store import Dataset, append_episodes
+    from factories import make_episode
+
+    root = _train_dataset(tmp_path / "ds")
+    good = {rel: (root / rel).read_bytes() for rel in ("meta/stats.json", "meta/tasks.parquet")}
+    stats = Dataset.open(root).stats()
+    for rel in good:
+        _damage(root / rel, "truncate")
+    ds = Dataset.open(root)
+    assert ds.stats() == stats and len(list(ds)) == 5
+    append_episodes(root, [make_episode(20, n=70, mood="happy", extra={"split": "train"})])
+    assert json.loads((root / "meta/stats.json").read_text()) == Dataset.open(root).stats()
+    assert (root / "meta/tasks.parquet").read_bytes() == good["meta/tasks.parquet"]
+
+
+@pytest.fixture
+def checkpoint(tmp_path) -> Path:
+    from autoop.model import save_checkpoint
+
+    return save_checkpoint(tmp_path / "ckpt", make_model(seed=3), extra={"data_fingerprint": "x", "seed": 0,
+                                                                         "steps": 1})
+
+
+@pytest.mark.parametrize("name,how", [
+    ("model.safetensors", "truncate"), ("model.safetensors", "flip"), ("model.safetensors", "garbage"),
+    ("config.json", "truncate"), ("config.json", "garbage"),
+])
+def test_damaged_checkpoint_is_refused_naming_the_file_before_any_rollout(checkpoint, tmp_path, capsys, name, how):
+    from autoop.cli.main import main
+    from autoop.data.store import append_episodes
+    from autoop.errors import CheckpointError
+    from autoop.model import load_checkpoint
+
+    _damage(checkpoint / name, how)
+    before = _snapshot(checkpoint)
+    with pytest.raises(CheckpointError) as e:
+        load_checkpoint(checkpoint)
+    assert e.value.path == str(checkpoint / name)
+    data = tmp_path / "ds"
+    append_episodes(data, [_still_person_episode(1.0, 0.0)])
+    out = tmp_path / "eval_out"
+    assert main(["eval", "--checkpoint", str(checkpoint), "--data", str(data), "--workers", "1", "--out",
+                 str(out)]) == 2
+    assert str(checkpoint / name) in capsys.readouterr().err and not out.exists()
+    assert _snapshot(checkpoint) == before
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory, train_config) -> tuple[Path, Path]:
+    """A dataset and a run trained 8 steps (states committed at 4 and 8)."""
+    from autoop.cli.main import main
+
+    base = tmp_path_factory.mktemp("trained")
+    data = _train_dataset(base / "ds")
+    run = base / "run"
+    assert main(["train", "--data", str(data), "--out", str(run), "--config", str(train_config), "--quiet",
+                 "--steps", "8"]) == 0
+    return data, run
+
+
+@pytest.mark.parametrize("name,how", [("train_state.safetensors", "truncate"), ("train_state.json", "truncate"),
+                                      ("train_state.json", "garbage")])
+def test_damaged_training_state_is_refused_on_resume_naming_it_and_nothing_is_overwritten(
+        trained, train_config, tmp_path, capsys, name, how):
+    import shutil
+
+    from autoop.cli.main import main
+
+    data, original = trained
+    run = tmp_path / "run"
+    shutil.copytree(original, run)
+    _damage(run / name, how)
+    before = _snapshot(run)
+    assert main(["train", "--data", str(data), "--out", str(run), "--config", str(train_config), "--quiet",
+                 "--steps", "12"]) == 2
+    assert str(run / name) in capsys.readouterr().err
+    assert _snapshot(run) == before
+
+
+# ------------------------------------------------------------------------------------------ interrupted sessions
+
+
+def _weights(run: Path) -> dict[str, torch.Tensor]:
+    from safetensors.torch import load_file
+
+    return load_file(str(run / "train_state.safetensors")) | {
+        f"checkpoint/{k}": v for k, v in load_file(str(run / "model.safetensors")).items()}
+
+
+@pytest.fixture(scope="module")
+def straight_10(trained, tmp_path_factory) -> Path:
+    """10 steps in one go: what every interrupted-and-resumed run must end with."""
+    from autoop.train.config import config_from_dict
+    from autoop.train.trainer import train
+
+    data, _ = trained
+    run = tmp_path_factory.mktemp("straight") / "run"
+    train(data, run, config_from_dict(dict(SMALL_TRAIN, steps=10)), progress=False)
+    return run
+
+
+def _same_weights(a: Path, b: Path) -> None:
+    wa, wb = _weights(a), _weights(b)
+    assert wa.keys() == wb.keys() and all(torch.equal(wa[k], wb[k]) for k in wa)
+
+
+def test_training_killed_between_checkpoints_resumes_from_the_last_one(trained, straight_10, tmp_path):
+    """A crash (not Ctrl-C: nothing is saved on the way out) at step 6 loses only steps 5-6: the rerun
+    starts from the state committed at step 4 and ends with the weights of the uninterrupted run."""
+    from autoop.train.config import config_from_dict
+    from autoop.train.trainer import train
+
+    data, _ = trained
+    run = tmp_path / "run"
+    config = config_from_dict(dict(SMALL_TRAIN, steps=10))
+
+    def crash(step, losses):
+        if step == 6:
+            raise RuntimeError("power cut")
+
+    with pytest.raises(RuntimeError, match="power cut"):
+        train(data, run, config, progress=False, on_step=crash)
+    result = train(data, run, config, progress=False)
+    assert result.start_step == 4 and result.step == 10
+    _same_weights(run, straight_10)
+
+
+@pytest.mark.parametrize("window", ["before the commit record", "after the commit record"])
+def test_training_killed_inside_a_state_save_resumes(trained, straight_10, tmp_path, monkeypatch, window):
+    """A crash in the middle of saving the training state at step 8 (its tensors written, its commit record
+    train_state.json not yet, or written but the save not finished) must not cost the run: the rerun resumes
+    from the last complete state and ends with the weights of the uninterrupted run."""
+    import os
+
+    import autoop.train.state as state
+    from autoop.train.config import config_from_dict
+    from autoop.train.trainer import train
+
+    data, _ = trained
+    run = tmp_path / "run"
+    config = config_from_dict(dict(SMALL_TRAIN, steps=10))
+    saves = []
+    real_write_json, real_replace = state.write_json, os.replace
+
+    def write_json(path, obj):
+        if Path(path).name == state.STATE_JSON:
+            saves.append(obj["step"])
+            if obj["step"] == 8 and window == "before the commit record":
+                raise OSError("killed before train_state.json")
+        real_write_json(path, obj)
+
+    def replace(src, dst):
+        if saves == [4, 8] and Path(dst).name == state.STATE_TENSORS and window == "after the commit record":
+            saves.append("killed")
+            raise OSError("killed after train_state.json")
+        real_replace(src, dst)
+
+    monkeypatch.setattr(state, "write_json", write_json)
+    monkeypatch.setattr(os, "replace", replace)
+    with pytest.raises(OSError, match="killed"):
+        train(data, run, config, progress=False)
+    monkeypatch.undo()
+    result = train(data, run, config, progress=False)
+    assert result.start_step == (4 if window == "before the commit record" else 8) and result.step == 10
+    _same_weights(run, straight_10)
+
+
+@pytest.fixture
+def study(tmp_path) -> Path:
+    """A paper-protocol study: P01 answered everything (8 trials, 3 ratings), P02 its first 2 trials."""
+    from studies.entry import enter
+    from studies.protocol import load_protocol
+    from studies.schedule import make_schedule
+    from studies.sheets import write_study
+
+    p = load_protocol("paper")
+    root = write_study(tmp_path / "study", p, make_schedule(p, 4, seed=0))
+    answers = iter(["1"] * 8 + ["4"] * 3)
+    assert enter(root, "P01", ask=lambda _: next(answers), say=lambda _: None) == 11
+    answers = iter(["1", "2", "q"])
+    assert enter(root, "P02", ask=lambda _: next(answers), say=lambda _: None) == 2
+    return root
+
+
+CUT_ROW = "P02,mood,3,ha"  # an answer being appended when the machine died
+
+
+@pytest.mark.parametrize("name,how", [
+    ("responses.csv", "cut"), ("questionnaire.csv", "cut"), ("schedule.csv", "truncate"),
+    ("participants.csv", "garbage"), ("schedule.json", "truncate"), ("protocol.toml", "garbage"),
+])
+def test_damaged_study_file_is_refused_naming_it_and_nothing_is_overwritten(study, capsys, name, how):
+    """Loading, answer entry and `autoop study analyze` refuse a damaged sheet naming the file (and the line
+    where there is one); no byte of the study changes."""
+    from autoop.cli.main import main
+    from studies.entry import enter
+    from studies.errors import StudyError
+    from studies.sheets import load_study
+
+    path = study / name
+    if how == "cut":
+        path.write_bytes(path.read_bytes() + CUT_ROW.encode())
+    else:
+        _damage(path, how)
+    before = _snapshot(study)
+    with pytest.raises(StudyError) as e:
+        load_study(study)
+    assert e.value.path == str(path)
+    if how == "cut":
+        assert e.value.line == len(path.read_text().splitlines()) and "truncated or corrupt row" in str(e.value)
+    with pytest.raises(StudyError) as e:
+        enter(study, "P02", ask=lambda _: "1", say=lambda _: None)
+    assert e.value.path == str(path)
+    assert main(["study", "analyze", str(study)]) == 2
+    assert str(path) in capsys.readouterr().err
+    assert _snapshot(study) == before
+
+
+def test_study_entry_cut_mid_answer_resumes_once_the_cut_line_is_removed(study):
+    """A crash while an answer was being appended leaves a cut last line, which is refused (above); with that
+    line deleted (the answer that was being typed), entry resumes at the first trial without an answer and
+    every earlier answer is still there, unchanged."""
+    from studies.entry import enter
+    from studies.sheets import RESPONSES, load_study
+
+    path = study / RESPONSES
+    recorded = path.read_bytes()
+    path.write_bytes(recorded + CUT_ROW.encode())
+    path.write_bytes(path.read_bytes()[: -len(CUT_ROW)])  # what the refusal asks for: drop the cut line
+    prompts = []
+    answers = iter(["1"] * 6 + ["3"] * 3)
+    assert enter(study, "P02", ask=lambda _: next(answers), say=prompts.append) == 9
+    assert prompts[0] == "P02: 6 trial(s) to answer (q to stop)"
+    assert path.read_bytes().startswith(recorded)
+    s = load_study(study)
+    assert not s.pending("P02") and len([r for r in s.responses if r.participant == "P02"]) == 8

@@ -4,15 +4,18 @@
 (``ema/<name>``) and the optimizer's per-parameter state (``optim/<param index>/<key>``, e.g. AdamW's
 ``step``, ``exp_avg``, ``exp_avg_sq``). ``train_state.json`` is the commit record, written after the
 tensors: the step reached, the run's identity (what must match for a resume), the sha256 of the tensor
-file, and small JSON state of the loop. Random numbers are drawn from generators seeded by ``(seed,
-step)``, so the seed and the step are the whole RNG state. Nothing is pickled; loading reads only JSON and
-safetensors.
+file, and small JSON state of the loop. A save writes the new tensors as ``train_state.next.safetensors``,
+then the record naming them, then moves them into place, so a save cut off at any point resumes (from the
+state before it, or from its own once its record is written) instead of leaving tensors and record apart.
+Random numbers are drawn from generators seeded by ``(seed, step)``, so the seed and the step are the whole
+RNG state. Nothing is pickled; loading reads only JSON and safetensors.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import os
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +28,9 @@ from autoop.atomic import atomic_path, write_json
 from autoop.errors import AutoOpError
 
 STATE_TENSORS = "train_state.safetensors"
+#: The next state's tensors, written beside the current ones until the commit record names them: a save
+#: cut off anywhere leaves either the old record with its tensors, or the new record with these.
+STATE_STAGED = "train_state.next.safetensors"
 STATE_JSON = "train_state.json"
 #: Version of the train-state layout.
 STATE_FORMAT: int = 1
@@ -53,7 +59,8 @@ def _flat(prefix: str, state: dict[str, torch.Tensor]) -> dict[str, torch.Tensor
 
 def save_train_state(run_dir: Path, *, step: int, model: nn.Module, ema: nn.Module,
                      optimizer: torch.optim.Optimizer, identity: dict[str, Any], loop: dict[str, Any]) -> None:
-    """Write the tensors, then the JSON commit record (each atomically)."""
+    """Write the tensors beside the current ones, then the JSON commit record naming them, then move them
+    into place (each write atomic; :func:`load_train_state` finishes a save cut off after its record)."""
     tensors = _flat("model", model.state_dict()) | _flat("ema", ema.state_dict())
     scalars: dict[str, dict[str, Any]] = {}
     for index, pstate in optimizer.state_dict()["state"].items():
@@ -62,17 +69,18 @@ def save_train_state(run_dir: Path, *, step: int, model: nn.Module, ema: nn.Modu
                 tensors[f"optim/{index}/{key}"] = value.detach().cpu().clone().contiguous()
             else:
                 scalars.setdefault(str(index), {})[key] = value
-    path = run_dir / STATE_TENSORS
-    with atomic_path(path) as tmp:
+    staged = run_dir / STATE_STAGED
+    with atomic_path(staged) as tmp:
         save_file(tensors, str(tmp), metadata={"step": str(step)})
     write_json(run_dir / STATE_JSON, {
         "format": STATE_FORMAT,
         "step": step,
         "identity": identity,
-        "tensors_sha256": _sha256(path),
+        "tensors_sha256": _sha256(staged),
         "optimizer_scalars": scalars,
         "loop": loop,
     })
+    os.replace(staged, run_dir / STATE_TENSORS)
 
 
 def read_state_json(run_dir: Path) -> dict[str, Any] | None:
@@ -97,7 +105,9 @@ def read_state_json(run_dir: Path) -> dict[str, Any] | None:
 def load_train_state(run_dir: Path, record: dict[str, Any], *, model: nn.Module, ema: nn.Module,
                      optimizer: torch.optim.Optimizer) -> None:
     """Load the tensors named by ``record`` (from :func:`read_state_json`) into the given objects."""
-    path = run_dir / STATE_TENSORS
+    path, staged = run_dir / STATE_TENSORS, run_dir / STATE_STAGED
+    if staged.exists() and _sha256(staged) == record["tensors_sha256"]:
+        os.replace(staged, path)  # a save cut off after its commit record: finish it
     if not path.exists():
         raise RunError(path, "missing (train_state.json refers to it); delete the run directory to start over")
     if _sha256(path) != record["tensors_sha256"]:

@@ -29,6 +29,7 @@ import numpy as np
 from autoop.data.store import Dataset
 from autoop.eval.evaluate import SCRIPTED, EvalJob, run_jobs, select_episodes
 from autoop.runtime import RuntimeConfig
+from autoop.scale import Backend, check
 from studies import stats
 from studies.errors import StudyError
 from studies.features import Motion, from_episode, from_rollout, windows
@@ -166,8 +167,11 @@ def answer(protocol: Protocol, assignments: list[Assignment], rollouts: dict, ob
 
 
 def simulate(cfg: SimulationConfig, out: str | Path,
-             progress: Callable[[Iterable[dict], int], Iterable[dict]] | None = None) -> dict[str, Path]:
-    """Run the simulated study on every embodiment; returns the study directory of each."""
+             progress: Callable[[Iterable[dict], int], Iterable[dict]] | None = None,
+             backend: Backend | None = None) -> dict[str, Path]:
+    """Run the simulated study on every embodiment (the rollouts on ``backend``, :mod:`autoop.scale`;
+    default the process pool); returns the study directory of each."""
+    backend = check(backend)
     out = Path(out)
     for emb in cfg.embodiments:
         if (out / emb / SCHEDULE).exists():
@@ -188,7 +192,7 @@ def simulate(cfg: SimulationConfig, out: str | Path,
         jobs = sorted({EvalJob(a.policy, emb, a.episode, a.seed, cfg.seconds, runtime, True) for a in assignments},
                       key=lambda j: (j.policy, j.episode, j.seed))
         t1 = time.perf_counter()
-        rows = list(run_jobs(cfg.data, jobs, cfg.workers, progress))
+        rows = list(run_jobs(cfg.data, jobs, cfg.workers, progress, backend))
         rollouts = {(r["policy"], r["episode"], r["seed"]): r["_rollout"] for r in rows}
         responses, measured = answer(protocol, assignments, rollouts, observer, cfg)
         falls = sum(1 for r in rows if r["fell"])

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from autoop import scale
 from autoop.cli.output import print_json, progress, table
 from autoop.data.csv_log import CsvImportOptions, read_csv_log
 from autoop.data.store import Dataset, DatasetWriter
@@ -51,7 +52,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     col.add_argument("--participants", type=int, default=6, help="distinct simulated participants")
     col.add_argument("--top-up-rounds", type=int, default=3,
                      help="rounds of replacement episodes for the seconds robot falls cut short (default 3; 0: none)")
-    col.add_argument("--workers", type=int, default=None, help="processes (default: the available cores)")
+    col.add_argument("--workers", type=int, default=None, help="processes (default: the available cores; with "
+                     "--backend ray: the most episodes in flight)")
+    scale.add_arguments(col)
     col.add_argument("--json", action="store_true", help="print the collection report as JSON")
     col.set_defaults(func=run_collect)
 
@@ -101,6 +104,7 @@ def run_collect(args: argparse.Namespace) -> int:
 
     from autoop.hri.collect import CollectConfig, collect, parse_minutes
 
+    backend = scale.from_args(args)
     cfg = CollectConfig(parse_minutes(args.minutes), seed=args.seed, episode_seconds=args.episode_seconds,
                         embodiment=args.embodiment, participants=args.participants,
                         top_up_rounds=args.top_up_rounds)
@@ -111,7 +115,7 @@ def run_collect(args: argparse.Namespace) -> int:
         return tqdm(results, total=total, desc="collecting episodes", unit="episode", file=sys.stderr,
                     disable=args.json)
 
-    report = collect(args.out, cfg, workers=args.workers, progress=bar)
+    report = collect(args.out, cfg, workers=args.workers, progress=bar, backend=backend)
     if args.json:
         print_json(report.__dict__)
     else:

@@ -8,6 +8,7 @@ import os
 import sys
 from pathlib import Path
 
+from autoop import scale
 from autoop.cli.output import print_json, table
 from autoop.errors import AutoOpError
 
@@ -30,7 +31,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-scripted", action="store_true", help="skip the scripted-operator reference")
     p.add_argument("--replan-every", type=int, default=None, help="K: frames executed per plan (default: N)")
     p.add_argument("--guidance", type=float, default=None, help="guidance weight (default: the model's)")
-    p.add_argument("--workers", type=int, default=None, help="processes (default: the available cores)")
+    p.add_argument("--workers", type=int, default=None, help="processes (default: the available cores; with "
+                   "--backend ray: the most rollouts in flight, default as many as the cluster's CPUs)")
+    scale.add_arguments(p)
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument("--out", type=Path, default=None, help="write eval.json, eval.md and trajectory PNGs here")
     p.add_argument("--video", type=Path, default=None,
@@ -95,6 +98,7 @@ def run(args: argparse.Namespace) -> int:
     from autoop.eval.evaluate import SCRIPTED, evaluate, runtime_config
     from interface import MOODS
 
+    backend = scale.from_args(args)
     names = list(emb_pkg.names()) if args.embodiment == "all" else [args.embodiment]
     for n in names:
         if n not in emb_pkg.names():
@@ -117,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
     rt = runtime_config(replan_every=args.replan_every, guidance=args.guidance)
     report = evaluate(args.data, policies, names, split=args.split, moods=moods, seeds=args.seeds,
                       seconds=args.seconds, runtime=rt, workers=args.workers, progress=bar,
-                      keep_rollouts=args.out is not None)
+                      keep_rollouts=args.out is not None, backend=backend)
     from autoop.eval.evaluate import transfer_notes
 
     notes = transfer_notes(names)

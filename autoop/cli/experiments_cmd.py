@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from autoop import scale
 from autoop.errors import AutoOpError
 
 
@@ -27,7 +28,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--seconds", type=float, default=None, help="cut each rollout to this long (s)")
     t.add_argument("--embodiment", default="bdx", help="robot to evaluate on")
     t.add_argument("--variants", default=None, help="comma-separated subset of the variants")
-    t.add_argument("--workers", type=int, default=None, help="evaluation processes")
+    t.add_argument("--workers", type=int, default=None,
+                   help="evaluation processes (with --backend ray: the most rollouts in flight)")
+    scale.add_arguments(t)
     t.add_argument("--threads", type=int, default=1,
                    help="torch threads for training (default 1: on a shared 2-core machine two threads wait for each other)")
     t.set_defaults(func=run_table)
@@ -50,11 +53,12 @@ def run_table(args: argparse.Namespace) -> int:
 
     if args.threads < 1:
         raise AutoOpError(f"--threads: expected a positive integer, got {args.threads}")
+    backend = scale.from_args(args)
     torch.set_num_threads(args.threads)
     variants = None if args.variants is None else [v.strip() for v in args.variants.split(",") if v.strip()]
     paper_table(args.data, args.out, config=args.config, seeds=args.seeds, steps=args.steps,
                 embodiment=args.embodiment, seconds=args.seconds, variants=variants, workers=args.workers,
-                log=lambda s: print(s, file=sys.stderr))
+                log=lambda s: print(s, file=sys.stderr), backend=backend)
     print((args.out / "table.md").read_text())
     return 0
 

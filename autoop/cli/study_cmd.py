@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from autoop import scale
 from autoop.cli.output import print_json, table
 from autoop.errors import AutoOpError
 
@@ -71,7 +72,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="'motion': root path, distance, facing, stand/walk and behaviors only (no commanded "
                         "head/torso/gait channels)")
     q.add_argument("--seed", type=int, default=0)
-    q.add_argument("--workers", type=int, default=None, help="processes (default: the available cores)")
+    q.add_argument("--workers", type=int, default=None, help="processes (default: the available cores; with "
+                   "--backend ray: the most rollouts in flight)")
+    scale.add_arguments(q)
     q.add_argument("--out", type=Path, required=True, help="writes OUT/<embodiment>/ study directories")
     q.set_defaults(func=_simulate)
 
@@ -179,7 +182,7 @@ def _simulate(args: argparse.Namespace) -> int:
     def bar(results, total):
         return tqdm(results, total=total, desc="rollouts", unit="rollout", file=sys.stderr)
 
-    dirs = simulate(cfg, args.out, progress=bar)
+    dirs = simulate(cfg, args.out, progress=bar, backend=scale.from_args(args))
     from studies.analyze import analyze_dir
 
     for emb, d in dirs.items():

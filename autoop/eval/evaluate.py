@@ -3,13 +3,12 @@
 For each policy, embodiment, episode of the split and seed, :func:`autoop.eval.rollout` replays the
 episode's human motion while the policy drives the robot. Metrics are averaged over the episodes of a mood
 (weighted by their length) for each seed, then reported as mean and standard deviation over the seeds, as
-the paper's table does (``mean +- std``). Episodes run in parallel processes, each loading the checkpoint
-once.
+the paper's table does (``mean +- std``). Episodes run in parallel processes (or Ray tasks:
+:mod:`autoop.scale`), each process loading the checkpoint once.
 """
 
 from __future__ import annotations
 
-import multiprocessing as mp
 import os
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
@@ -21,6 +20,7 @@ import numpy as np
 from autoop.data.store import Dataset
 from autoop.errors import AutoOpError
 from autoop.runtime import RuntimeConfig
+from autoop.scale import PROCESS, Backend, imap_unordered
 from interface import MOODS
 
 #: Metrics averaged per mood, in report order.
@@ -89,10 +89,12 @@ def plan_eval(dataset: Dataset, policies: Sequence[str], embodiments: Sequence[s
 
 
 class _Worker:
-    """Per-process cache of the dataset, the robots and the loaded checkpoints."""
+    """Per-process cache of the dataset, the robots and the loaded checkpoints; relative checkpoint paths
+    are taken from ``cwd`` where given (the caller's directory, for workers that run elsewhere)."""
 
-    def __init__(self, data: str) -> None:
+    def __init__(self, data: str, cwd: str | None = None) -> None:
         self.dataset = Dataset.open(data)
+        self.cwd = cwd
         self.robots: dict[str, Any] = {}
         self.models: dict[str, Any] = {}
 
@@ -108,7 +110,8 @@ class _Worker:
             if job.policy not in self.models:
                 from autoop.model import load_checkpoint
 
-                self.models[job.policy] = load_checkpoint(job.policy)[0]
+                path = job.policy if self.cwd is None else os.path.join(self.cwd, job.policy)
+                self.models[job.policy] = load_checkpoint(path)[0]
             policy = ModelPolicy(self.models[job.policy], job.runtime)
         episode = self.dataset.episode(job.episode)
         r = rollout(self.robots[job.embodiment], episode, policy, job.seed, job.seconds)
@@ -120,12 +123,12 @@ class _Worker:
 _WORKER: _Worker | None = None
 
 
-def _init(data: str, threads: int) -> None:
+def _init(data: str, threads: int, cwd: str | None = None) -> None:
     global _WORKER  # one per worker process: the process is the cache's owner
     import torch
 
     torch.set_num_threads(threads)
-    _WORKER = _Worker(data)
+    _WORKER = _Worker(data, cwd)
 
 
 def _run(job: EvalJob) -> dict[str, Any]:
@@ -134,10 +137,12 @@ def _run(job: EvalJob) -> dict[str, Any]:
 
 
 def run_jobs(data: str | Path, jobs: Sequence[EvalJob], workers: int | None = None,
-             progress: Callable[[Iterable[dict], int], Iterable[dict]] | None = None) -> Iterator[dict[str, Any]]:
-    """Run ``jobs`` (in parallel processes when ``workers`` > 1); yields rows as they finish."""
-    workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
-    if workers == 1:
+             progress: Callable[[Iterable[dict], int], Iterable[dict]] | None = None,
+             backend: Backend | None = None) -> Iterator[dict[str, Any]]:
+    """Run ``jobs`` on ``backend`` (default: in parallel processes when ``workers`` > 1, else in this
+    process; ``Backend("ray")``: Ray tasks, see :mod:`autoop.scale`); yields rows as they finish."""
+    backend = backend or PROCESS
+    if backend.kind == "process" and max(1, min(workers or os.cpu_count() or 1, len(jobs))) == 1:
         import torch
 
         threads = torch.get_num_threads()
@@ -149,13 +154,13 @@ def run_jobs(data: str | Path, jobs: Sequence[EvalJob], workers: int | None = No
         finally:
             torch.set_num_threads(threads)
         return
-    pool = mp.get_context("spawn").Pool(workers, initializer=_init, initargs=(str(data), 1))
+    # Ray workers may run on other machines: the dataset by absolute path, checkpoints from this directory
+    initargs = (str(data), 1) if backend.kind == "process" else (str(Path(data).resolve()), 1, os.getcwd())
+    results = imap_unordered(_run, jobs, workers, backend, initializer=_init, initargs=initargs)
     try:
-        results = pool.imap_unordered(_run, jobs)
         yield from (progress(results, len(jobs)) if progress else results)
     finally:
-        pool.terminate()
-        pool.join()
+        results.close()
 
 
 def summarize(rows: Sequence[dict[str, Any]]) -> dict[str, dict[str, dict[str, dict[str, list[float]]]]]:
@@ -185,10 +190,11 @@ def evaluate(data: str | Path, policies: Sequence[str], embodiments: Sequence[st
              moods: Sequence[str] = ("default",), seeds: int = 3, seconds: float | None = None,
              runtime: RuntimeConfig | None = None, workers: int | None = None,
              progress: Callable[[Iterable[dict], int], Iterable[dict]] | None = None,
-             keep_rollouts: bool = False) -> EvalReport:
-    """Plan, run and summarize an evaluation (see the module docstring)."""
+             keep_rollouts: bool = False, backend: Backend | None = None) -> EvalReport:
+    """Plan, run (on ``backend``, default the process pool) and summarize an evaluation (see the module
+    docstring)."""
     jobs = plan_eval(Dataset.open(data), policies, embodiments, split, moods, seeds, seconds, runtime, keep_rollouts)
-    rows = sorted(run_jobs(data, jobs, workers, progress),
+    rows = sorted(run_jobs(data, jobs, workers, progress, backend),
                   key=lambda r: (r["policy"], r["embodiment"], r["episode"], r["seed"]))
     return EvalReport(rows, summarize(rows))
 

@@ -14,6 +14,7 @@ from typing import Any
 
 from autoop.eval.evaluate import SCRIPTED, evaluate
 from autoop.runtime import RuntimeConfig
+from autoop.scale import Backend, check
 
 #: Rows of the paper's Table (Simulation-based Evaluations), in its order, with our variant names.
 TABLE_ROWS: tuple[tuple[str, str], ...] = (
@@ -56,12 +57,14 @@ def orderings(summary: dict[str, dict[str, float | list[float]]]) -> list[dict[s
 def paper_table(data: str | Path, out: str | Path, *, config: str = "default", seeds: int = 3,
                 steps: int | None = None, embodiment: str = "bdx", seconds: float | None = None,
                 variants: Sequence[str] | None = None, workers: int | None = None, train_seed: int = 0,
-                log: Callable[[str], None] = print) -> dict[str, Any]:
+                log: Callable[[str], None] = print, backend: Backend | None = None) -> dict[str, Any]:
     """Train (or reuse) every variant into ``out/runs/<variant>``, evaluate them and the scripted operator
-    on the default mood's test split, write ``out/table.md`` and ``out/table.json``; returns the JSON dict."""
+    on the default mood's test split (the rollouts on ``backend``, default the process pool), write
+    ``out/table.md`` and ``out/table.json``; returns the JSON dict."""
     from autoop.train.config import load_train_config
     from autoop.train.trainer import train
 
+    backend = check(backend)  # before training: a missing Ray fails now, not after the variants are trained
     out = Path(out)
     cfg = load_train_config(config)
     if steps is not None:
@@ -74,7 +77,7 @@ def paper_table(data: str | Path, out: str | Path, *, config: str = "default", s
         log(f"{label}: {run} at step {result.step} ({result.seconds:.0f} s of training in this call)")
         runs[label] = str(run)
     report = evaluate(data, [*runs.values(), SCRIPTED], [embodiment], split="test", moods=["default"],
-                      seeds=seeds, seconds=seconds, runtime=RuntimeConfig(), workers=workers)
+                      seeds=seeds, seconds=seconds, runtime=RuntimeConfig(), workers=workers, backend=backend)
     by_policy = {p: report.summary[p][embodiment]["default"] for p in report.summary}
     summary = {label: by_policy[run] for label, run in runs.items()}
     summary["scripted operator"] = by_policy[SCRIPTED]

@@ -17,7 +17,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import multiprocessing as mp
 import os
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -30,6 +29,7 @@ from autoop.data.store import Dataset, DatasetWriter
 from autoop.errors import AutoOpError
 from autoop.hri.human import Participant, SimulatedHuman, sample_participants
 from autoop.hri.operator import OperatorStyle, ScriptedOperator
+from autoop.scale import PROCESS, Backend, check, imap_unordered
 from interface import MOODS, CommandBatch, quat_from_yaw, to_heading_frame
 from interface.timing import DT
 
@@ -252,9 +252,12 @@ class CollectReport:
 
 
 def collect(out: str | Path, cfg: CollectConfig, workers: int | None = None,
-            progress: Callable[[Iterable[EpisodeResult], int], Iterable[EpisodeResult]] | None = None) -> CollectReport:
+            progress: Callable[[Iterable[EpisodeResult], int], Iterable[EpisodeResult]] | None = None,
+            backend: Backend | None = None) -> CollectReport:
     """Collect every planned episode not yet in ``out``, then the top-up rounds; finished episodes are
-    written as they complete, so an interrupted collection resumes where it stopped (rerun the same call)."""
+    written as they complete, so an interrupted collection resumes where it stopped (rerun the same call).
+    The episodes run on ``backend`` (:mod:`autoop.scale`; default the process pool)."""
+    backend = check(backend)
     out = Path(out)
     jobs = plan_jobs(cfg)
     kept: dict[int, Kept] = {}
@@ -280,7 +283,7 @@ def collect(out: str | Path, cfg: CollectConfig, workers: int | None = None,
                 report.planned += len(jobs)
                 report.already_done += sum(1 for j in jobs if j.index in kept)
             todo = [j for j in jobs if j.index not in kept]
-            for r in _run_jobs(todo, cfg, workers, progress):
+            for r in _run_jobs(todo, cfg, workers, progress, backend):
                 writer.add(r.episode)
                 writer.flush()  # one episode at a time: an interrupt loses only the episodes in flight
                 meta = r.episode.meta
@@ -302,20 +305,18 @@ def collect(out: str | Path, cfg: CollectConfig, workers: int | None = None,
 
 def _run_jobs(todo: list[Job], cfg: CollectConfig, workers: int | None,
               progress: Callable[[Iterable[EpisodeResult], int], Iterable[EpisodeResult]] | None,
-              ) -> Iterator[EpisodeResult]:
-    """Run ``todo`` (in parallel when ``workers`` > 1), yielding results as they finish."""
+              backend: Backend = PROCESS) -> Iterator[EpisodeResult]:
+    """Run ``todo`` (in parallel when ``workers`` > 1, or as Ray tasks), yielding results as they finish."""
     if not todo:
         return
-    workers = max(1, min(workers or os.cpu_count() or 1, len(todo)))
     pool = None
-    if workers == 1:
+    if backend.kind == "process" and max(1, min(workers or os.cpu_count() or 1, len(todo))) == 1:
         results: Iterable[EpisodeResult] = (run_job(j, cfg) for j in todo)
     else:
-        pool = mp.get_context("spawn").Pool(workers)
-        results = pool.imap_unordered(_run, [(j, cfg) for j in todo])
+        pool = imap_unordered(_run, [(j, cfg) for j in todo], workers, backend)
+        results = pool
     try:
         yield from (progress(results, len(todo)) if progress else results)
     finally:
         if pool is not None:
-            pool.terminate()
-            pool.join()
+            pool.close()

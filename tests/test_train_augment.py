@@ -68,3 +68,13 @@ def test_disabled_augmentations_return_the_batch_unchanged_and_height_moves_only
 def test_bad_augmentation_settings_are_refused(field, value):
     with pytest.raises(ConfigError, match=field):
         TrainConfig(**{field: value})
+
+
+def test_mode_flip_flips_the_whole_past_mode_flag_of_a_fraction_of_the_windows():
+    batch = _batch()
+    out = _aug(batch, command_aug=0.0, mode_aug_prob=0.3)
+    flag, before = out["past"][..., 10], batch["past"][..., 10]
+    flipped = (flag != before).any(dim=1)
+    assert torch.equal(flag[flipped], 1.0 - before[flipped]) and torch.equal(flag[~flipped], before[~flipped])
+    assert 0.2 < float(flipped.float().mean()) < 0.4
+    assert torch.equal(out["past"][..., :10], batch["past"][..., :10]) and torch.equal(batch["past"][..., 10], before)

@@ -11,6 +11,10 @@
   learns "keep doing what you did" and ignores the person: in closed loop it starts from a neutral stand
   and stays there. Shifted windows show it states the operator never left and how the operator's commands
   relate to the person from there (DART-style noise injection, applied to recorded windows).
+* **Past-mode flip** (ours, the same problem for the mode head): with probability ``mode_aug_prob`` a
+  window's past mode flag (all M frames) is replaced by the other mode, the target mode left as recorded.
+  Trained on clean windows the mode head copies the flag (validation cross-entropy 0.06) and in closed loop
+  stays in stand with the person 2.8 m away, where the operator walks toward them.
 
 All randomness comes from the generator given, so a training step is reproducible.
 """
@@ -26,7 +30,8 @@ _LOW, _HIGH = torch.from_numpy(np.asarray(LOW, np.float32)), torch.from_numpy(np
 
 
 def augment_batch(batch: dict[str, torch.Tensor], *, height_aug: float, command_aug: float,
-                  command_aug_prob: float, past_std: np.ndarray, generator: torch.Generator) -> dict[str, torch.Tensor]:
+                  command_aug_prob: float, past_std: np.ndarray, generator: torch.Generator,
+                  mode_aug_prob: float = 0.0) -> dict[str, torch.Tensor]:
     """A copy of ``batch`` with the augmentations applied (the input tensors are not modified).
 
     Args:
@@ -36,6 +41,7 @@ def augment_batch(batch: dict[str, torch.Tensor], *, height_aug: float, command_
         command_aug_prob: fraction of windows whose past commands are shifted.
         past_std: ``(10,)`` per-channel standard deviation of the past commands (raw channel units).
         generator: source of the random draws.
+        mode_aug_prob: fraction of the windows whose past mode flag is flipped.
     """
     out = dict(batch)
     b = batch["human"].shape[0]
@@ -50,5 +56,10 @@ def augment_batch(batch: dict[str, torch.Tensor], *, height_aug: float, command_
         shift = shift * (torch.rand(b, 1, 1, generator=generator) < command_aug_prob)
         past = batch["past"].clone()
         past[..., :NUM_CHANNELS] = (past[..., :NUM_CHANNELS] + shift).clamp(_LOW, _HIGH)
+        out["past"] = past
+    if mode_aug_prob > 0:
+        flip = torch.rand(b, 1, generator=generator) < mode_aug_prob
+        past = out["past"].clone() if out["past"] is batch["past"] else out["past"]
+        past[..., NUM_CHANNELS] = torch.where(flip, 1.0 - past[..., NUM_CHANNELS], past[..., NUM_CHANNELS])
         out["past"] = past
     return out

@@ -50,6 +50,7 @@ class TrainConfig:
         command_aug: standard deviation, in units of each channel's standard deviation, of the constant
             per-window offset added to the past commands (0 disables; :mod:`autoop.train.augment`).
         command_aug_prob: fraction of the windows whose past commands are shifted.
+        mode_aug_prob: fraction of the windows whose past mode flag is flipped (0 disables).
         stride: frames between window starts.
     """
 
@@ -69,6 +70,7 @@ class TrainConfig:
     height_aug: float = 0.3
     command_aug: float = 0.0
     command_aug_prob: float = 0.5
+    mode_aug_prob: float = 0.0
     stride: int = 1
 
     def __post_init__(self) -> None:
@@ -87,9 +89,10 @@ class TrainConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 <= v < 1.0:
                 raise ConfigError(f"train config {name}: expected a number in [0, 1), got {v!r}")
-        v = self.command_aug_prob
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 <= v <= 1.0:
-            raise ConfigError(f"train config command_aug_prob: expected a probability in [0, 1], got {v!r}")
+        for name in ("command_aug_prob", "mode_aug_prob"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 <= v <= 1.0:
+                raise ConfigError(f"train config {name}: expected a probability in [0, 1], got {v!r}")
         if not isinstance(self.model_preset, str):
             raise ConfigError(f"train config model_preset: expected a name, got {self.model_preset!r}")
         if not isinstance(self.model_overrides, Mapping):

@@ -51,6 +51,10 @@ def run_train(args: argparse.Namespace) -> int:
         torch.set_num_threads(args.threads)
     result = train(args.data, args.out, config, variant=args.variant, seed=args.seed,
                    progress=not (args.quiet or args.json))
+    from autoop.train.distributed import world_from_env
+
+    if not world_from_env().main:  # under torchrun: rank 0 reports for all
+        return 0
     if args.json:
         d = dataclasses.asdict(result)
         d["run_dir"] = str(result.run_dir)

@@ -9,6 +9,10 @@ Interrupts: Ctrl-C (SIGINT) is handled at the next step boundary: the state at t
 saved, then KeyboardInterrupt is raised. Each file is written atomically, ``train_state.json`` last (the
 commit record); a rerun of the same command resumes from it. A rerun with other data or another config
 (anything but ``steps``) into the same run directory is refused.
+
+Under ``torchrun`` (``WORLD_SIZE`` > 1) each process trains on its share of every batch, with the gradients
+averaged by ``DistributedDataParallel`` (:mod:`autoop.train.distributed`); rank 0 alone writes the run, and
+the ranks agree on stopping after each step so that Ctrl-C stops them all at the same step.
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ from autoop.model.config import ModelConfig
 from autoop.model.normalization import Normalizer
 from autoop.train.augment import augment_batch
 from autoop.train.config import TrainConfig
+from autoop.train.distributed import World, join, world_from_env, wrap
 from autoop.train.history import LOSS_KEYS, History
 from autoop.train.state import (
     STATE_JSON,
@@ -157,7 +162,7 @@ def check_run_dir(run_dir: Path, identity: dict[str, Any]) -> dict[str, Any] | N
                 a, b = saved[k], identity[k]
                 detail += [f"model_config.{f} {a.get(f)!r} -> {b.get(f)!r}" for f in sorted(set(a) | set(b))
                            if a.get(f) != b.get(f)]
-            elif k in ("variant", "seed"):
+            elif k in ("variant", "seed", "world_size"):
                 detail.append(f"{k} {saved.get(k)!r} -> {identity.get(k)!r}")
             else:
                 detail.append(f"{k} differs")
@@ -251,14 +256,30 @@ def train(data: str | Path, run_dir: str | Path, config: TrainConfig, *, variant
     """Train (or resume) the run ``run_dir`` on dataset ``data``.
 
     Everything is checked (dataset, variant, config, run directory) before the first file is written.
-    ``on_step(step, losses)`` is called after each finished step (for tests and tools).
+    ``on_step(step, losses)`` is called after each finished step (for tests and tools). Under ``torchrun``
+    the processes train it together (module docstring).
     """
+    world = world_from_env()
+    joined = join(world)
+    try:
+        return _train(data, run_dir, config, variant, seed, progress, on_step, world)
+    finally:
+        if joined:
+            import torch.distributed as dist
+
+            dist.destroy_process_group()
+
+
+def _train(data: str | Path, run_dir: str | Path, config: TrainConfig, variant: str, seed: int, progress: bool,
+           on_step: Callable[[int, dict[str, float]], None] | None, world: World) -> TrainResult:
     from autoop.model.checkpoint import save_checkpoint
 
     run_dir = Path(run_dir)
     model_cfg = config.model_config(variant)
     prepared = prepare_data(data, config, model_cfg, seed)
     identity = run_identity(config, model_cfg, variant, seed, prepared)
+    if world.distributed:  # another world size is another sequence of draws: not a resume of this run
+        identity["world_size"] = world.size
     record = check_run_dir(run_dir, identity)
 
     model = build_model(model_cfg, prepared, seed)
@@ -286,17 +307,25 @@ def train(data: str | Path, run_dir: str | Path, config: TrainConfig, *, variant
     n_train = len(prepared.train)
     batch = min(config.batch_size, n_train)
     per_epoch = max(1, n_train // batch)
+    # under torchrun: this rank's slice of each global batch, its own draws, the loss through DDP
+    share = world.share(batch, n_train) if world.distributed else None
+    rank_tags = (world.rank,) if world.distributed else ()
+    loss_fn = wrap(model) if world.distributed else model.loss
     perm_epoch, perm = -1, np.arange(0)
 
     saved = {"step": start}
 
     def save(step: int) -> None:
+        if not world.main:
+            saved["step"] = step
+            return
         run_dir.mkdir(parents=True, exist_ok=True)
         save_checkpoint(run_dir, ema.model, extra={
             "seed": int(seed), "steps": step, "data": prepared.dataset, "data_fingerprint": prepared.fingerprint,
             "split": prepared.split.to_dict(), "train_config": config.to_dict(),
             "train_windows": len(prepared.train), "val_windows": len(prepared.val),
             "val_loss": history.val[-1] if history.val else None,
+            **({"world_size": world.size} if world.distributed else {}),
         })
         history.write(run_dir)
         history.plot(run_dir, f"{variant}, seed {seed}")
@@ -309,10 +338,12 @@ def train(data: str | Path, run_dir: str | Path, config: TrainConfig, *, variant
     from tqdm import tqdm
 
     bar = tqdm(total=config.steps, initial=start, desc="training", unit="step", file=sys.stderr,
-               disable=not progress, dynamic_ncols=True)
+               disable=not progress or not world.main, dynamic_ncols=True)
     try:
         with _sigint_flag() as flag:
-            while step < config.steps and not flag["stop"]:
+            # distributed: stop on the ranks' agreement after a step (a rank's own flag may come a step late)
+            stop = {"stop": False} if world.distributed else flag
+            while step < config.steps and not stop["stop"]:
                 s = step + 1
                 epoch, pos = divmod(step, per_epoch)
                 if epoch != perm_epoch:
@@ -321,11 +352,14 @@ def train(data: str | Path, run_dir: str | Path, config: TrainConfig, *, variant
                 idx = torch.from_numpy(perm[pos * batch:(pos + 1) * batch])
                 b = augment_batch({k: v[idx] for k, v in train_t.items()}, height_aug=config.height_aug,
                                   command_aug=config.command_aug, command_aug_prob=config.command_aug_prob,
-                                  past_std=model.normalizer.past_std,
+                                  past_std=model.normalizer.past_std, mode_aug_prob=config.mode_aug_prob,
                                   generator=torch.Generator().manual_seed(stream_seed(seed, _AUG, s)))
+                if share is not None:
+                    b = {k: v[share] for k, v in b.items()}
                 with torch.random.fork_rng(devices=[]):
-                    torch.manual_seed(stream_seed(seed, _TORCH, s))
-                    losses = model.loss(b, generator=torch.Generator().manual_seed(stream_seed(seed, _MODEL, s)))
+                    torch.manual_seed(stream_seed(seed, _TORCH, s, *rank_tags))
+                    losses = loss_fn(b, generator=torch.Generator().manual_seed(
+                        stream_seed(seed, _MODEL, s, *rank_tags)))
                     optimizer.zero_grad(set_to_none=True)
                     losses["total"].backward()
                     if config.grad_clip > 0:
@@ -334,6 +368,8 @@ def train(data: str | Path, run_dir: str | Path, config: TrainConfig, *, variant
                 ema.update(model, s)
                 step = s
                 values = {k: float(losses[k].detach()) for k in LOSS_KEYS}
+                if world.distributed:
+                    values, stop["stop"] = world.reduce(values, flag["stop"])
                 for k in LOSS_KEYS:
                     pending["sums"][k] += values[k]
                 pending["count"] += 1
@@ -341,25 +377,28 @@ def train(data: str | Path, run_dir: str | Path, config: TrainConfig, *, variant
                     history.train.append({"step": step, **{k: pending["sums"][k] / pending["count"]
                                                            for k in LOSS_KEYS}})
                     pending = {"sums": dict.fromkeys(LOSS_KEYS, 0.0), "count": 0}
-                if val_t is not None and (step % config.eval_every == 0 or step == config.steps):
+                if val_t is not None and world.main and (step % config.eval_every == 0 or step == config.steps):
                     history.val.append({"step": step, **evaluate(ema.model, val_t, stream_seed(seed, _VAL),
                                                                  max(config.batch_size, 256))})
                     bar.set_postfix(loss=f"{values['total']:.3f}", val=f"{history.val[-1]['total']:.3f}")
                 else:
                     bar.set_postfix(loss=f"{values['total']:.3f}")
                 bar.update(1)
-                if step % config.checkpoint_every == 0 or step == config.steps or flag["stop"]:
+                if step % config.checkpoint_every == 0 or step == config.steps or stop["stop"]:
                     save(step)
                 if on_step is not None:
                     on_step(step, values)
-            if flag["stop"]:
+            if stop["stop"]:
                 if saved["step"] != step or not (run_dir / STATE_JSON).exists():
                     save(step)
-                print(f"autoop: interrupted at step {step}; state saved in {run_dir}, rerun the same command "
-                      "to resume", file=sys.stderr)
+                if world.main:
+                    print(f"autoop: interrupted at step {step}; state saved in {run_dir}, rerun the same command "
+                          "to resume", file=sys.stderr)
+                world.barrier()
                 raise KeyboardInterrupt
     finally:
         bar.close()
+    world.barrier()
     return TrainResult(step=step, last_train=history.train[-1] if history.train else None,
                        last_val=history.val[-1] if history.val else None, seconds=time.perf_counter() - t0,
                        **result_args)

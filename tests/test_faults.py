@@ -42,14 +42,15 @@ def _pose(x, y, z, yaw):
 
 
 class _Inputs:
-    """A spy on ``model.predict``: records the human rows ``(M, 8)`` of every plan, then runs the real one."""
+    """A spy on ``model.predict``: records the tick and the human rows ``(M, 8)`` of every plan, then runs
+    the real one. ``ticks()`` says which tick the runtime is on."""
 
-    def __init__(self, model):
-        self.human: list[np.ndarray] = []
+    def __init__(self, model, ticks):
+        self.plans: list[tuple[int, np.ndarray]] = []
         predict = model.predict
 
         def spy(human, past, mood, **kw):
-            self.human.append(human[0].numpy().copy())
+            self.plans.append((ticks(), human[0].numpy().copy()))
             return predict(human, past, mood, **kw)
 
         model.predict = spy
@@ -70,44 +71,69 @@ def _valid(frame) -> bool:
 # ------------------------------------------------------------------------------------------ tracking loss
 
 
+LOST = [None, np.full(7, np.nan), np.r_[2.0, 0.5, 1.7, np.nan, 0.0, 0.0, 1.0], np.full(7, np.inf), np.zeros(5),
+        np.r_[2.0, 0.5, 1.7, 0.0, 0.0, 0.0, 3.0], "junk"]  # missing, NaN, part NaN, inf, wrong shape, non-unit, junk
+
+
 def test_runtime_holds_the_last_pose_untracked_through_missing_and_nan_frames_and_resumes():
-    """50 lost frames (None, NaN, inf, wrong shape, non-unit quaternion, junk) between two tracked people:
-    every tick still gives a valid command; the model sees the last tracked pose flagged untracked (what the
-    recordings hold there), and the new pose, tracked, as soon as tracking returns."""
+    """1 s of lost frames (None, NaN, inf, wrong shape, non-unit quaternion, junk) between two tracked people:
+    every tick still gives a valid command from the model; it sees the last tracked pose flagged untracked
+    (what the recordings hold there), and the new pose, tracked, as soon as tracking returns."""
     model = make_model(seed=1)
-    seen = _Inputs(model)
     cfg = RuntimeConfig(replan_every=5, seed=2)
     rt = StreamingPredictor(model, "default", cfg)
-    twin = StreamingPredictor(make_model(seed=1), "default", cfg)  # tracking never comes back for this one
+    seen = _Inputs(model, lambda: rt.stats.ticks)
     robot = _pose(0.0, 0.0, 0.38, 0.2)
     a, b = _pose(2.0, 0.5, 1.7, np.pi), _pose(-1.0, 1.5, 1.6, 0.0)
-    half_nan = a.copy()
-    half_nan[4] = np.nan
-    lost = [None, np.full(7, np.nan), half_nan, np.full(7, np.inf), np.zeros(5), a * 3.0, "junk"]
-    frames, twin_frames = [], []
+    frames = []
     for j in range(120):
-        if j < 30:
-            human = twin_human = a
-        elif j < 80:
-            human = twin_human = lost[j % len(lost)]
-        else:
-            human, twin_human = b, None
+        human = a if j < 30 else LOST[j % len(LOST)] if j < 80 else b
         frames.append(rt.step(j * DT, robot, human))
-        twin_frames.append(twin.step(j * DT, robot, twin_human))
-    assert all(_valid(f) for f in frames + twin_frames)
+    assert all(_valid(f) for f in frames)
     s = rt.stats
-    assert s.untracked == 50 and s.bad_human == sum(1 for j in range(30, 80) if lost[j % len(lost)] is not None)
+    assert s.untracked == 50 and s.bad_human == sum(1 for j in range(30, 80) if LOST[j % len(LOST)] is not None)
+    assert s.untracked_stand_ticks == 0 and [t for t, _ in seen.plans] == list(range(0, 120, 5))  # 1 s: the model
     held, back = human_rows(a, robot, False), human_rows(b, robot, True)
-    for i, rows in enumerate(seen.human):  # plan i is made at tick 5 i from ticks 5 i - 15 .. 5 i - 1
-        for r, tick in zip(rows, range(5 * i - 15, 5 * i)):
-            if 30 <= tick < 80:
-                assert np.allclose(r, held, atol=1e-6), (i, tick)  # the last tracked pose, tracked = 0
-            elif tick >= 80:
-                assert np.allclose(r, back, atol=1e-6), (i, tick)  # resumed: the new pose, tracked = 1
-    assert seen.human[-1][-1][7] == 1.0 and len(seen.human) == 24
-    # the same stream as the twin until the first plan that sees the person again, then its own
-    axes, twin_axes = np.stack([f.axes for f in frames]), np.stack([f.axes for f in twin_frames])
-    assert np.array_equal(axes[:85], twin_axes[:85]) and not np.allclose(axes[85:], twin_axes[85:])
+    for tick, rows in seen.plans:  # made from ticks tick - 15 .. tick - 1
+        for r, k in zip(rows, range(tick - 15, tick)):
+            if 30 <= k < 80:
+                assert np.allclose(r, held, atol=1e-6), (tick, k)  # the last tracked pose, tracked = 0
+            elif k >= 80:
+                assert np.allclose(r, back, atol=1e-6), (tick, k)  # resumed: the new pose, tracked = 1
+
+
+def _forced_walk(model):
+    """Make the mode head choose walk with near certainty (so that a stand is the runtime's doing)."""
+    with torch.no_grad():
+        model.network.mode_head.weight.zero_()
+        model.network.mode_head.bias.fill_(-10.0)
+        model.network.mode_head.bias[MODES.index("walk")] = 10.0
+    return model
+
+
+def test_runtime_sends_the_safe_stand_after_1_s_without_tracking_and_resumes_with_a_fresh_plan():
+    """3 s lost: for its first second the model drives on (the held pose, flagged); from then on the runtime
+    sends the safe stand itself, every tick, and plans nothing; the first tracked frame starts a fresh plan
+    and the model drives again (its next plan sees the person). ``untracked_stand_after=None``: never."""
+    model = _forced_walk(make_model(seed=1))
+    rt = StreamingPredictor(model, "default", RuntimeConfig(seed=2))
+    seen = _Inputs(model, lambda: rt.stats.ticks)
+    robot, a, b = _pose(0.0, 0.0, 0.38, 0.2), _pose(2.0, 0.5, 1.7, np.pi), _pose(-1.0, 1.5, 1.6, 0.0)
+    humans = [a] * 30 + [LOST[j % len(LOST)] for j in range(150)] + [b] * 60
+    frames = [rt.step(j * DT, robot, h) for j, h in enumerate(humans)]
+    assert all(_valid(f) for f in frames)
+    # lost at tick 30; more than 1 s (50 ticks) lost from tick 80 on
+    assert all(f.mode == "walk" for f in frames[:80])
+    assert all(np.array_equal(f.axes, NEUTRAL) and f.mode == "stand" and f.behavior is None for f in frames[80:180])
+    assert rt.stats.untracked_stand_ticks == 100
+    assert [t for t, _ in seen.plans] == [0, 25, 50, 75, 180, 205, 230]  # none while standing; fresh at 180
+    assert all(f.mode == "walk" for f in frames[180:])
+    assert seen.plans[5][1][-1][7] == 1.0 and np.allclose(seen.plans[5][1][-1], human_rows(b, robot, True), atol=1e-6)
+    never = StreamingPredictor(_forced_walk(make_model(seed=1)), "default",
+                               RuntimeConfig(seed=2, untracked_stand_after=None))
+    assert all(never.step(j * DT, robot, h).mode == "walk" for j, h in enumerate(humans))
+    with pytest.raises(ValueError, match="untracked_stand_after"):
+        RuntimeConfig(untracked_stand_after=-1.0)
 
 
 def _leaving_episode(volume, seconds: float = 8.0) -> Episode:
@@ -145,45 +171,44 @@ class _MocapDropouts(ModelPolicy):
 
 
 def test_closed_loop_on_bdx_person_leaves_the_volume_and_mocap_drops_frames(bdx):
-    """The real closed loop: the person leaves the capture volume for about 3 s and the mocap drops a
-    0.5 s burst and single frames (NaN). The robot keeps getting valid commands and stays up; the model sees
-    the held pose flagged untracked while the person is away, and their pose relative to the simulated robot
-    again once they are back."""
+    """The real closed loop: the mocap drops a 0.5 s burst and single frames (NaN), and the person leaves the
+    capture volume for about 3 s. The robot keeps getting valid commands and stays up; through the dropouts
+    and the first second away the model drives on the held pose, flagged untracked; then the runtime stands
+    the robot (neutral, stand mode) until the person is back, when the model drives again and sees their
+    pose relative to the simulated robot."""
     episode = _leaving_episode(bdx.scene_config.capture_volume)
     away = ~episode.human_tracked
-    assert 120 < away.sum() < 180 and not away[:75].any() and not away[-100:].any()
-    drop = set(range(20, 45)) | set(range(320, 400, 7))  # while tracked
+    first, last = int(np.flatnonzero(away)[0]), int(np.flatnonzero(away)[-1])
+    assert 120 < away.sum() < 180 and away.sum() == last - first + 1 and first > 75 and last < len(away) - 100
+    drop = set(range(20, 45)) | set(range(last + 30, len(away), 7))  # while tracked
     model = make_model(seed=0)
-    seen = _Inputs(model)
     policy = _MocapDropouts(model, drop, RuntimeConfig(replan_every=5))
+    seen = _Inputs(model, lambda: policy.predictor.stats.ticks)
     r = rollout(bdx, episode, policy, seed=0)
     assert not r.fell and len(r.axes) == len(episode)
     assert np.isfinite(r.axes).all() and np.all(r.axes >= LOW) and np.all(r.axes <= HIGH)
     stats = policy.stats
     assert stats["bad_human"] == len(drop) and stats["untracked"] == away.sum() + len(drop)
     assert np.array_equal(r.tracked, episode.human_tracked)
+    standing = range(first + 50, last + 1)  # more than 1 s away
+    assert stats["untracked_stand_ticks"] == len(standing)
+    assert np.all(r.axes[standing] == NEUTRAL) and {r.modes[k] for k in standing} == {"stand"}
+    moved = np.linalg.norm(r.robot_poses[last, :2] - r.robot_poses[last - 25, :2])
+    assert moved < 0.05  # the robot stands still by the time the person comes back
     lost = away.copy()
     lost[sorted(drop)] = True
-    for i, rows in enumerate(seen.human):
-        tick = 5 * i - 1  # the newest frame the plan saw
-        if tick < 0:
-            continue
-        want = human_rows(r.human_poses[tick], r.robot_poses[tick], not lost[tick])
-        assert np.allclose(rows[-1], want, atol=1e-4), tick
-    last_away = int(np.flatnonzero(away)[-1])
-    assert any(rows[-1][7] == 1.0 for i, rows in enumerate(seen.human) if 5 * i - 1 > last_away)
+    held = r.human_poses.copy()  # what the runtime holds: the last pose it was given and found good
+    for k in np.flatnonzero(lost):
+        held[k] = held[k - 1]
+    assert not any(first + 50 < t <= last for t, _ in seen.plans)  # no plans while standing
+    for tick, rows in seen.plans:
+        if tick > 0:  # the newest frame the plan saw, relative to the simulated robot then
+            want = human_rows(held[tick - 1], r.robot_poses[tick - 1], not lost[tick - 1])
+            assert np.allclose(rows[-1], want, atol=1e-4), tick
+    assert sum(1 for t, rows in seen.plans if t > last + 1 and rows[-1][7] == 1.0) > 10  # resumed
 
 
 # ------------------------------------------------------------------------------------------ model latency
-
-
-def _walking(model):
-    """Make the mode head choose walk with near certainty (so the stand that follows is a real one)."""
-    with torch.no_grad():
-        model.network.mode_head.weight.zero_()
-        model.network.mode_head.bias.fill_(-10.0)
-        model.network.mode_head.bias[MODES.index("walk")] = 10.0
-    return model
 
 
 def test_late_model_in_the_closed_loop_plan_runs_out_then_the_safety_layer_stands_the_robot(bdx):
@@ -192,7 +217,7 @@ def test_late_model_in_the_closed_loop_plan_runs_out_then_the_safety_layer_stand
     runtime sends nothing and the adapter's safety layer holds for its dead-man timeout, ramps every channel
     to neutral under the slew limits (walking channels first, then the stand) and stands the robot; once the
     model answers again, commands resume."""
-    model = _walking(make_model(seed=0))
+    model = _forced_walk(make_model(seed=0))
     predict, release, calls = model.predict, threading.Event(), []
 
     def late_after_the_first(*a, **k):
@@ -202,7 +227,7 @@ def test_late_model_in_the_closed_loop_plan_runs_out_then_the_safety_layer_stand
         return predict(*a, **k)
 
     model.predict = late_after_the_first
-    reference = StreamingPredictor(_walking(make_model(seed=0)), "default", RuntimeConfig(seed=0))  # same plan 1
+    reference = StreamingPredictor(_forced_walk(make_model(seed=0)), "default", RuntimeConfig(seed=0))  # same plan 1
     rt = StreamingPredictor(model, "default", RuntimeConfig(asynchronous=True, seed=0))
     human = _pose(2.0, 0.0, 1.7, np.pi)
     obs = bdx.reset(0)

@@ -26,6 +26,12 @@ frame**, ``x, y, z, qw, qx, qy, qz``), and returns one validated :class:`interfa
   non-unit quaternion is treated as untracked and counted. A bad robot pose reuses the last good one and is
   counted. A plan with non-finite numbers (a broken model) is discarded for a neutral stand, counted, and
   planning is retried on the next tick. Commands are clamped into the channel ranges (counted).
+- **Long tracking loss.** After ``untracked_stand_after`` seconds without a tracked human (default 1 s;
+  the scripted operator the model imitates comes to rest 0.5 s after losing the person, but a trained model
+  need not: the shipped one walked about 40 % of such time, docs/robustness.md), the runtime itself sends
+  the safe stand (neutral channels, ``stand`` mode, no behavior; the robot's safety layer ramps to it) and
+  drops the current plan; the first tracked frame starts a fresh plan. None leaves the model driving on the
+  held pose, as in the paper.
 """
 
 from __future__ import annotations
@@ -76,6 +82,8 @@ class RuntimeConfig:
             safety layer's dead-man timeout brings it to a stand). False (simulation, evaluation): plan in
             the calling thread, deterministic.
         lead_frames: how early an asynchronous plan is requested (frames).
+        untracked_stand_after: seconds of consecutive untracked (or bad) human frames after which the runtime
+            sends the safe stand until tracking returns; None: never (the model drives on the held pose).
     """
 
     replan_every: int | None = None
@@ -85,6 +93,7 @@ class RuntimeConfig:
     seed: int = 0
     asynchronous: bool = False
     lead_frames: int = 5
+    untracked_stand_after: float | None = 1.0
 
     def __post_init__(self) -> None:
         if self.replan_every is not None and (isinstance(self.replan_every, bool) or self.replan_every < 1):
@@ -93,6 +102,9 @@ class RuntimeConfig:
             raise ValueError(f"runtime smoothing_sigma: expected >= 0 frames, got {self.smoothing_sigma!r}")
         if isinstance(self.lead_frames, bool) or not isinstance(self.lead_frames, int) or self.lead_frames < 0:
             raise ValueError(f"runtime lead_frames: expected a non-negative number of frames, got {self.lead_frames!r}")
+        if self.untracked_stand_after is not None and not self.untracked_stand_after >= 0:
+            raise ValueError(f"runtime untracked_stand_after: expected >= 0 seconds or None, got "
+                             f"{self.untracked_stand_after!r}")
         if not 0.0 < self.behavior_threshold <= 1.0:
             raise ValueError(f"runtime behavior_threshold: expected a probability in (0, 1], got "
                              f"{self.behavior_threshold!r}")
@@ -116,6 +128,7 @@ class RuntimeStats:
     mode_switches: int = 0
     no_command_ticks: int = 0
     late_plans: int = 0
+    untracked_stand_ticks: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         ms = np.asarray(self.plan_ms) if self.plan_ms else np.zeros(1)
@@ -127,6 +140,7 @@ class RuntimeStats:
             "behaviors": dict(self.behaviors), "behaviors_debounced": self.behaviors_debounced,
             "behaviors_dropped_for_mode": self.behaviors_dropped_for_mode, "mode_switches": self.mode_switches,
             "no_command_ticks": self.no_command_ticks, "late_plans": self.late_plans,
+            "untracked_stand_ticks": self.untracked_stand_ticks,
         }
 
 
@@ -173,6 +187,7 @@ class StreamingPredictor:
         self._busy_until = -np.inf  # no behavior starts before this time (s): one is playing
         self._quiet_until: dict[str, float] = {}  # behavior -> no re-trigger before this time (s)
         self._mode = "stand"
+        self._untracked_run = 0  # consecutive ticks without a tracked human
         self.stats = RuntimeStats()
 
     # ------------------------------------------------------------------------------------------- inputs
@@ -199,6 +214,7 @@ class StreamingPredictor:
                 self.stats.bad_human += 1
         if not tracked:
             self.stats.untracked += 1
+        self._untracked_run = 0 if tracked else self._untracked_run + 1
         held = self._last_human_world
         if held is None:  # never seen: a person 2 m ahead at head height, flagged untracked
             held = from_local_default(robot)
@@ -310,6 +326,9 @@ class StreamingPredictor:
         robot = self._robot(robot_pose)
         row = self._human_row(human_pose, robot)
         self._pending_human = row
+        after = self.config.untracked_stand_after
+        if after is not None and self._untracked_run * DT > after + 1e-9:
+            return self._untracked_stand(t, row)
         if self.config.asynchronous:
             self._plan_async(t)
         elif self._plan is None or self._cursor >= self.replan_every:
@@ -339,6 +358,22 @@ class StreamingPredictor:
         if mode != self._mode:
             self.stats.mode_switches += 1
             self._mode = mode
+        self._history_append(row, frame)
+        self.stats.ticks += 1
+        self._tick += 1
+        return frame
+
+    def _untracked_stand(self, t: float, row: np.ndarray) -> CommandFrame:
+        """The safe stand while the human has been lost too long; the plan is dropped (a fresh one starts
+        when tracking returns) and a finished asynchronous plan, made meanwhile, is discarded."""
+        self._plan = None
+        if self._future is not None and self._future.done():
+            self._future = None
+        frame = CommandFrame(t, NEUTRAL, "stand")
+        if self._mode != "stand":
+            self.stats.mode_switches += 1
+            self._mode = "stand"
+        self.stats.untracked_stand_ticks += 1
         self._history_append(row, frame)
         self.stats.ticks += 1
         self._tick += 1

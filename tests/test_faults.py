@@ -336,6 +336,43 @@ def test_a_pushed_robot_falls_and_is_flagged_and_counted_not_averaged_in(pushed_
     assert "0.50" in out and f"1 of 2 rollouts fell: scripted on {pushed_bdx}, episode 1, seed 0, at" in out
 
 
+class _PushedAt3s(embodiments.Bdx):
+    """bdx pushed over in MuJoCo 3 s into every episode (150 N forward on the torso for 0.2 s)."""
+
+    name = "bdx_pushed_at_3s"
+
+    def step(self):
+        on = 3.0 <= self.t < 3.2
+        self.data.xfrc_applied[self._root, :3] = (150.0, 0.0, 0.0) if on else (0.0, 0.0, 0.0)
+        return super().step()
+
+
+def test_a_robot_falling_during_collection_ends_its_episode_flagged_and_the_seconds_are_topped_up(tmp_path):
+    """Simulated collection on a robot that is pushed over 3 s into every episode: each fall ends its
+    episode (the last second before it cut), the episode says so (`fell`, `fall_time`), the report lists
+    every fall, a top-up round collects the missing seconds, and what is still short is reported."""
+    from autoop.cli.data_cmd import dataset_summary
+    from autoop.data.store import Dataset
+    from autoop.hri.collect import FALL_MARGIN, CollectConfig, collect
+
+    embodiments.REGISTRY.register(_PushedAt3s)
+    try:
+        cfg = CollectConfig({"default": 1 / 3}, seed=5, episode_seconds=10.0, embodiment=_PushedAt3s.name,
+                            top_up_rounds=1)  # 20 s: a 10 s episode in each split
+        report = collect(tmp_path / "ds", cfg, workers=1)
+    finally:
+        embodiments.REGISTRY._classes.pop(_PushedAt3s.name, None)
+    ds = Dataset.open(tmp_path / "ds")
+    assert report.collected == len(ds) == 4 and report.top_up_episodes == 2  # 2 planned, 1 replacement per split
+    assert len(report.falls) == 4 and all(3.0 < f["fall_time"] < 5.0 for f in report.falls)
+    assert sorted(e.meta.extra["split"] for e in ds.episodes) == ["test", "test", "train", "train"]
+    for e in ds.episodes:
+        assert e.meta.extra["fell"] and e.duration == pytest.approx(e.meta.extra["fall_time"] - FALL_MARGIN)
+    kept = sum(e.duration for e in ds.episodes)
+    assert report.short_seconds["default"] == pytest.approx(20.0 - kept)
+    assert dataset_summary(ds)["falls"] == 4
+
+
 # ------------------------------------------------------------------------------------------ damaged files
 
 

@@ -40,3 +40,28 @@ def test_shipped_checkpoint_says_how_to_reproduce_it():
     assert "autoop data collect" in text and "autoop train" in text and "--seed" in text
     info = json.loads((root / "config.json").read_text())
     assert info["data_fingerprint"] in text  # the exact training data, by fingerprint
+
+
+def _neutral_window(model, bearing: float, n: int):
+    """``n`` copies of a window with the person 1.5 m away at ``bearing`` (rad, + left) and neutral sticks."""
+    m = model.config.past_frames
+    human = np.zeros((n, m, 8), np.float32)
+    human[..., 0], human[..., 1], human[..., 2] = 1.5 * np.cos(bearing), 1.5 * np.sin(bearing), 1.65
+    human[..., 3:7] = quat_from_yaw(bearing + np.pi)  # facing the robot
+    human[..., 7] = 1.0
+    return torch.from_numpy(human), torch.zeros(n, m, 11)
+
+
+def test_shipped_model_looks_at_the_person_from_neutral_sticks():
+    """Not a copycat: from a neutral stand (where a closed loop starts) the default-mood model turns its head
+    toward the person, to the side the person is on (a model that only repeats its past commands keeps
+    head.yaw at ~0 for both; the first shipped model moved it by 0.004)."""
+    torch.set_num_threads(1)
+    model, _ = load_checkpoint(default_checkpoint())
+    model.eval()
+    yaw = {}
+    for bearing in (-1.0, 1.0):
+        human, past = _neutral_window(model, bearing, 16)
+        pred = model.predict(human, past, torch.zeros(16, dtype=torch.int64), generator=torch.Generator().manual_seed(0))
+        yaw[bearing] = float(pred.commands[:, -1, 4].mean())  # head.yaw at the end of the window
+    assert yaw[1.0] - yaw[-1.0] > 0.3, yaw

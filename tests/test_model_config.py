@@ -14,7 +14,7 @@ def test_default_preset_has_the_paper_sizes():
     cfg = model_config("default", "ours")
     assert (cfg.latent_dim, cfg.ff_dim, cfg.num_heads, cfg.num_layers) == (128, 256, 2, 2)
     assert (cfg.past_frames, cfg.future_frames, cfg.diffusion_steps) == (15, 25, 8)
-    assert cfg.pe_dropout == 0.0 and cfg.cond_mask_prob == 0.1 and cfg.diffusion
+    assert cfg.pe_dropout == 0.0 and cfg.cond_mask_prob == 0.5 and cfg.diffusion and not cfg.residual
     assert 1.0 <= cfg.guidance <= 2.0
     assert cfg.history_tokens == "single" and cfg.sequence_length == 31
 

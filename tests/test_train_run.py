@@ -142,7 +142,7 @@ def test_mismatched_resume_is_refused(data, config_file, straight, tmp_path, cap
     changed = tmp_path / "lr.json"
     changed.write_text(json.dumps(dict(SMALL, lr=3e-4)))
     assert _cli(data, straight, changed, "--steps", "12") == 2
-    assert "train_config.lr 0.0001 -> 0.0003" in capsys.readouterr().err
+    assert "train_config.lr 0.0005 -> 0.0003" in capsys.readouterr().err
     assert _cli(data, straight, config_file, "--steps", "12", "--variant", "transformer") == 2
     assert {p.name: p.read_bytes() for p in straight.iterdir() if p.is_file()} == before
 
@@ -174,7 +174,7 @@ def test_clear_errors_and_nothing_written(data, config_file, tmp_path, capsys):
 
 
 def test_config_presets_and_overrides(tmp_path):
-    assert train_preset("default").batch_size == 128 and train_preset("default").lr == 1e-4
+    assert train_preset("default").batch_size == 128 and train_preset("default").lr == 5e-4
     assert train_preset("default").ema_decay == 0.999 and train_preset("default").height_aug == 0.3
     tiny = load_train_config("tiny")
     assert tiny.model_config("ours").latent_dim < train_preset("default").model_config("ours").latent_dim

@@ -39,16 +39,17 @@ class ModelConfig:
         use_commands: False replaces the past-command tokens by the null token, always (``wo_commands``).
         pe_dropout: dropout applied to the token sequence after the positional encodings (``w_dropout``).
         cond_mask_prob: per-sample probability, in training, of replacing the past-command tokens by the
-            null token (classifier-free guidance on past commands).
-        guidance: default guidance weight ``w`` in ``x0 = x0_u + w (x0_c - x0_u)``; 1 means no guidance.
-            1.5 by default: a moderate push toward coherence with the past commands (the paper's
-            ``wo_commands`` ablation shows what losing that coherence costs: jerky window transitions)
-            without the over-saturation large weights give; tune on validation metrics.
-        residual: the continuous target is the future commands minus the last past command (what the sticks
-            will do from where they are), added back at inference. Without it the model's first predicted
-            frame missed the last sent command by 0.09-0.15 on the head and turn channels (the data moves
-            0.01 per frame) and it lost to repeating the last command on every channel. Needs past commands
-            (False for ``wo_commands``).
+            null token (classifier-free guidance on past commands). 0.5 by default: half the windows are
+            learned from the person alone, against the copycat problem (docs/model.md); with 0.1 the
+            person-only model barely used the person.
+        guidance: default guidance weight ``w`` in ``x0 = x0_u + w (x0_c - x0_u)``; 1 (the default) runs the
+            conditional model alone, one pass. Larger weights lean further on the past commands: smoother
+            (MSD 0.38 against 0.52 at w 1.5) but the robot faces and follows the person less (FAE 80.3 against
+            78.5 deg, TE 2.00 against 1.81 m; default mood, bdx, docs/model.md).
+        residual: the continuous target is the future commands minus the last past command, added back at
+            inference (False by default: the commands themselves). Kept as a switch: it fits clean windows
+            best (first-frame jumps 0.01) but cannot undo the past-command perturbation the default
+            training uses (docs/model.md). Needs past commands (False for ``wo_commands``).
         lambda_behavior: weight of the behavior cross-entropy in the total loss.
         lambda_mode: weight of the mode cross-entropy in the total loss.
         history_tokens: how the past M frames enter the sequence (docs/model.md "Network"). ``"single"``
@@ -71,9 +72,9 @@ class ModelConfig:
     use_human: bool = True
     use_commands: bool = True
     pe_dropout: float = 0.0
-    cond_mask_prob: float = 0.1
-    guidance: float = 1.5
-    residual: bool = True
+    cond_mask_prob: float = 0.5
+    guidance: float = 1.0
+    residual: bool = False
     lambda_behavior: float = 1.0
     lambda_mode: float = 1.0
     history_tokens: str = "single"

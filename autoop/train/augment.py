@@ -51,7 +51,7 @@ def augment_batch(batch: dict[str, torch.Tensor], *, height_aug: float, command_
         human[..., 2] += dz
         out["human"] = human
     if command_aug > 0 and command_aug_prob > 0:
-        std = torch.as_tensor(np.asarray(past_std, dtype=np.float32))
+        std = torch.tensor(np.asarray(past_std, dtype=np.float32))
         shift = torch.randn(b, 1, NUM_CHANNELS, generator=generator) * (command_aug * std)
         shift = shift * (torch.rand(b, 1, 1, generator=generator) < command_aug_prob)
         past = batch["past"].clone()

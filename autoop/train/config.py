@@ -2,8 +2,10 @@
 
 The paper trains 5000 epochs at batch 128 and learning rate 1e-4. 5000 epochs of the ~110k windows of the
 37-minute dataset are ~4 million steps, out of reach on a CPU, so training here is counted in optimizer
-*steps*. Batch size and learning rate are the paper's; the optimizer is AdamW without weight decay with
-gradient clipping at norm 1, as in MDM/CAMDM whose recipe the paper's model follows.
+*steps*. The batch size is the paper's; the learning rate is 5e-4 (we train ~14 epochs, not 5000), and past
+commands and modes are perturbed against the copycat problem (:mod:`autoop.train.augment`, docs/model.md).
+The optimizer is AdamW without weight decay with gradient clipping at norm 1, as in MDM/CAMDM whose recipe
+the paper's model follows.
 """
 
 from __future__ import annotations
@@ -36,7 +38,8 @@ class TrainConfig:
         model_overrides: ModelConfig fields to change after preset and variant (e.g. ``{"guidance": 2.0}``).
         steps: optimizer steps in total (a rerun with a larger value continues training).
         batch_size: windows per step (the paper's 128).
-        lr: AdamW learning rate, constant (the paper's 1e-4).
+        lr: AdamW learning rate, constant. 5e-4, five times the paper's 1e-4: the paper trains 5000 epochs,
+            we train ~14, and at 1e-4 the person pathway of the model is learned too slowly (docs/model.md).
         weight_decay: AdamW decoupled weight decay.
         grad_clip: largest gradient norm (0 disables clipping).
         ema_decay: decay of the exponential moving average of the weights saved for inference; the
@@ -58,7 +61,7 @@ class TrainConfig:
     model_overrides: Mapping[str, Any] = field(default_factory=dict)
     steps: int = 6_000
     batch_size: int = 128
-    lr: float = 1e-4
+    lr: float = 5e-4
     weight_decay: float = 0.0
     grad_clip: float = 1.0
     ema_decay: float = 0.999
@@ -68,7 +71,7 @@ class TrainConfig:
     checkpoint_every: int = 500
     log_every: int = 50
     height_aug: float = 0.3
-    command_aug: float = 0.0
+    command_aug: float = 1.0
     command_aug_prob: float = 0.5
     mode_aug_prob: float = 0.0
     stride: int = 1
@@ -123,7 +126,7 @@ class TrainConfig:
 
 
 def train_preset(name: str) -> TrainConfig:
-    """Built-in preset: ``default`` (the paper's batch and learning rate) or ``tiny`` (seconds, for tests)."""
+    """Built-in preset: ``default`` (the shipped checkpoint's recipe) or ``tiny`` (seconds, for tests)."""
     if name == "default":
         return TrainConfig()
     if name == "tiny":

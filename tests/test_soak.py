@@ -31,7 +31,8 @@ def test_soak_cli_prints_a_row_per_block_and_writes_json(soak, tmp_path, capsys)
     assert soak.HEADER in text and "RSS " in text and "x real time overall" in text
     rows = json.loads(out.read_text())["rows"]
     assert [r["block"] for r in rows] == [1, 2] and [r["sim_min"] for r in rows] == pytest.approx([0.25, 0.5])
-    assert sum(r["episodes"] for r in rows) == 3  # 12 s episodes chained: at 0, 12 and 24 s
+    episodes, falls = sum(r["episodes"] for r in rows), sum(r["falls"] for r in rows)
+    assert 3 <= episodes <= 3 + falls  # 12 s episodes chained (at 0, 12 and 24 s); a fall starts one early
     for r in rows:
         assert set(r) == set(soak.COLUMNS) and soak.format_row(r) in text
         assert r["rss_mib"] > 50 and 0 < r["tick_p50_ms"] <= r["tick_p99_ms"] <= r["tick_max_ms"]

@@ -127,26 +127,6 @@ def _bar(desc: str, unit: str) -> Callable[[Iterable[Any], int], Iterable[Any]]:
     return bar
 
 
-def usable_embodiments(wanted: tuple[str, ...] | None = None) -> tuple[list[str], dict[str, str]]:
-    """Of ``wanted`` (None: every registered embodiment), those that can be built here, and ``{name: why
-    not}`` for the others (missing robot data or policy weights)."""
-    import embodiments
-
-    known = embodiments.names()
-    for name in wanted or ():
-        if name not in known:
-            raise AutoOpError(f"unknown embodiment {name!r}; registered: {', '.join(known)}")
-    ok, skipped = [], {}
-    for name in wanted or known:
-        try:
-            embodiments.make(name).close()
-        except (FileNotFoundError, ImportError, OSError) as e:
-            skipped[name] = str(e)
-        else:
-            ok.append(name)
-    return ok, skipped
-
-
 def _checkpoint(cfg: DemoConfig) -> Path:
     from autoop.model import default_checkpoint, load_checkpoint
 
@@ -291,6 +271,8 @@ def run_demo(out: str | Path, cfg: DemoConfig = DemoConfig(), stream: Any = None
     stages = Stages(stream or sys.stderr, total=5 if cfg.video_seconds > 0 else 4)  # + the report
     t0 = time.perf_counter()
     checkpoint = _checkpoint(cfg)
+    from autoop.eval.evaluate import usable_embodiments
+
     names, skipped = usable_embodiments(cfg.embodiments)
     for name, why in skipped.items():
         print(f"[demo] skipping embodiment {name}: {why}", file=stages.stream, flush=True)

@@ -56,6 +56,18 @@ def test_eval_cli_refuses_bad_names(trained, capsys):
     assert "unknown mood 'grumpy'" in capsys.readouterr().err
 
 
+def test_eval_all_skips_a_robot_that_cannot_be_built_and_refuses_it_by_name(trained, tmp_path, monkeypatch, capsys):
+    data, _ = trained
+    monkeypatch.setenv("AUTOOP_G1_POLICY", str(tmp_path / "no_policy_here"))  # g1 without its walking policy
+    assert main(["eval", "--data", str(data), "--embodiment", "all", "--seeds", "1", "--seconds", "1",
+                 "--workers", "1", "--json"]) == 0
+    captured = capsys.readouterr()
+    assert "skipping embodiment 'g1'" in captured.err and "AUTOOP_G1_POLICY" in captured.err
+    assert set(json.loads(captured.out)["summary"][SCRIPTED]) == {"bdx"}
+    assert main(["eval", "--data", str(data), "--embodiment", "g1", "--workers", "1"]) == 2
+    assert "embodiment 'g1' cannot be built here" in capsys.readouterr().err
+
+
 def test_paper_table_and_orderings(trained, tmp_path):
     data, _ = trained
     doc = paper_table(data, tmp_path / "exp", config="tiny", seeds=1, steps=10, seconds=2.0,

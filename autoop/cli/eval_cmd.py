@@ -94,15 +94,15 @@ def run(args: argparse.Namespace) -> int:
         os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported: the GL back end is chosen then
     from tqdm import tqdm
 
-    import embodiments as emb_pkg
-    from autoop.eval.evaluate import SCRIPTED, evaluate, runtime_config
+    from autoop.eval.evaluate import SCRIPTED, evaluate, runtime_config, usable_embodiments
     from interface import MOODS
 
     backend = scale.from_args(args)
-    names = list(emb_pkg.names()) if args.embodiment == "all" else [args.embodiment]
-    for n in names:
-        if n not in emb_pkg.names():
-            raise AutoOpError(f"unknown embodiment {n!r}; registered: {', '.join(emb_pkg.names())}")
+    names, skipped = usable_embodiments(None if args.embodiment == "all" else (args.embodiment,))
+    if args.embodiment != "all" and skipped:
+        raise AutoOpError(f"embodiment {args.embodiment!r} cannot be built here: {skipped[args.embodiment]}")
+    for n, why in skipped.items():  # 'all': evaluate the robots that can be built, say which cannot
+        print(f"autoop: skipping embodiment {n!r}: {why}", file=sys.stderr)
     moods = list(MOODS) if args.mood == "all" else [args.mood]
     policies = []
     if args.checkpoint is not None:

@@ -31,6 +31,26 @@ METRICS: tuple[str, ...] = (
 SCRIPTED: str = "scripted"
 
 
+def usable_embodiments(wanted: tuple[str, ...] | None = None) -> tuple[list[str], dict[str, str]]:
+    """Of ``wanted`` (None: every registered embodiment), those that can be built here, and ``{name: why
+    not}`` for the others (missing robot data or policy weights)."""
+    import embodiments
+
+    known = embodiments.names()
+    for name in wanted or ():
+        if name not in known:
+            raise AutoOpError(f"unknown embodiment {name!r}; registered: {', '.join(known)}")
+    ok, skipped = [], {}
+    for name in wanted or known:
+        try:
+            embodiments.make(name).close()
+        except (FileNotFoundError, ImportError, OSError) as e:
+            skipped[name] = str(e)
+        else:
+            ok.append(name)
+    return ok, skipped
+
+
 @dataclass(frozen=True)
 class EvalJob:
     """One rollout: ``policy`` is a checkpoint directory or :data:`SCRIPTED`."""

@@ -26,6 +26,10 @@ import torch
 from autoop.model import CommandModel, Normalizer, model_config
 
 
+#: The guided case measured (the issue's target counts guidance in): the weight of the first default config.
+GUIDED: float = 1.5
+
+
 def _model(variant: str, history: str = "single", seed: int = 0) -> CommandModel:
     rng = np.random.default_rng(seed)
     cfg = replace(model_config("default", variant), history_tokens=history)
@@ -78,10 +82,11 @@ def main() -> None:
     for hist in layouts:
         ours, base = _model("ours", hist), _model("transformer", hist)
         models[hist] = (ours, base)
-        w = ours.config.guidance
         x1, xb1 = _inputs(ours, 1), _inputs(base, 1)
-        cases[f"{hist}: ours, guidance {w:g} (fused)"] = (ours, True, None, x1)
-        cases[f"{hist}: ours, guidance {w:g} (plain encoder)"] = (ours, False, None, x1)
+        # guided: the conditional and unconditional passes in one batch of 2 (the issue's "guidance
+        # included"); w = 1: one pass (the shipped default, docs/model.md)
+        cases[f"{hist}: ours, guidance {GUIDED:g} (fused)"] = (ours, True, GUIDED, x1)
+        cases[f"{hist}: ours, guidance {GUIDED:g} (plain encoder)"] = (ours, False, GUIDED, x1)
         cases[f"{hist}: ours, guidance 1 (fused)"] = (ours, True, 1.0, x1)
         cases[f"{hist}: transformer baseline"] = (base, True, None, xb1)
     before = _load()
@@ -100,15 +105,17 @@ def main() -> None:
     tp: dict[str, list[float]] = {}
     runs = []
     for hist, (ours, base) in models.items():
-        for name, model in ((f"{hist}: ours (guided, fused)", ours), (f"{hist}: transformer baseline", base)):
+        for name, model, w in ((f"{hist}: ours, guidance {GUIDED:g} (fused)", ours, GUIDED),
+                               (f"{hist}: ours, guidance 1 (fused)", ours, 1.0),
+                               (f"{hist}: transformer baseline", base, None)):
             model.fused_inference = True
-            runs.append((name, model, _inputs(model, b)))
+            runs.append((name, model, _inputs(model, b), w))
             tp[name] = []
     g = torch.Generator().manual_seed(0)
     for rep in range(reps + 1):
-        for name, model, inputs in runs:
+        for name, model, inputs, w in runs:
             t0 = time.perf_counter()
-            model.predict(*inputs, generator=g)
+            model.predict(*inputs, generator=g, guidance=w)
             if rep:  # the first round warms up
                 tp[name].append(time.perf_counter() - t0)
     for name, ts in tp.items():

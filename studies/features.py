@@ -63,12 +63,19 @@ def from_episode(episode) -> Motion:
                   np.asarray(c.axes, float), stand, events)
 
 
-def from_rollout(r) -> Motion:
-    """A closed-loop :class:`~autoop.eval.Rollout`."""
+def from_rollout(r, visible: np.ndarray | None = None) -> Motion:
+    """A closed-loop :class:`~autoop.eval.Rollout`.
+
+    ``visible``: optional ``(10,)`` bool, the channels the robot executes (its capabilities' ``supported``).
+    The others read as neutral (0): a person cannot see a channel the robot ignores (g1 has no head
+    height), while the model, which does not know the robot, still commands it.
+    """
     stand = np.array([m == "stand" for m in r.modes], dtype=bool)
     events = tuple((round(t / DT), b) for t, b in r.behaviors)
-    return Motion(np.asarray(r.robot_poses, float), np.asarray(r.human_poses, float), np.asarray(r.axes, float),
-                  stand, events)
+    axes = np.asarray(r.axes, float)
+    if visible is not None:
+        axes = np.where(np.asarray(visible, bool), axes, 0.0)
+    return Motion(np.asarray(r.robot_poses, float), np.asarray(r.human_poses, float), axes, stand, events)
 
 
 def windows(motion: Motion, seconds: float, stride: float | None = None) -> list[Motion]:

@@ -109,8 +109,8 @@ def assign(dataset: Dataset, protocol: Protocol, schedule: Schedule, cfg: Simula
     return out
 
 
-def _motion(rollouts: dict, a: Assignment) -> Motion:
-    return from_rollout(rollouts[(a.policy, a.episode, a.seed)])
+def _motion(rollouts: dict, a: Assignment, visible: np.ndarray | None) -> Motion:
+    return from_rollout(rollouts[(a.policy, a.episode, a.seed)], visible)
 
 
 def _windows(m: Motion, seconds: float) -> list[Motion]:
@@ -119,22 +119,23 @@ def _windows(m: Motion, seconds: float) -> list[Motion]:
 
 
 def answer(protocol: Protocol, assignments: list[Assignment], rollouts: dict, observer: MoodObserver,
-           cfg: SimulationConfig) -> tuple[list[Response], dict]:
-    """Responses for every assignment, and what the observers measured."""
+           cfg: SimulationConfig, visible: np.ndarray | None = None) -> tuple[list[Response], dict]:
+    """Responses for every assignment, and what the observers measured; ``visible`` (``(10,)`` bool): the
+    channels the robot executes, the others read as neutral by the observers (:func:`from_rollout`)."""
     stamp = now()
     responses: list[Response] = []
     measured: dict[str, Any] = {}
     for block in protocol.blocks:
         mine = [a for a in assignments if a.trial.block == block.id]
         if block.kind == MOOD_RECOGNITION:
-            preds = observer.predict([_motion(rollouts, a) for a in mine])
+            preds = observer.predict([_motion(rollouts, a, visible) for a in mine])
             for a, p in zip(mine, preds):
                 label = p if p in block.labels else block.labels[0]
                 responses.append(Response(a.trial.participant, block.id, a.trial.trial, a.trial.condition, label,
                                           stamp, "sim:mood-observer"))
             continue
         keys = sorted({(a.policy, a.episode, a.seed) for a in mine}, key=str)
-        wins = {k: _windows(from_rollout(rollouts[k]), cfg.window_seconds) for k in keys}
+        wins = {k: _windows(from_rollout(rollouts[k], visible), cfg.window_seconds) for k in keys}
         a_keys = [k for k in keys if k[0] == SCRIPTED]
         b_keys = [k for k in keys if k[0] != SCRIPTED]
         test = two_sample([w for k in a_keys for w in wins[k]], [w for k in b_keys for w in wins[k]],
@@ -166,6 +167,17 @@ def answer(protocol: Protocol, assignments: list[Assignment], rollouts: dict, ob
     return responses, measured
 
 
+def _visible_channels(embodiment: str) -> np.ndarray:
+    """``(10,)`` bool: the channels ``embodiment`` executes (its capabilities)."""
+    import embodiments
+
+    robot = embodiments.make(embodiment)
+    try:
+        return np.array([c.supported for c in robot.capabilities().channels], dtype=bool)
+    finally:
+        robot.close()
+
+
 def simulate(cfg: SimulationConfig, out: str | Path,
              progress: Callable[[Iterable[dict], int], Iterable[dict]] | None = None,
              backend: Backend | None = None) -> dict[str, Path]:
@@ -194,7 +206,7 @@ def simulate(cfg: SimulationConfig, out: str | Path,
         t1 = time.perf_counter()
         rows = list(run_jobs(cfg.data, jobs, cfg.workers, progress, backend))
         rollouts = {(r["policy"], r["episode"], r["seed"]): r["_rollout"] for r in rows}
-        responses, measured = answer(protocol, assignments, rollouts, observer, cfg)
+        responses, measured = answer(protocol, assignments, rollouts, observer, cfg, _visible_channels(emb))
         falls = sum(1 for r in rows if r["fell"])
         sim = {
             "embodiment": emb, "checkpoint": cfg.checkpoint, "data": cfg.data,

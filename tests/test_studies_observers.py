@@ -86,3 +86,16 @@ def test_the_motion_feature_set_ignores_commanded_body_channels():
     assert proportion(t.correct, t.n, 0.5).ci[0] < 0.5 and all(not n.startswith("head") for n, _ in t.cues)
     with pytest.raises(ValueError, match="unknown feature set"):
         two_sample(a, b, groups, groups, ObserverConfig(features="eyes"))
+
+
+def test_channels_the_robot_ignores_read_as_neutral_for_the_observers():
+    m = _motion(seconds=2.0)
+    axes = m.axes.copy()
+    axes[:, CHANNEL_NAMES.index("head.height")] = 0.3  # commanded by a model that does not know the robot
+    axes[:, CHANNEL_NAMES.index("head.yaw")] = -0.2
+    r = SimpleNamespace(robot_poses=m.robot, human_poses=m.human, axes=axes, modes=("stand",) * len(m),
+                        behaviors=())
+    visible = np.array([name != "head.height" for name in CHANNEL_NAMES])  # g1: no head height
+    seen = dict(zip(FEATURE_NAMES, features(from_rollout(r, visible))))
+    assert seen["head.height_mean"] == 0.0 and seen["head.yaw_mean"] == pytest.approx(-0.2)
+    assert dict(zip(FEATURE_NAMES, features(from_rollout(r))))["head.height_mean"] == pytest.approx(0.3)

@@ -62,28 +62,17 @@ class _Affine:
 
 @dataclass(frozen=True)
 class _Layer:
-    """One encoder layer's weights, transposed for ``addmm``; the query part pre-scaled by 1/sqrt(hd)."""
+    """One encoder layer's affine maps (the query part of ``f_in`` and ``f_q`` pre-scaled by 1/sqrt(hd))
+    and its two layer norms (weight, bias, eps)."""
 
-    w_in: Tensor  # (d, 3d): scaled Wq, Wk, Wv, transposed
-    b_in: Tensor
-    w_q: Tensor  # (d, d) / (d, 2d) views of w_in
-    b_q: Tensor
-    w_kv: Tensor
-    b_kv: Tensor
-    w_out: Tensor
-    b_out: Tensor
-    w1: Tensor
-    b1: Tensor
-    w2: Tensor
-    b2: Tensor
-    ln1: tuple[Tensor, Tensor, float]
-    ln2: tuple[Tensor, Tensor, float]
-    f_in: _Affine
-    f_q: _Affine
-    f_kv: _Affine
+    f_in: _Affine  # x -> scaled q, k, v (3d)
+    f_q: _Affine  # the q part of f_in
+    f_kv: _Affine  # the k, v part of f_in
     f_out: _Affine
     f1: _Affine
     f2: _Affine
+    ln1: tuple[Tensor, Tensor, float]
+    ln2: tuple[Tensor, Tensor, float]
 
 
 def _unpack(layer: nn.TransformerEncoderLayer, heads: int) -> _Layer:
@@ -94,13 +83,12 @@ def _unpack(layer: nn.TransformerEncoderLayer, heads: int) -> _Layer:
     scale = torch.ones(3 * d, dtype=a.in_proj_weight.dtype, device=a.in_proj_weight.device)
     scale[:d] = (d // heads) ** -0.5
     w_in, b_in = (a.in_proj_weight * scale[:, None]).t(), a.in_proj_bias * scale
-    return _Layer(w_in, b_in, w_in[:, :d], b_in[:d], w_in[:, d:], b_in[d:], a.out_proj.weight.t(),
-                  a.out_proj.bias, layer.linear1.weight.t(), layer.linear1.bias, layer.linear2.weight.t(),
-                  layer.linear2.bias, (layer.norm1.weight, layer.norm1.bias, layer.norm1.eps),
-                  (layer.norm2.weight, layer.norm2.bias, layer.norm2.eps),
-                  _Affine(w_in, b_in), _Affine(w_in[:, :d], b_in[:d]), _Affine(w_in[:, d:], b_in[d:]),
-                  _Affine(a.out_proj.weight.t(), a.out_proj.bias), _Affine(layer.linear1.weight.t(), layer.linear1.bias),
-                  _Affine(layer.linear2.weight.t(), layer.linear2.bias))
+    return _Layer(_Affine(w_in, b_in), _Affine(w_in[:, :d], b_in[:d]), _Affine(w_in[:, d:], b_in[d:]),
+                  _Affine(a.out_proj.weight.t(), a.out_proj.bias),
+                  _Affine(layer.linear1.weight.t(), layer.linear1.bias),
+                  _Affine(layer.linear2.weight.t(), layer.linear2.bias),
+                  (layer.norm1.weight, layer.norm1.bias, layer.norm1.eps),
+                  (layer.norm2.weight, layer.norm2.bias, layer.norm2.eps))
 
 
 def _heads(x: Tensor, rows: int, heads: int, parts: int) -> Tensor:
@@ -140,17 +128,18 @@ class FusedWeights:
     def __init__(self, net: nn.Module) -> None:
         cfg = net.config
         self.layers = [_unpack(layer, cfg.num_heads) for layer in net.encoder.layers]
-        first = self.layers[0]
-        self.w_in_t = first.w_in.t()  # (3d, d), for F.linear on the 3-D condition tokens
+        first = self.layers[0].f_in
+        self.w_in_t = first.w  # (3d, d), for F.linear on the 3-D condition tokens
+        self.b_in = first.b
         self.step_tokens = net.step_tokens()  # (T, d)
-        self.step_qkv = torch.addmm(first.b_in, self.step_tokens, first.w_in)  # (T, 3d)
+        self.step_qkv = first(self.step_tokens)  # (T, 3d)
         # output tokens and their first-layer q/k/v in one affine map of x_t:
         # tok = x_t W^T + (b + pe);  qkv = tok W_in^T + b_in
         enc = net.output_encoder
         bias = enc.bias + net.pe_future  # (N, d)
-        self.out_w = torch.cat([enc.weight, (enc.weight.t() @ first.w_in).t()])  # (4d, 10)
+        self.out_w = torch.cat([enc.weight, (enc.weight.t() @ first.w_t).t()])  # (4d, 10)
         self.out_w_t = self.out_w.t().contiguous()  # (10, 4d)
-        self.out_b = torch.cat([bias, torch.addmm(first.b_in, bias, first.w_in)], dim=1)  # (N, 4d)
+        self.out_b = torch.cat([bias, first(bias)], dim=1)  # (N, 4d)
         self.head_w = net.command_head.weight.t()  # (d, 10)
         self.head_b = net.command_head.bias
 
@@ -203,7 +192,7 @@ class FusedDenoiser:
         self.layers = w.layers
         self.rows = cond.shape[0]
         self.cond = cond
-        self.cond_qkv = F.linear(cond, w.w_in_t, w.layers[0].b_in)  # (R, Lc, 3d)
+        self.cond_qkv = F.linear(cond, w.w_in_t, w.b_in)  # (R, Lc, 3d)
         # rows read from the last layer: the two query tokens and the N output tokens (contiguous)
         self.keep = self.n + 2
 

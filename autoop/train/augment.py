@@ -50,16 +50,16 @@ def augment_batch(batch: dict[str, torch.Tensor], *, height_aug: float, command_
         human = batch["human"].clone()
         human[..., 2] += dz
         out["human"] = human
-    if command_aug > 0 and command_aug_prob > 0:
-        std = torch.tensor(np.asarray(past_std, dtype=np.float32))
-        shift = torch.randn(b, 1, NUM_CHANNELS, generator=generator) * (command_aug * std)
-        shift = shift * (torch.rand(b, 1, 1, generator=generator) < command_aug_prob)
+    shift_commands = command_aug > 0 and command_aug_prob > 0
+    if shift_commands or mode_aug_prob > 0:
         past = batch["past"].clone()
-        past[..., :NUM_CHANNELS] = (past[..., :NUM_CHANNELS] + shift).clamp(_LOW, _HIGH)
-        out["past"] = past
-    if mode_aug_prob > 0:
-        flip = torch.rand(b, 1, generator=generator) < mode_aug_prob
-        past = out["past"].clone() if out["past"] is batch["past"] else out["past"]
-        past[..., NUM_CHANNELS] = torch.where(flip, 1.0 - past[..., NUM_CHANNELS], past[..., NUM_CHANNELS])
+        if shift_commands:
+            std = torch.tensor(np.asarray(past_std, dtype=np.float32))
+            shift = torch.randn(b, 1, NUM_CHANNELS, generator=generator) * (command_aug * std)
+            shift = shift * (torch.rand(b, 1, 1, generator=generator) < command_aug_prob)
+            past[..., :NUM_CHANNELS] = (past[..., :NUM_CHANNELS] + shift).clamp(_LOW, _HIGH)
+        if mode_aug_prob > 0:
+            flip = torch.rand(b, 1, generator=generator) < mode_aug_prob
+            past[..., NUM_CHANNELS] = torch.where(flip, 1.0 - past[..., NUM_CHANNELS], past[..., NUM_CHANNELS])
         out["past"] = past
     return out

@@ -337,11 +337,8 @@ class StreamingPredictor:
         if self._plan is None or self._cursor >= len(self._plan):
             if self.config.asynchronous and self.stats.plans > 0:
                 self._plan = None
-                self._history_append(row, None)
                 self.stats.no_command_ticks += 1
-                self.stats.ticks += 1
-                self._tick += 1
-                return None
+                return self._finish(row, None)
             axes, mode = NEUTRAL.copy(), "stand"
         else:
             axes, mode = self._plan[self._cursor], self._plan_mode
@@ -354,10 +351,13 @@ class StreamingPredictor:
             self._cursor += 1
         values, report = clamp_axes(axes)
         self.stats.clamped_values += report.total
-        frame = CommandFrame(t, values, mode, behavior_now)
-        if mode != self._mode:
+        return self._finish(row, CommandFrame(t, values, mode, behavior_now))
+
+    def _finish(self, row: np.ndarray, frame: CommandFrame | None) -> CommandFrame | None:
+        """End a tick: count a mode switch, record the human row and what was sent, advance the tick."""
+        if frame is not None and frame.mode != self._mode:
             self.stats.mode_switches += 1
-            self._mode = mode
+            self._mode = frame.mode
         self._history_append(row, frame)
         self.stats.ticks += 1
         self._tick += 1
@@ -369,15 +369,8 @@ class StreamingPredictor:
         self._plan = None
         if self._future is not None and self._future.done():
             self._future = None
-        frame = CommandFrame(t, NEUTRAL, "stand")
-        if self._mode != "stand":
-            self.stats.mode_switches += 1
-            self._mode = "stand"
         self.stats.untracked_stand_ticks += 1
-        self._history_append(row, frame)
-        self.stats.ticks += 1
-        self._tick += 1
-        return frame
+        return self._finish(row, CommandFrame(t, NEUTRAL, "stand"))
 
     def _history_append(self, row: np.ndarray, frame: CommandFrame | None) -> None:
         """This tick's human row and the command actually sent (a neutral stand when none was)."""

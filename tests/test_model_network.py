@@ -154,7 +154,7 @@ def test_guided_sampler_matches_the_written_out_reference(w, history):
 
 @pytest.mark.parametrize("fused", [True, False])
 def test_guidance_one_is_a_single_pass_and_other_weights_differ(fused, monkeypatch):
-    from autoop.model.fused import FusedDenoiser
+    import autoop.model.model as model_module
     from autoop.model.network import CommandNetwork
 
     model = make_model("ours").eval()
@@ -162,22 +162,31 @@ def test_guidance_one_is_a_single_pass_and_other_weights_differ(fused, monkeypat
     batch = make_batch(0, 2)
     args = (batch["human"], batch["past"], batch["mood"])
     rows = []
-    cls, name = (FusedDenoiser, "__call__") if fused else (CommandNetwork, "run")
-    original = getattr(cls, name)
+    if fused:  # one call per prediction; its condition tokens hold the rows of every denoising pass
+        original = model_module.fused_sample
 
-    def recording(self, *a):
-        out = original(self, *a)
-        rows.append(out[0].shape[0])
-        return out
+        def recording(net, cond, *a):
+            rows.append(cond.shape[0])
+            return original(net, cond, *a)
 
-    monkeypatch.setattr(cls, name, recording)
+        monkeypatch.setattr(model_module, "fused_sample", recording)
+    else:
+        original = CommandNetwork.run
+
+        def recording(self, *a):
+            out = original(self, *a)
+            rows.append(out[0].shape[0])
+            return out
+
+        monkeypatch.setattr(CommandNetwork, "run", recording)
     one = model.predict(*args, generator=torch.Generator().manual_seed(0), guidance=1.0)
     calls_one = list(rows)
     rows.clear()
     two = model.predict(*args, generator=torch.Generator().manual_seed(0), guidance=2.0)
     monkeypatch.undo()
-    assert calls_one == [2] * 8  # 8 steps of batch B
-    assert rows == [4] * 8  # conditional and unconditional halves in one batch of 2B
+    per_prediction = 1 if fused else 8  # 8 denoising steps
+    assert calls_one == [2] * per_prediction  # batch B
+    assert rows == [4] * per_prediction  # conditional and unconditional halves in one batch of 2B
     assert not torch.allclose(one.commands, two.commands)
     # guidance 1 is the plain conditional sampler (no unconditional pass anywhere)
     ref, _ = _reference_sample(model, batch, 0, 1.0)
@@ -283,3 +292,20 @@ def test_cosine_schedule_and_last_step():
     assert torch.allclose(diff.posterior_step(x0, xt, 0, None), x0, atol=1e-6)
     noisy = diff.q_sample(x0, torch.tensor([0, 7]), xt)
     assert torch.allclose(noisy[0], diff.sqrt_abar[0] * x0[0] + diff.sqrt_one_minus_abar[0] * xt[0])
+
+
+@pytest.mark.parametrize("w", [1.0, 1.5])
+def test_scripted_sampler_is_compiled_and_matches_its_eager_source(w, monkeypatch):
+    """The fused sampler runs as TorchScript in the pinned torch (a silent fall-back to eager would lose
+    the latency target); the eager function, used where scripting fails, gives the same sample."""
+    import autoop.model.fused as fused
+
+    assert isinstance(fused.sampler(), torch.jit.ScriptFunction)
+    model = make_model("ours", num_layers=2).eval()
+    batch = make_batch(4, 3)
+    args = (batch["human"], batch["past"], batch["mood"])
+    scripted = model.predict(*args, generator=torch.Generator().manual_seed(9), guidance=w)
+    monkeypatch.setattr(fused, "sampler", lambda: fused._sample)
+    eager = model.predict(*args, generator=torch.Generator().manual_seed(9), guidance=w)
+    assert torch.allclose(scripted.commands, eager.commands, atol=1e-5)
+    assert torch.equal(scripted.mode_logits.argmax(-1), eager.mode_logits.argmax(-1))

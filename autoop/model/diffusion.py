@@ -80,6 +80,17 @@ class Diffusion(torch.nn.Module):
             return mean
         return mean.add_(_randn(tuple(x_t.shape), generator, x_t), alpha=self._sigma[t])
 
+    def sampler_coefficients(self) -> tuple[list[float], list[float], list[float]]:
+        """The posterior step's ``(coef_x0, coef_xt, sigma)`` per step ``t`` (python floats, ``sigma[0] = 0``):
+        ``x_{t-1} = coef_x0[t] x0_hat + coef_xt[t] x_t + sigma[t] noise`` (:meth:`posterior_step`)."""
+        return list(self._coef_x0), list(self._coef_xt), list(self._sigma)
+
+    def draw_noise(self, shape: tuple[int, ...], like: Tensor, generator: torch.Generator | None = None
+                   ) -> list[Tensor]:
+        """The ``T`` noise tensors :meth:`sample` draws, in its order (``x_{T-1}``, then one per step
+        ``t = T-1 .. 1``): a sampler that takes them gives the same result from the same generator."""
+        return [_randn(shape, generator, like) for _ in range(self.steps)]
+
     def sample(self, denoise: Callable[[Tensor, int], Tensor], shape: tuple[int, ...], like: Tensor,
                generator: torch.Generator | None = None) -> Tensor:
         """DDPM ancestral sampling from ``x_{T-1} ~ N(0, I)``.

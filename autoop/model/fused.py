@@ -1,31 +1,41 @@
-"""A faster inference path of :class:`CommandNetwork` for the diffusion sampler (eval mode, no dropout).
+"""A faster inference path of :class:`CommandNetwork`: the whole diffusion sampler (eval mode, no dropout)
+as one TorchScript function.
 
 It computes exactly what ``nn.TransformerEncoder`` (post-norm, GELU) computes on the token sequence, for
 either history layout (``history_tokens`` ``single`` or ``frame``: the condition tokens are opaque here),
-but skips the work whose result is known or unused:
+followed by the DDPM posterior step of :class:`~autoop.model.diffusion.Diffusion`, but skips the work whose
+result is known or unused:
 
 * first layer: the Q/K/V projections of the condition tokens and of the 8 step tokens do not change over
   the denoising steps; they are projected once per prediction (the step tokens: once per weights). With
   guidance, the output and step tokens are the same in the conditional and the unconditional half, so
   they are encoded and projected once.
-* last layer: only the query tokens and the output tokens are read, so only their rows get the query
-  projection, the attention output, the feed-forward and the layer norms (keys/values still use all rows).
-* everything that depends on the weights only (transposed and pre-scaled weights, step tokens, the output
-  token map folded into the first layer) is built once and cached on the network (:func:`fused_weights`),
-  keyed by every parameter's and buffer's identity, storage and in-place version counter, so optimizer
-  steps, ``load_state_dict`` and in-place edits invalidate it.
+* last layer: only the output tokens are read (and the two query tokens at the last step, ``t = 0``, whose
+  classifier heads the prediction returns), so only their rows get the query projection, the attention
+  output, the feed-forward and the layer norms (keys/values still use all rows).
+* guidance is combined on the last layer's output rows, before the (affine) command head, so the head
+  runs on the B conditional rows only: ``head(lerp(h_u, h_c, w)) = lerp(head(h_u), head(h_c), w)``.
+* everything that depends on the weights only (pre-scaled weights, MKL pre-packed weights, step tokens,
+  the output-token map folded into the first layer) is built once and cached on the network
+  (:func:`fused_weights`), keyed by every parameter's and buffer's identity, storage and in-place version
+  counter, so optimizer steps, ``load_state_dict`` and in-place edits invalidate it.
 
-It works on 2-D rows with pre-transposed weights, which cuts the number of small tensor ops (the per-op
-overhead dominates at batch 1). The encoder layers' GEMMs use MKL's pre-packed weights
-(``torch.ops.mkl._mkl_linear``, what TorchInductor's CPU freezing uses) where the torch build has them, so
-the weights are not re-packed on every call; elsewhere they fall back to ``addmm`` (same results to float
-rounding). See ``benchmarks/model_latency.py``; ``tests/test_model_network.py``
-checks it against the plain ``nn.TransformerEncoder`` forward pass.
+Why TorchScript: at batch 1 a prediction is ~350 small tensor ops, and Python's per-op overhead was
+about 1.5 ms of the 5 ms a guided prediction took in eager mode (``benchmarks/model_latency.py``). The
+scripted loop runs the same ops without the Python interpreter between them. ``torch.jit.script`` is
+deprecated in torch 2.13 but works; where it fails (another torch build, no MKL) the very same function
+runs eagerly (:func:`sampler`), with the same results. The encoder GEMMs use MKL's pre-packed weights
+(``torch.ops.mkl._mkl_linear``, what TorchInductor's CPU freezing uses) where the torch build has them,
+else ``addmm`` (same results to float rounding). ``tests/test_model_network.py`` checks this path against
+the plain ``nn.TransformerEncoder`` sampler. Design note: docs/model.md "Inference path".
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import functools
+import warnings
+from collections.abc import Callable
+from typing import List, Tuple
 
 import torch
 import torch.nn.functional as F
@@ -41,106 +51,185 @@ def _packed_linear_available() -> bool:
     return True
 
 
-_PACKED = _packed_linear_available()
+#: Whether this torch build has MKL's pre-packed linear (a property of the installed build, not state).
+PACKED: bool = _packed_linear_available()
+
+# ----------------------------------------------------------------------------------------------------------
+# The scripted sampler. TorchScript compiles these functions: no globals, no dataclasses, typed lists.
+# An affine map is a list [packed W, W (out, in), b, W^T]; a layer is the list of its six affine maps
+# (q/k/v, q only, k/v only, attention output, feed-forward 1 and 2), then [ln1 w, ln1 b, ln2 w, ln2 b].
+# ----------------------------------------------------------------------------------------------------------
 
 
-class _Affine:
-    """``x W^T + b`` on 2-D rows: MKL's pre-packed GEMM where torch has it, else ``addmm``."""
-
-    __slots__ = ("w", "w_t", "b", "packed")
-
-    def __init__(self, w_t: Tensor, b: Tensor) -> None:
-        self.w_t, self.b = w_t, b
-        self.w = w_t.t().contiguous()
-        self.packed = torch.ops.mkl._mkl_reorder_linear_weight(self.w, 64) if _PACKED else None
-
-    def __call__(self, x: Tensor) -> Tensor:
-        if self.packed is None:
-            return torch.addmm(self.b, x, self.w_t)
-        return torch.ops.mkl._mkl_linear(x, self.packed, self.w, self.b, x.shape[0])
+def _affine(x: Tensor, a: List[Tensor], packed: bool) -> Tensor:
+    """``x W^T + b`` on 2-D rows ``x (rows, in)``."""
+    if packed:
+        return torch.ops.mkl._mkl_linear(x, a[0], a[1], a[2], x.shape[0])
+    return torch.addmm(a[2], x, a[3])
 
 
-@dataclass(frozen=True)
-class _Layer:
-    """One encoder layer's affine maps (the query part of ``f_in`` and ``f_q`` pre-scaled by 1/sqrt(hd))
-    and its two layer norms (weight, bias, eps)."""
-
-    f_in: _Affine  # x -> scaled q, k, v (3d)
-    f_q: _Affine  # the q part of f_in
-    f_kv: _Affine  # the k, v part of f_in
-    f_out: _Affine
-    f1: _Affine
-    f2: _Affine
-    ln1: tuple[Tensor, Tensor, float]
-    ln2: tuple[Tensor, Tensor, float]
+def _heads(x: Tensor, rows: int, heads: int, parts: int) -> Tensor:
+    """``(rows * L, parts * d)`` -> ``(parts, rows * heads, L, hd)`` (one copy)."""
+    n = x.shape[0]
+    hd = x.shape[1] // parts // heads
+    return x.view(rows, n // rows, parts, heads, hd).permute(2, 0, 3, 1, 4).reshape(parts, rows * heads, -1, hd)
 
 
-def _unpack(layer: nn.TransformerEncoderLayer, heads: int) -> _Layer:
+def _attend_and_feed(layer: List[List[Tensor]], eps: List[float], rows: int, heads: int, x: Tensor, q: Tensor,
+                     k: Tensor, v: Tensor, packed: bool) -> Tensor:
+    """Rest of a post-norm layer on 2-D rows: ``x (rows * Lq, d)`` residual input of the rows computed,
+    ``q (rows * heads, Lq, hd)`` pre-scaled, ``k, v (rows * heads, L, hd)``; returns ``(rows * Lq, d)``."""
+    # softmax(q k^T) v written out with bmm: at <= 100 tokens it beats scaled_dot_product_attention on CPU
+    a = torch.bmm(torch.bmm(q, k.transpose(1, 2)).softmax(-1), v)
+    lq = q.shape[1]
+    hd = q.shape[2]
+    d = x.shape[1]
+    a = a.view(rows, heads, lq, hd).transpose(1, 2).reshape(rows * lq, heads * hd)
+    norms = layer[6]
+    h = F.layer_norm(_affine(a, layer[3], packed).add_(x), [d], norms[0], norms[1], eps[0])
+    f = _affine(F.gelu(_affine(h, layer[4], packed)), layer[5], packed)
+    return F.layer_norm(f.add_(h), [d], norms[2], norms[3], eps[1])
+
+
+def _sample(noise: List[Tensor], cond: Tensor, batch: int, guided: bool, weight: float, future: int, heads: int,
+            step_tokens: Tensor, out_w_t: Tensor, out_b: Tensor, head_w: Tensor, head_b: Tensor,
+            layers: List[List[List[Tensor]]], eps: List[List[float]], coef_x0: List[float],
+            coef_xt: List[float], sigma: List[float], packed: bool) -> Tuple[Tensor, Tensor]:
+    """The ancestral sampler with the fused denoiser.
+
+    Args:
+        noise: ``T`` tensors ``(B, N, 10)`` in the order :meth:`Diffusion.sample` draws them (``x_{T-1}``,
+            then one per step ``t = T-1 .. 1``).
+        cond: ``(R, Lc, d)`` condition tokens (R = B, or 2B with guidance: conditional rows first).
+        step_tokens: ``(T, 4d)`` each step token and its first-layer q/k/v.
+        out_w_t, out_b: ``(10, 4d)`` and ``(N, 4d)``: ``x_t`` -> output tokens and their first-layer q/k/v.
+        head_w, head_b: the command head, ``(d, 10)`` and ``(10,)``.
+        coef_x0, coef_xt, sigma: the posterior step's coefficients per step (``sigma[0] = 0``).
+
+    Returns:
+        the sample ``(B, N, 10)`` (normalized units) and the conditional query tokens ``(B, 2, d)`` of the
+        last step.
+    """
+    rows = cond.shape[0]
+    lc = cond.shape[1]
+    d = cond.shape[2]
+    n = future
+    length = 1 + lc + n
+    # the sequence (step, condition, output tokens) and its first-layer q/k/v, side by side
+    seq = torch.empty([rows, length, 4 * d], dtype=cond.dtype, device=cond.device)
+    seq[:, 1:1 + lc, :d] = cond
+    seq[:, 1:1 + lc, d:] = _affine(cond.reshape(rows * lc, d), layers[0][0], packed).view(rows, lc, 3 * d)
+    flat = seq.view(rows * length, 4 * d)
+    steps = len(coef_x0)
+    last = len(layers) - 1
+    x_t = noise[0]
+    queries = torch.empty([0])
+    for j in range(steps):
+        t = steps - 1 - j
+        if batch == 1:
+            out = torch.addmm(out_b, x_t[0], out_w_t)
+        else:
+            out = torch.matmul(x_t, out_w_t) + out_b
+        seq[:batch, length - n:] = out
+        if guided:
+            seq[batch:, length - n:] = out
+        seq[:, 0] = step_tokens[t]
+        x = flat[:, :d]
+        qkv = flat[:, d:]
+        keep = n + 2 if t == 0 else n  # rows read from the last layer: (the 2 query tokens and) the outputs
+        for i in range(last + 1):
+            layer = layers[i]
+            if i < last:
+                if i > 0:
+                    qkv = _affine(x, layer[0], packed)
+                p = _heads(qkv, rows, heads, 3)
+                x = _attend_and_feed(layer, eps[i], rows, heads, x, p[0], p[1], p[2], packed)
+            else:
+                kept = x.reshape(rows, length, d)[:, length - keep:].reshape(rows * keep, d)
+                if i > 0:
+                    kv = _heads(_affine(x, layer[2], packed), rows, heads, 2)
+                    k, v = kv[0], kv[1]
+                    q = _heads(_affine(kept, layer[1], packed), rows, heads, 1)[0]
+                else:
+                    p = _heads(qkv, rows, heads, 3)
+                    q, k, v = p[0][:, length - keep:], p[1], p[2]
+                x = _attend_and_feed(layer, eps[i], rows, heads, kept, q, k, v, packed)
+        h = x.view(rows, keep, d)
+        hc = torch.lerp(h[batch:], h[:batch], weight) if guided else h
+        x0 = torch.addmm(head_b, hc[:, keep - n:].reshape(batch * n, d), head_w).view(batch, n, -1)
+        x_next = (x0 * coef_x0[t]).add_(x_t, alpha=coef_xt[t])
+        if t == 0:
+            queries = h[:batch, :2]
+        else:
+            x_next = x_next.add_(noise[j + 1], alpha=sigma[t])
+        x_t = x_next
+    return x_t, queries
+
+
+@functools.cache
+def sampler() -> Callable[..., Tuple[Tensor, Tensor]]:
+    """The scripted :func:`_sample`, compiled on first use (about half a second); the plain function where
+    this torch build cannot script it (same results, slower)."""
+    try:
+        with warnings.catch_warnings():
+            # deprecated in torch 2.13 in favour of torch.compile, which needs a C++ compiler at run time and
+            # tens of seconds per shape; TorchScript still works in the torch this project pins
+            warnings.simplefilter("ignore", DeprecationWarning)
+            return torch.jit.script(_sample)
+    except Exception:  # noqa: BLE001 - any failure to compile leaves the eager function, which is correct
+        return _sample
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Weight-derived tensors, cached per network.
+# ----------------------------------------------------------------------------------------------------------
+
+
+def _affine_map(w: Tensor, b: Tensor) -> List[Tensor]:
+    """``[packed W, W, b, W^T]`` of the map ``x W^T + b`` (packed: an empty tensor without MKL)."""
+    w = w.contiguous()
+    packed = torch.ops.mkl._mkl_reorder_linear_weight(w, 64) if PACKED else torch.empty(0)
+    return [packed, w, b, w.t().contiguous()]
+
+
+def _unpack(layer: nn.TransformerEncoderLayer, heads: int) -> tuple[List[List[Tensor]], List[float]]:
     if layer.norm_first or layer.activation is not F.gelu:
         raise ValueError("the fused path supports post-norm GELU encoder layers only")
     a = layer.self_attn
     d = a.embed_dim
     scale = torch.ones(3 * d, dtype=a.in_proj_weight.dtype, device=a.in_proj_weight.device)
-    scale[:d] = (d // heads) ** -0.5
-    w_in, b_in = (a.in_proj_weight * scale[:, None]).t(), a.in_proj_bias * scale
-    return _Layer(_Affine(w_in, b_in), _Affine(w_in[:, :d], b_in[:d]), _Affine(w_in[:, d:], b_in[d:]),
-                  _Affine(a.out_proj.weight.t(), a.out_proj.bias),
-                  _Affine(layer.linear1.weight.t(), layer.linear1.bias),
-                  _Affine(layer.linear2.weight.t(), layer.linear2.bias),
-                  (layer.norm1.weight, layer.norm1.bias, layer.norm1.eps),
-                  (layer.norm2.weight, layer.norm2.bias, layer.norm2.eps))
-
-
-def _heads(x: Tensor, rows: int, heads: int, parts: int) -> Tensor:
-    """``(rows * L, parts * d)`` -> ``(parts, rows * heads, L, hd)`` (one copy)."""
-    n, width = x.shape
-    hd = width // parts // heads
-    return x.view(rows, n // rows, parts, heads, hd).permute(2, 0, 3, 1, 4).reshape(parts, rows * heads, -1, hd)
-
-
-def _attend_and_feed(p: _Layer, rows: int, heads: int, x: Tensor, q: Tensor, k: Tensor, v: Tensor) -> Tensor:
-    """Rest of a post-norm layer on 2-D rows.
-
-    Args:
-        x: ``(rows * Lq, d)`` residual input of the rows computed.
-        q: ``(rows * heads, Lq, hd)``, pre-scaled; ``k, v``: ``(rows * heads, L, hd)``.
-
-    Returns:
-        ``(rows * Lq, d)``.
-    """
-    # softmax(q k^T) v written out with bmm: at <= 100 tokens it beats scaled_dot_product_attention on CPU
-    a = torch.bmm(torch.bmm(q, k.transpose(1, 2)).softmax(-1), v)
-    lq, hd = q.shape[1], q.shape[2]
-    a = a.view(rows, heads, lq, hd).transpose(1, 2).reshape(rows * lq, heads * hd)
-    d = x.shape[1]
-    h = F.layer_norm(p.f_out(a).add_(x), (d,), p.ln1[0], p.ln1[1], p.ln1[2])
-    f = p.f2(F.gelu(p.f1(h)))
-    return F.layer_norm(f.add_(h), (d,), p.ln2[0], p.ln2[1], p.ln2[2])
+    scale[:d] = (d // heads) ** -0.5  # the query part pre-scaled by 1/sqrt(head dim)
+    w_in, b_in = a.in_proj_weight * scale[:, None], a.in_proj_bias * scale
+    maps = [_affine_map(w_in, b_in), _affine_map(w_in[:d], b_in[:d]), _affine_map(w_in[d:], b_in[d:]),
+            _affine_map(a.out_proj.weight, a.out_proj.bias), _affine_map(layer.linear1.weight, layer.linear1.bias),
+            _affine_map(layer.linear2.weight, layer.linear2.bias),
+            [layer.norm1.weight, layer.norm1.bias, layer.norm2.weight, layer.norm2.bias]]
+    return maps, [float(layer.norm1.eps), float(layer.norm2.eps)]
 
 
 class FusedWeights:
     """Everything of the fused path that depends on the weights only: the unpacked layers, the step tokens
-    and their first-layer q/k/v, the output-token map and the command head (transposed for ``addmm``).
+    with their first-layer q/k/v, the output-token map and the command head.
 
     Built by :func:`fused_weights`, which keeps one per network and rebuilds it when a weight changes.
     """
 
     def __init__(self, net: nn.Module) -> None:
         cfg = net.config
-        self.layers = [_unpack(layer, cfg.num_heads) for layer in net.encoder.layers]
-        first = self.layers[0].f_in
-        self.w_in_t = first.w  # (3d, d), for F.linear on the 3-D condition tokens
-        self.b_in = first.b
-        self.step_tokens = net.step_tokens()  # (T, d)
-        self.step_qkv = first(self.step_tokens)  # (T, 3d)
+        unpacked = [_unpack(layer, cfg.num_heads) for layer in net.encoder.layers]
+        self.layers = [u[0] for u in unpacked]
+        self.eps = [u[1] for u in unpacked]
+        first = self.layers[0][0]
+        steps = net.step_tokens()  # (T, d)
+        self.step_tokens = torch.cat([steps, _affine(steps, first, PACKED)], dim=1)  # (T, 4d)
         # output tokens and their first-layer q/k/v in one affine map of x_t:
         # tok = x_t W^T + (b + pe);  qkv = tok W_in^T + b_in
         enc = net.output_encoder
         bias = enc.bias + net.pe_future  # (N, d)
-        self.out_w = torch.cat([enc.weight, (enc.weight.t() @ first.w_t).t()])  # (4d, 10)
-        self.out_w_t = self.out_w.t().contiguous()  # (10, 4d)
-        self.out_b = torch.cat([bias, first(bias)], dim=1)  # (N, 4d)
-        self.head_w = net.command_head.weight.t()  # (d, 10)
+        out_w = torch.cat([enc.weight, first[1] @ enc.weight])  # (4d, 10)
+        self.out_w_t = out_w.t().contiguous()  # (10, 4d)
+        self.out_b = torch.cat([bias, _affine(bias, first, PACKED)], dim=1)  # (N, 4d)
+        self.head_w = net.command_head.weight.t().contiguous()  # (d, 10)
         self.head_b = net.command_head.bias
 
 
@@ -167,68 +256,31 @@ def fused_weights(net: nn.Module) -> FusedWeights:
     key = _weights_key(net)
     cached = net.__dict__.get("_fused_weights")
     if cached is None or cached[0] != key:
-        cached = (key, FusedWeights(net))
+        with torch.no_grad():
+            cached = (key, FusedWeights(net))
         net.__dict__["_fused_weights"] = cached
     return cached[1]
 
 
-class FusedDenoiser:
-    """One prediction's denoiser: ``x0_hat, queries = denoiser(x_t, t)``.
+def fused_sample(net: nn.Module, cond: Tensor, batch: int, guided: bool, weight: float,
+                 noise: list[Tensor], coefficients: tuple[list[float], list[float], list[float]]
+                 ) -> tuple[Tensor, Tensor]:
+    """Sample with the fused denoiser (the network in eval mode).
 
     Args:
-        net: the network (eval mode). Weight-derived tensors come from :func:`fused_weights` (rebuilt only
-            when a weight changed).
-        cond: ``(R, Lc, d)`` condition tokens from ``net.condition_tokens`` (R = B, or 2B with guidance:
-            conditional rows first, then the unconditional ones). Any ``Lc`` works (both history layouts).
-        guided: whether ``cond`` holds the two halves.
+        net: the :class:`~autoop.model.network.CommandNetwork`.
+        cond: ``(R, Lc, d)`` from ``net.condition_tokens`` (R = B, or 2B with guidance: the conditional rows
+            first, then the unconditional ones).
+        batch: B.
+        guided: whether ``cond`` holds the two halves; ``weight`` is then the guidance weight ``w``.
+        noise: the sampler's ``T`` noise draws (:meth:`Diffusion.draw_noise`).
+        coefficients: :meth:`Diffusion.sampler_coefficients`.
+
+    Returns:
+        the sample ``(B, N, 10)`` in normalized units and the conditional query tokens ``(B, 2, d)``.
     """
-
-    def __init__(self, net: nn.Module, cond: Tensor, guided: bool) -> None:
-        cfg = net.config
-        d = cfg.latent_dim
-        self.heads, self.n, self.guided, self.d = cfg.num_heads, cfg.future_frames, guided, d
-        w = fused_weights(net)
-        self.w = w
-        self.layers = w.layers
-        self.rows = cond.shape[0]
-        self.cond = cond
-        self.cond_qkv = F.linear(cond, w.w_in_t, w.b_in)  # (R, Lc, 3d)
-        # rows read from the last layer: the two query tokens and the N output tokens (contiguous)
-        self.keep = self.n + 2
-
-    def _repeat(self, t: Tensor) -> Tensor:
-        if not self.guided:
-            return t
-        return t.expand(2, -1, -1) if t.shape[0] == 1 else torch.cat([t, t])
-
-    def __call__(self, x_t: Tensor, t: int) -> tuple[Tensor, Tensor]:
-        """``x_t (B, N, 10)`` -> ``x0_hat (R, N, 10)`` and the query tokens ``(R, 2, d)``."""
-        d, rows, keep, heads, w = self.d, self.rows, self.keep, self.heads, self.w
-        if x_t.shape[0] == 1:  # (1, N, 4d), shared by both halves
-            both = torch.addmm(w.out_b, x_t[0], w.out_w_t)[None]
-        else:
-            both = F.linear(x_t, w.out_w) + w.out_b
-        out, out_qkv = self._repeat(both[..., :d]), self._repeat(both[..., d:])
-        x = torch.cat([w.step_tokens[t].expand(rows, 1, d), self.cond, out], dim=1)
-        qkv = torch.cat([w.step_qkv[t].expand(rows, 1, 3 * d), self.cond_qkv, out_qkv], dim=1)
-        x = x.view(-1, d)  # (R * L, d)
-        qkv = qkv.view(-1, 3 * d)
-        last = len(self.layers) - 1
-        for i, p in enumerate(self.layers):
-            if i < last:
-                if i > 0:
-                    qkv = p.f_in(x)
-                q, k, v = _heads(qkv, rows, heads, 3)
-                x = _attend_and_feed(p, rows, heads, x, q, k, v)
-                continue
-            kept = x.view(rows, -1, d)[:, -keep:].reshape(rows * keep, d)
-            if i > 0:
-                k, v = _heads(p.f_kv(x), rows, heads, 2)
-                q = _heads(p.f_q(kept), rows, heads, 1)[0]
-            else:
-                q, k, v = _heads(qkv, rows, heads, 3)
-                q = q[:, -keep:]
-            x = _attend_and_feed(p, rows, heads, kept, q, k, v)
-        # the head on all kept rows as one addmm (2 query rows more than needed: cheaper than a gather)
-        y = torch.addmm(w.head_b, x, w.head_w).view(rows, keep, -1)
-        return y[:, 2:], x.view(rows, keep, d)[:, :2]
+    w = fused_weights(net)
+    cfg = net.config
+    coef_x0, coef_xt, sigma = coefficients
+    return sampler()(noise, cond, batch, guided, float(weight), cfg.future_frames, cfg.num_heads, w.step_tokens,
+                     w.out_w_t, w.out_b, w.head_w, w.head_b, w.layers, w.eps, coef_x0, coef_xt, sigma, PACKED)

@@ -17,7 +17,7 @@ from torch import Tensor, nn
 
 from autoop.model.config import ModelConfig
 from autoop.model.diffusion import Diffusion, _randn
-from autoop.model.fused import FusedDenoiser
+from autoop.model.fused import fused_sample
 from autoop.model.network import HUMAN_FEATURES, NUM_MODES, PAST_FEATURES, CommandNetwork
 from autoop.model.normalization import Normalizer
 from interface.behaviors import NUM_BEHAVIOR_CLASSES
@@ -159,6 +159,25 @@ class CommandModel(nn.Module):
 
     # ------------------------------------------------------------------------------------------ inference
 
+    def _plain_sample(self, cond: Tensor, b: int, guided: bool, w: float, shape: tuple[int, ...], like: Tensor,
+                      generator: torch.Generator | None) -> tuple[Tensor, Tensor]:
+        """The sampler on the plain ``nn.TransformerEncoder`` (training mode, and the reference of the fused
+        path): ``x0 (B, N, 10)`` normalized and the conditional query tokens ``(B, 2, d)`` of the last step."""
+        net = self.network
+        rows, d = cond.shape[0], self.config.latent_dim
+        steps = net.step_tokens()
+        last: dict[str, Tensor] = {}
+
+        def denoise(x_t: Tensor, t: int) -> Tensor:
+            x_in = torch.cat([x_t, x_t]) if guided else x_t
+            out, queries = net.run(cond, net.output_tokens(x_in, rows), steps[t].expand(rows, 1, d))
+            if t == 0:
+                last["queries"] = queries[:b]
+            return torch.lerp(out[b:], out[:b], w) if guided else out
+
+        x0 = self.diffusion.sample(denoise, shape, like, generator)
+        return x0, last["queries"]
+
     @torch.inference_mode()
     def predict(self, human: Tensor, past: Tensor, mood: Tensor, generator: torch.Generator | None = None,
                 guidance: float | None = None) -> Prediction:
@@ -192,25 +211,12 @@ class CommandModel(nn.Module):
                 cond = net.condition_tokens(torch.cat([h, h]), torch.cat([p, p]), torch.cat([mood, mood]), drop)
             else:
                 cond = net.condition_tokens(h, p, mood)
-            rows, d = cond.shape[0], cfg.latent_dim
-            last: dict[str, Tensor] = {}
+            shape = (b, cfg.future_frames, NUM_CHANNELS)
             if self.training or not self.fused_inference:  # the fused path assumes eval mode (no dropout)
-                steps = net.step_tokens()
-
-                def run(x_t: Tensor, t: int) -> tuple[Tensor, Tensor]:
-                    x_in = torch.cat([x_t, x_t]) if guided else x_t
-                    return net.run(cond, net.output_tokens(x_in, rows), steps[t].expand(rows, 1, d))
+                x0, queries = self._plain_sample(cond, b, guided, w, shape, h, generator)
             else:
-                run = FusedDenoiser(net, cond, guided)
-
-            def denoise(x_t: Tensor, t: int) -> Tensor:
-                out, queries = run(x_t, t)
-                if t == 0:
-                    last["queries"] = queries[:b]
-                return torch.lerp(out[b:], out[:b], w) if guided else out
-
-            x0 = self.diffusion.sample(denoise, (b, cfg.future_frames, NUM_CHANNELS), h, generator)
-            queries = last["queries"]
+                x0, queries = fused_sample(net, cond, b, guided, w, self.diffusion.draw_noise(shape, h, generator),
+                                           self.diffusion.sampler_coefficients())
         behavior, mode = net.classify(queries, mood)
         commands = self.normalizer.denormalize_future(x0)
         if cfg.residual:

@@ -45,12 +45,12 @@ def _stats(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return mean.astype(np.float32), std.astype(np.float32)
 
 
-def _affine(t: torch.Tensor, mean: np.ndarray, std: np.ndarray, dim: int, inverse: bool) -> torch.Tensor:
+def _affine(t: torch.Tensor, mean: torch.Tensor, std: torch.Tensor, dim: int, inverse: bool) -> torch.Tensor:
     """``(t[..., :dim] - mean) / std`` (or its inverse), later features passed through; input dtype/device."""
     if t.shape[-1] < dim:
         raise ValueError(f"expected a tensor whose last dimension is at least {dim}, got shape {tuple(t.shape)}")
-    m = torch.tensor(mean, dtype=t.dtype, device=t.device)
-    s = torch.tensor(std, dtype=t.dtype, device=t.device)
+    m = mean.to(dtype=t.dtype, device=t.device)
+    s = std.to(dtype=t.dtype, device=t.device)
     head = t[..., :dim]
     head = head * s + m if inverse else (head - m) / s
     if t.shape[-1] == dim:
@@ -86,6 +86,8 @@ class Normalizer:
                 raise ValueError(f"normalizer {name}: standard deviations must be positive")
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
+        # float32 torch copies for the per-prediction transforms (building them per call cost ~10 us each)
+        object.__setattr__(self, "_torch", {name: torch.from_numpy(getattr(self, name).copy()) for name in _FIELDS})
 
     @classmethod
     def fit(cls, human: np.ndarray, past: np.ndarray, future: np.ndarray) -> Normalizer:
@@ -144,19 +146,19 @@ class Normalizer:
 
     def normalize_human(self, t: torch.Tensor) -> torch.Tensor:
         """``(..., 8)`` raw human features -> normalized pose, tracked flag passed through."""
-        return _affine(t, self.human_mean, self.human_std, HUMAN_DIM, inverse=False)
+        return _affine(t, self._torch["human_mean"], self._torch["human_std"], HUMAN_DIM, inverse=False)
 
     def normalize_past(self, t: torch.Tensor) -> torch.Tensor:
         """``(..., 11)`` raw past commands -> normalized channels, mode flag passed through."""
-        return _affine(t, self.past_mean, self.past_std, PAST_DIM, inverse=False)
+        return _affine(t, self._torch["past_mean"], self._torch["past_std"], PAST_DIM, inverse=False)
 
     def normalize_future(self, t: torch.Tensor) -> torch.Tensor:
         """``(..., 10)`` raw future channels -> normalized."""
-        return _affine(t, self.future_mean, self.future_std, FUTURE_DIM, inverse=False)
+        return _affine(t, self._torch["future_mean"], self._torch["future_std"], FUTURE_DIM, inverse=False)
 
     def denormalize_future(self, t: torch.Tensor) -> torch.Tensor:
         """``(..., 10)`` normalized future channels -> raw units (no clamping)."""
-        return _affine(t, self.future_mean, self.future_std, FUTURE_DIM, inverse=True)
+        return _affine(t, self._torch["future_mean"], self._torch["future_std"], FUTURE_DIM, inverse=True)
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Normalizer):

@@ -5,12 +5,14 @@ passes in one batch of 2), the classifier heads and denormalization: what the ru
 Measures p50/p99 over ``--calls`` calls at batch 1 after a warm-up, for the default-size ``ours``
 (fused inference path and the plain ``nn.TransformerEncoder`` path), ``ours`` without guidance, and the
 ``transformer`` baseline, each with both history layouts (``history_tokens`` ``single``: one token per
-history group, 31 tokens; ``frame``: one per past frame, 59 tokens), all interleaved call by call so that
-load from other processes hits every case alike; then throughput at batch 64. Untrained weights: latency
+history group, 31 tokens; ``frame``: one per past frame, 59 tokens). The cases take turns in blocks of
+``--block`` consecutive calls: within a block one model runs over and over, as in the runtime (its weights
+stay in cache; call-by-call interleaving of eight models measured each call cold, ~0.8 ms slower), and the
+turns spread load from other processes over all cases. Then throughput at batch 64. Untrained weights: latency
 does not depend on the weight values. ``min`` is the fastest call: on a machine shared with other jobs it
 is the closest to the unloaded latency. The load average is printed before and after.
 
-    python benchmarks/model_latency.py [--calls 300] [--threads 1] [--history single,frame]
+    python benchmarks/model_latency.py [--calls 300] [--block 30] [--threads 1] [--history single,frame]
 """
 
 from __future__ import annotations
@@ -47,18 +49,21 @@ def _inputs(model: CommandModel, batch: int, seed: int = 0) -> tuple[torch.Tenso
             torch.randint(0, 5, (batch,), generator=g))
 
 
-def _time_calls(cases: dict[str, tuple], calls: int, warmup: int) -> dict[str, np.ndarray]:
-    """Per-call seconds of each ``name -> (model, fused, guidance, inputs)``, interleaved call by call."""
+def _time_calls(cases: dict[str, tuple], calls: int, warmup: int, block: int) -> dict[str, np.ndarray]:
+    """Per-call seconds of each ``name -> (model, fused, guidance, inputs)``: the cases take turns in blocks
+    of ``block`` consecutive calls (a runtime calls one model over and over, so its weights stay in cache;
+    the turns spread load from other processes over all cases), each block after ``warmup`` calls."""
     g = torch.Generator().manual_seed(0)
     out: dict[str, list[float]] = {k: [] for k in cases}
-    for i in range(warmup + calls):
+    while any(len(v) < calls for v in out.values()):
         for name, (model, fused, guidance, inputs) in cases.items():
             model.fused_inference = fused
-            t0 = time.perf_counter()
-            model.predict(*inputs, generator=g, guidance=guidance)
-            dt = time.perf_counter() - t0
-            if i >= warmup:
-                out[name].append(dt)
+            for i in range(warmup + min(block, calls - len(out[name]))):
+                t0 = time.perf_counter()
+                model.predict(*inputs, generator=g, guidance=guidance)
+                dt = time.perf_counter() - t0
+                if i >= warmup:
+                    out[name].append(dt)
     return {k: np.asarray(v) for k, v in out.items()}
 
 
@@ -69,7 +74,8 @@ def _load() -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--calls", type=int, default=300)
-    ap.add_argument("--warmup", type=int, default=30)
+    ap.add_argument("--warmup", type=int, default=5, help="calls before each block that are not timed")
+    ap.add_argument("--block", type=int, default=30, help="consecutive timed calls of one case per turn")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--throughput-batch", type=int, default=64)
     ap.add_argument("--history", default="single,frame", help="comma-separated history_tokens layouts")
@@ -90,10 +96,10 @@ def main() -> None:
         cases[f"{hist}: ours, guidance 1 (fused)"] = (ours, True, 1.0, x1)
         cases[f"{hist}: transformer baseline"] = (base, True, None, xb1)
     before = _load()
-    times = _time_calls(cases, args.calls, args.warmup)
+    times = _time_calls(cases, args.calls, args.warmup, args.block)
     print(f"torch {torch.__version__}, {torch.get_num_threads()} thread(s), {os.cpu_count()} CPUs, "
-          f"load average {before} before, {_load()} after; batch 1, {args.calls} calls after {args.warmup} "
-          f"warm-up, cases interleaved")
+          f"load average {before} before, {_load()} after; batch 1, {args.calls} calls per case, the cases "
+          f"taking turns in blocks of {args.block} (each after {args.warmup} untimed calls)")
     print(f"{'case':48s} {'p50 ms':>8s} {'p99 ms':>8s} {'min ms':>8s}")
     for name, t in times.items():
         print(f"{name:48s} {np.percentile(t, 50) * 1e3:8.2f} {np.percentile(t, 99) * 1e3:8.2f} "

@@ -92,3 +92,62 @@ def test_orderings_by_hand():
     assert checks["diffusion beats the transformer baseline on FAE"] is True
     assert checks["diffusion beats the transformer baseline on MSD"] is False
     assert checks["w/o human loses tracking (higher TE than ours)"] is None
+
+
+def test_rollouts_side_by_side_equal_the_rollouts_alone(trained):
+    """rollouts_in_step (batched plans) gives each rollout what rollout() gives it alone: model rollouts of
+    different episodes, lengths and seeds, with a scripted one in the same group (not batched)."""
+    import embodiments
+    from autoop.data.store import Dataset
+    from autoop.eval import ModelPolicy, ScriptedPolicy, rollout, rollouts_in_step
+    from autoop.model import load_checkpoint
+
+    data, run = trained
+    ds = Dataset.open(data)
+    model = load_checkpoint(run)[0]
+    episodes = [ds.episode(0), ds.episode(1), ds.episode(0)]  # the same episode twice, other seeds
+    seeds = [0, 1, 2]
+    robots = [embodiments.make("bdx") for _ in range(4)]
+    try:
+        policies = [ModelPolicy(model), ModelPolicy(model), ScriptedPolicy(), ModelPolicy(model)]
+        together = rollouts_in_step(robots, [*episodes, ds.episode(1)], policies, [*seeds, 3], seconds=2.5)
+        alone = [rollout(robots[0], e, p, s, seconds=2.5)
+                 for e, p, s in zip([*episodes, ds.episode(1)], [ModelPolicy(model), ModelPolicy(model),
+                                                              ScriptedPolicy(), ModelPolicy(model)], [*seeds, 3])]
+    finally:
+        for r in robots:
+            r.close()
+    for a, b in zip(together, alone):
+        assert a.modes == b.modes and a.behaviors == b.behaviors and len(a.axes) == len(b.axes)
+        assert np.allclose(a.axes, b.axes, atol=1e-4) and np.allclose(a.robot_poses, b.robot_poses, atol=1e-4)
+    model_stats = [r.policy_stats for r in together if r.policy == "model"]
+    assert all(s["plans"] >= 5 for s in model_stats)  # 2.5 s of 25-frame windows, batched
+
+
+def test_jobs_are_grouped_by_checkpoint_in_alike_sizes_independent_of_workers():
+    from autoop.eval.evaluate import EvalJob, group_jobs
+    from autoop.errors import AutoOpError
+    from autoop.runtime import RuntimeConfig
+
+    rt = RuntimeConfig()
+    jobs = [EvalJob(p, "bdx", e, s, None, rt) for p in ("run", SCRIPTED) for e in range(10) for s in range(3)]
+    groups = group_jobs(jobs, 8)
+    model = [g for g in groups if g[0].policy == "run"]
+    assert sorted(len(g) for g in model) == [7, 7, 8, 8] and sum(model, ()) == tuple(jobs[:30])  # order kept
+    assert all(len(g) == 1 for g in groups if g[0].policy == SCRIPTED)
+    assert len(groups) == 4 + 30 and group_jobs(jobs, 8) == groups
+    assert all(len(g) == 1 for g in group_jobs(jobs, 1))
+    asynchronous = [EvalJob("run", "bdx", e, 0, None, RuntimeConfig(asynchronous=True)) for e in range(4)]
+    assert all(len(g) == 1 for g in group_jobs(asynchronous, 8))
+    with pytest.raises(AutoOpError, match="--batch"):
+        group_jobs(jobs, 0)
+
+
+def test_evaluation_batched_or_not_agrees(trained):
+    data, run = trained
+    one = evaluate(data, [str(run)], ["bdx"], seeds=2, seconds=2.0, workers=1, batch=1)
+    many = evaluate(data, [str(run)], ["bdx"], seeds=2, seconds=2.0, workers=1, batch=8)
+    for a, b in zip(one.rows, many.rows):
+        assert (a["episode"], a["seed"]) == (b["episode"], b["seed"])
+        for k in ("fae_deg", "te_m", "msd", "walk_fraction"):
+            assert a[k] == pytest.approx(b[k], abs=1e-3)

@@ -309,3 +309,21 @@ def test_scripted_sampler_is_compiled_and_matches_its_eager_source(w, monkeypatc
     eager = model.predict(*args, generator=torch.Generator().manual_seed(9), guidance=w)
     assert torch.allclose(scripted.commands, eager.commands, atol=1e-5)
     assert torch.equal(scripted.mode_logits.argmax(-1), eager.mode_logits.argmax(-1))
+
+
+@pytest.mark.parametrize("fused", [True, False])
+@pytest.mark.parametrize("w", [1.0, 1.5])
+def test_a_batch_with_one_generator_per_sample_equals_the_samples_one_by_one(fused, w):
+    """What batching model calls across episodes relies on: sample i of the batch is what a batch of one
+    gives with generator i (to float rounding of the larger GEMMs)."""
+    model = make_model("ours").eval()
+    model.fused_inference = fused
+    batch = make_batch(6, 4)
+    args = (batch["human"], batch["past"], batch["mood"])
+    together = model.predict(*args, generator=[torch.Generator().manual_seed(s) for s in range(4)], guidance=w)
+    for i in range(4):
+        alone = model.predict(*(a[i:i + 1] for a in args), generator=torch.Generator().manual_seed(i), guidance=w)
+        assert torch.allclose(together.commands[i:i + 1], alone.commands, atol=1e-5)
+        assert torch.allclose(together.mode_logits[i:i + 1], alone.mode_logits, atol=1e-5)
+    with pytest.raises(ValueError, match="one torch.Generator per sample"):
+        model.predict(*args, generator=[torch.Generator()] * 3)

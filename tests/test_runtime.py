@@ -7,7 +7,7 @@ import pytest
 import torch
 from model_factories import make_model, one_thread  # noqa: F401  (fixture)
 
-from autoop.runtime import RuntimeConfig, StreamingPredictor
+from autoop.runtime import RuntimeConfig, StreamingPredictor, plan_together
 from interface import HIGH, LOW, MODES, CommandFrame, behavior, behavior_id, mood_behavior_mask, quat_from_yaw
 from interface.timing import DT
 
@@ -232,3 +232,53 @@ def test_async_none_brings_the_robot_to_a_safe_stand_through_its_adapter():
     assert not r.fell
     assert policy.predictor.stats.no_command_ticks >= 100 - 25  # after the first window: nothing sent
     assert r.modes[-1] == "stand"  # the adapter's safety layer stood the robot up (dead-man timeout)
+
+
+@pytest.mark.parametrize("k", [None, 7])
+def test_predictors_planning_together_send_what_each_sends_alone(k):
+    """begin/end with plan_together (one batched model call for several episodes) gives the same commands
+    as step: different moods, seeds and humans, one human lost for a while (its plans fall out of step)."""
+    model = make_model("ours", seed=4)
+    moods, seeds = ("default", "happy", "sad"), (0, 1, 2)
+
+    def humans(j):
+        out = [_pose(2 + np.sin(0.05 * j + i), np.cos(0.03 * j * (i + 1)), 1.7, np.pi + 0.2 * i) for i in range(3)]
+        if 30 <= j < 110:
+            out[1] = None  # lost past untracked_stand_after: its plan is dropped and restarts later
+        return out
+
+    robot = _pose(0, 0, 0.38, 0.0)
+    alone = [StreamingPredictor(model, m, RuntimeConfig(replan_every=k, seed=s)) for m, s in zip(moods, seeds)]
+    together = [StreamingPredictor(model, m, RuntimeConfig(replan_every=k, seed=s)) for m, s in zip(moods, seeds)]
+    batch_sizes = []
+    for j in range(160):
+        t, hs = j * DT, humans(j)
+        expected = [p.step(t, robot, h) for p, h in zip(alone, hs)]
+        due = [p for p, h in zip(together, hs) if p.begin(t, robot, h)]
+        plans = dict(zip(map(id, due), plan_together(due)))
+        if due:
+            batch_sizes.append(len(due))
+        got = [p.end(plans.get(id(p))) for p in together]
+        for e, g in zip(expected, got):
+            assert e.mode == g.mode and e.behavior == g.behavior
+            assert np.allclose(e.axes, g.axes, atol=1e-4)
+    assert max(batch_sizes) == 3 and min(batch_sizes) < 3  # batched, and out of step once one was lost
+    assert [p.stats.plans for p in alone] == [p.stats.plans for p in together]
+
+
+def test_begin_and_end_are_checked():
+    model = make_model()
+    rt = StreamingPredictor(model, "default")
+    with pytest.raises(RuntimeError, match="end called without begin"):
+        rt.end(None)
+    assert rt.begin(0.0, _pose(0, 0, 0.38, 0), None)
+    with pytest.raises(RuntimeError, match="begin called twice"):
+        rt.begin(0.0, _pose(0, 0, 0.38, 0), None)
+    with pytest.raises(ValueError, match="needs a plan"):
+        rt.end(None)
+    other = StreamingPredictor(make_model(seed=5), "default")
+    assert other.begin(0.0, _pose(0, 0, 0.38, 0), None)
+    with pytest.raises(ValueError, match="share one model"):
+        plan_together([rt, other])
+    with pytest.raises(RuntimeError, match="asynchronous"):
+        StreamingPredictor(model, "default", RuntimeConfig(asynchronous=True)).begin(0.0, _pose(0, 0, 0.38, 0), None)

@@ -33,6 +33,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--guidance", type=float, default=None, help="guidance weight (default: the model's)")
     p.add_argument("--workers", type=int, default=None, help="processes (default: the available cores; with "
                    "--backend ray: the most rollouts in flight, default as many as the cluster's CPUs)")
+    p.add_argument("--batch", type=int, default=None,
+                   help="rollouts of the checkpoint run side by side per worker, their model calls batched "
+                        "(default 8; 1: each alone). Results are reproducible for a given --batch")
     scale.add_arguments(p)
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument("--out", type=Path, default=None, help="write eval.json, eval.md and trajectory PNGs here")
@@ -94,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
         os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported: the GL back end is chosen then
     from tqdm import tqdm
 
-    from autoop.eval.evaluate import SCRIPTED, evaluate, runtime_config, usable_embodiments
+    from autoop.eval.evaluate import DEFAULT_BATCH, SCRIPTED, evaluate, runtime_config, usable_embodiments
     from interface import MOODS
 
     backend = scale.from_args(args)
@@ -121,7 +124,8 @@ def run(args: argparse.Namespace) -> int:
     rt = runtime_config(replan_every=args.replan_every, guidance=args.guidance)
     report = evaluate(args.data, policies, names, split=args.split, moods=moods, seeds=args.seeds,
                       seconds=args.seconds, runtime=rt, workers=args.workers, progress=bar,
-                      keep_rollouts=args.out is not None, backend=backend)
+                      keep_rollouts=args.out is not None, backend=backend,
+                      batch=DEFAULT_BATCH if args.batch is None else args.batch)
     from autoop.eval.evaluate import transfer_notes
 
     notes = transfer_notes(names)

@@ -4,7 +4,9 @@ For each policy, embodiment, episode of the split and seed, :func:`autoop.eval.r
 episode's human motion while the policy drives the robot. Metrics are averaged over the episodes of a mood
 (weighted by their length) for each seed, then reported as mean and standard deviation over the seeds, as
 the paper's table does (``mean +- std``). Episodes run in parallel processes (or Ray tasks:
-:mod:`autoop.scale`), each process loading the checkpoint once.
+:mod:`autoop.scale`), each process loading the checkpoint once; within a process up to ``batch`` rollouts
+of one checkpoint run side by side with their model calls batched (:func:`group_jobs`,
+:func:`autoop.eval.rollouts_in_step`).
 """
 
 from __future__ import annotations
@@ -108,6 +110,32 @@ def plan_eval(dataset: Dataset, policies: Sequence[str], embodiments: Sequence[s
             for i in episodes for s in range(seeds)]
 
 
+#: Rollouts of one checkpoint run side by side in a worker, their plans batched (``--batch``).
+DEFAULT_BATCH: int = 8
+
+
+def group_jobs(jobs: Sequence[EvalJob], batch: int = DEFAULT_BATCH) -> list[tuple[EvalJob, ...]]:
+    """The jobs in the groups a worker runs side by side (:func:`autoop.eval.rollouts_in_step`): the model
+    jobs of one checkpoint, embodiment and (synchronous) runtime, in plan order, cut into the fewest runs of
+    consecutive jobs of at most ``batch``, as equal in size as can be (so the workers get alike shares);
+    scripted and asynchronous jobs alone. Depends only on the jobs and ``batch``, not on the workers, so an
+    evaluation is reproducible for a given ``batch``."""
+    if batch < 1:
+        raise AutoOpError(f"--batch must be at least 1, got {batch}")
+    groups: list[tuple[EvalJob, ...]] = []
+    pending: dict[tuple, list[EvalJob]] = {}
+    for job in jobs:
+        if batch == 1 or job.policy == SCRIPTED or job.runtime.asynchronous:
+            groups.append((job,))
+        else:
+            pending.setdefault((job.policy, job.embodiment, job.runtime), []).append(job)
+    for same in pending.values():
+        n = -(-len(same) // batch)  # groups
+        bounds = np.linspace(0, len(same), n + 1).round().astype(int)
+        groups.extend(tuple(same[a:b]) for a, b in zip(bounds[:-1], bounds[1:]))
+    return groups
+
+
 class _Worker:
     """Per-process cache of the dataset, the robots and the loaded checkpoints; relative checkpoint paths
     are taken from ``cwd`` where given (the caller's directory, for workers that run elsewhere)."""
@@ -115,29 +143,48 @@ class _Worker:
     def __init__(self, data: str, cwd: str | None = None) -> None:
         self.dataset = Dataset.open(data)
         self.cwd = cwd
-        self.robots: dict[str, Any] = {}
+        self.robots: dict[str, list[Any]] = {}
         self.models: dict[str, Any] = {}
 
-    def run(self, job: EvalJob) -> dict[str, Any]:
+    def _robots(self, name: str, n: int) -> list[Any]:
         import embodiments
-        from autoop.eval.rollout import ModelPolicy, ScriptedPolicy, rollout
 
-        if job.embodiment not in self.robots:
-            self.robots[job.embodiment] = embodiments.make(job.embodiment)
+        have = self.robots.setdefault(name, [])
+        while len(have) < n:
+            have.append(embodiments.make(name))
+        return have[:n]
+
+    def _policy(self, job: EvalJob) -> Any:
+        from autoop.eval.rollout import ModelPolicy, ScriptedPolicy
+
         if job.policy == SCRIPTED:
-            policy: Any = ScriptedPolicy()
-        else:
-            if job.policy not in self.models:
-                from autoop.model import load_checkpoint
+            return ScriptedPolicy()
+        if job.policy not in self.models:
+            from autoop.model import load_checkpoint
 
-                path = job.policy if self.cwd is None else os.path.join(self.cwd, job.policy)
-                self.models[job.policy] = load_checkpoint(path)[0]
-            policy = ModelPolicy(self.models[job.policy], job.runtime)
-        episode = self.dataset.episode(job.episode)
-        r = rollout(self.robots[job.embodiment], episode, policy, job.seed, job.seconds)
-        return {"policy": job.policy, "embodiment": job.embodiment, "episode": job.episode, "seed": job.seed,
-                "mood": episode.meta.mood, "seconds": r.seconds, "fall_time": r.fall_time, **r.metrics(),
-                "runtime_stats": r.policy_stats, "_rollout": r if job.keep_rollout else None}
+            path = job.policy if self.cwd is None else os.path.join(self.cwd, job.policy)
+            self.models[job.policy] = load_checkpoint(path)[0]
+        return ModelPolicy(self.models[job.policy], job.runtime)
+
+    def run(self, group: Sequence[EvalJob]) -> list[dict[str, Any]]:
+        """The rows of a group of jobs (:func:`group_jobs`), run side by side on robots of their own."""
+        from autoop.eval.rollout import rollout, rollouts_in_step
+
+        if len({j.embodiment for j in group}) != 1:
+            raise ValueError("a group of jobs runs on one embodiment")
+        robots = self._robots(group[0].embodiment, len(group))
+        episodes = [self.dataset.episode(j.episode) for j in group]
+        policies = [self._policy(j) for j in group]
+        if len(group) == 1:
+            results = [rollout(robots[0], episodes[0], policies[0], group[0].seed, group[0].seconds)]
+        else:
+            if len({j.seconds for j in group}) != 1:
+                raise ValueError("a group of jobs shares one rollout length")
+            results = rollouts_in_step(robots, episodes, policies, [j.seed for j in group], group[0].seconds)
+        return [{"policy": j.policy, "embodiment": j.embodiment, "episode": j.episode, "seed": j.seed,
+                 "mood": e.meta.mood, "seconds": r.seconds, "fall_time": r.fall_time, **r.metrics(),
+                 "runtime_stats": r.policy_stats, "_rollout": r if j.keep_rollout else None}
+                for j, e, r in zip(group, episodes, results)]
 
 
 _WORKER: _Worker | None = None
@@ -151,36 +198,39 @@ def _init(data: str, threads: int, cwd: str | None = None) -> None:
     _WORKER = _Worker(data, cwd)
 
 
-def _run(job: EvalJob) -> dict[str, Any]:
+def _run(group: tuple[EvalJob, ...]) -> list[dict[str, Any]]:
     assert _WORKER is not None
-    return _WORKER.run(job)
+    return _WORKER.run(group)
 
 
 def run_jobs(data: str | Path, jobs: Sequence[EvalJob], workers: int | None = None,
              progress: Callable[[Iterable[dict], int], Iterable[dict]] | None = None,
-             backend: Backend | None = None) -> Iterator[dict[str, Any]]:
+             backend: Backend | None = None, batch: int = DEFAULT_BATCH) -> Iterator[dict[str, Any]]:
     """Run ``jobs`` on ``backend`` (default: in parallel processes when ``workers`` > 1, else in this
-    process; ``Backend("ray")``: Ray tasks, see :mod:`autoop.scale`); yields rows as they finish."""
+    process; ``Backend("ray")``: Ray tasks, see :mod:`autoop.scale`), in the groups of :func:`group_jobs`
+    (``batch`` 1: each rollout alone); yields rows as they finish."""
     backend = backend or PROCESS
-    if backend.kind == "process" and max(1, min(workers or os.cpu_count() or 1, len(jobs))) == 1:
+    groups = group_jobs(jobs, batch)
+    if backend.kind == "process" and max(1, min(workers or os.cpu_count() or 1, len(groups))) == 1:
         import torch
 
         threads = torch.get_num_threads()
         torch.set_num_threads(1)  # as in the worker processes: small models run fastest on one thread
         try:
             worker = _Worker(str(data))
-            results: Iterable[dict] = (worker.run(j) for j in jobs)
+            results: Iterable[dict] = (row for g in groups for row in worker.run(g))
             yield from (progress(results, len(jobs)) if progress else results)
         finally:
             torch.set_num_threads(threads)
         return
     # Ray workers may run on other machines: the dataset by absolute path, checkpoints from this directory
     initargs = (str(data), 1) if backend.kind == "process" else (str(Path(data).resolve()), 1, os.getcwd())
-    results = imap_unordered(_run, jobs, workers, backend, initializer=_init, initargs=initargs)
+    batches = imap_unordered(_run, groups, workers, backend, initializer=_init, initargs=initargs)
+    results = (row for rows in batches for row in rows)
     try:
         yield from (progress(results, len(jobs)) if progress else results)
     finally:
-        results.close()
+        batches.close()
 
 
 def summarize(rows: Sequence[dict[str, Any]]) -> dict[str, dict[str, dict[str, dict[str, list[float]]]]]:
@@ -210,11 +260,13 @@ def evaluate(data: str | Path, policies: Sequence[str], embodiments: Sequence[st
              moods: Sequence[str] = ("default",), seeds: int = 3, seconds: float | None = None,
              runtime: RuntimeConfig | None = None, workers: int | None = None,
              progress: Callable[[Iterable[dict], int], Iterable[dict]] | None = None,
-             keep_rollouts: bool = False, backend: Backend | None = None) -> EvalReport:
-    """Plan, run (on ``backend``, default the process pool) and summarize an evaluation (see the module
+             keep_rollouts: bool = False, backend: Backend | None = None,
+             batch: int = DEFAULT_BATCH) -> EvalReport:
+    """Plan, run (on ``backend``, default the process pool; ``batch`` rollouts of a checkpoint side by side
+    per worker, their model calls batched: :func:`group_jobs`) and summarize an evaluation (see the module
     docstring)."""
     jobs = plan_eval(Dataset.open(data), policies, embodiments, split, moods, seeds, seconds, runtime, keep_rollouts)
-    rows = sorted(run_jobs(data, jobs, workers, progress, backend),
+    rows = sorted(run_jobs(data, jobs, workers, progress, backend, batch),
                   key=lambda r: (r["policy"], r["embodiment"], r["episode"], r["seed"]))
     return EvalReport(rows, summarize(rows))
 

@@ -13,7 +13,7 @@ Policies: :class:`ModelPolicy` (a trained model through :class:`autoop.runtime.S
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -58,6 +58,11 @@ class ModelPolicy:
 
     def act(self, t: float, robot_pose: np.ndarray, human_pose: np.ndarray | None, obs: Any) -> CommandFrame | None:
         return self.predictor.step(t, robot_pose, human_pose)
+
+    @property
+    def batchable(self) -> bool:
+        """Whether :func:`rollouts_in_step` may batch its plans with others' (a synchronous runtime)."""
+        return not self.runtime.asynchronous
 
     @property
     def stats(self) -> dict[str, Any]:
@@ -141,6 +146,68 @@ def start_pose(episode: Episode) -> np.ndarray:
     return np.concatenate([[p[0], p[1], 0.0], quat_from_yaw(float(yaw_of(p[3:])))])
 
 
+class _Run:
+    """One closed-loop rollout in progress, a tick at a time (:func:`rollout` runs one, :func:`rollouts_in_step`
+    several side by side)."""
+
+    def __init__(self, robot: Any, episode: Episode, policy: Policy, seed: int, seconds: float | None,
+                 on_tick: Callable[[Any], None] | None = None) -> None:
+        self.robot, self.episode, self.policy, self.seed, self.on_tick = robot, episode, policy, seed, on_tick
+        self.n = len(episode) if seconds is None else min(len(episode), round(seconds / DT))
+        self.obs = robot.reset(seed, root_pose=start_pose(episode))
+        policy.reset(episode.meta.mood, robot, seed)
+        self.human = episode.human_pose.astype(np.float64)
+        self.tracked = episode.human_tracked
+        self.k = 0
+        self.robot_poses: list[np.ndarray] = []
+        self.axes: list[np.ndarray] = []
+        self.modes: list[str] = []
+        self.events: list[tuple[float, str]] = []
+        self.t_policy = self.t_physics = 0.0
+        self.fell, self.fall_time = False, None
+
+    @property
+    def done(self) -> bool:
+        return self.fell or self.k >= self.n
+
+    def observe(self) -> tuple[float, np.ndarray, np.ndarray | None, Any]:
+        """Start tick ``k``: place the replayed human; the policy's inputs ``(t, robot pose, human pose or
+        None, observation)``."""
+        k = self.k
+        self.robot.set_human(self.human[k])
+        self.robot_poses.append(self.obs.root_pose.copy())
+        return k * DT, self.obs.root_pose, self.human[k] if self.tracked[k] else None, self.obs
+
+    def apply(self, frame: CommandFrame | None, policy_seconds: float) -> None:
+        """End tick ``k``: send ``frame`` (None: the robot's safety layer decides), step the physics."""
+        t0 = time.perf_counter()
+        applied = self.robot.apply(frame)
+        frame = frame if frame is not None else applied.frame
+        self.obs = self.robot.step()
+        self.t_physics += time.perf_counter() - t0
+        self.t_policy += policy_seconds
+        if self.on_tick is not None:
+            self.on_tick(self.robot)
+        self.axes.append(frame.axes)
+        self.modes.append(frame.mode)
+        if frame.behavior:
+            self.events.append((self.k * DT, frame.behavior))
+        self.k += 1
+        if self.obs.fallen:
+            self.fell, self.fall_time = True, self.k * DT
+
+    def result(self) -> Rollout:
+        m = len(self.axes)
+        return Rollout(
+            mood=self.episode.meta.mood, policy=self.policy.name, seed=self.seed,
+            robot_poses=np.array(self.robot_poses), human_poses=self.human[:m].copy(),
+            tracked=np.asarray(self.tracked[:m], dtype=bool), axes=np.array(self.axes), modes=tuple(self.modes),
+            behaviors=tuple(self.events), fell=self.fell, fall_time=self.fall_time,
+            policy_seconds=self.t_policy, physics_seconds=self.t_physics,
+            policy_stats=getattr(self.policy, "stats", {}),
+        )
+
+
 def rollout(robot: Any, episode: Episode, policy: Policy, seed: int, seconds: float | None = None,
             on_tick: Callable[[Any], None] | None = None) -> Rollout:
     """Replay ``episode``'s human motion while ``policy`` drives ``robot`` from the recording's start pose.
@@ -153,39 +220,55 @@ def rollout(robot: Any, episode: Episode, policy: Policy, seed: int, seconds: fl
         seconds: stop after this long (None: the whole episode).
         on_tick: called with the robot after every control tick (e.g. a video writer).
     """
-    n = len(episode) if seconds is None else min(len(episode), round(seconds / DT))
-    obs = robot.reset(seed, root_pose=start_pose(episode))
-    policy.reset(episode.meta.mood, robot, seed)
-    human = episode.human_pose.astype(np.float64)
-    tracked = episode.human_tracked
-    robot_poses, axes, modes, events = [], [], [], []
-    t_policy = t_physics = 0.0
-    fell, fall_time = False, None
-    for k in range(n):
-        t = k * DT
-        robot.set_human(human[k])
-        robot_poses.append(obs.root_pose.copy())
+    run = _Run(robot, episode, policy, seed, seconds, on_tick)
+    while not run.done:
+        inputs = run.observe()
         t0 = time.perf_counter()
-        frame = policy.act(t, obs.root_pose, human[k] if tracked[k] else None, obs)
-        t1 = time.perf_counter()
-        applied = robot.apply(frame)  # None (an asynchronous runtime with no plan yet): the safety layer decides
-        frame = frame if frame is not None else applied.frame
-        obs = robot.step()
-        t_physics += time.perf_counter() - t1
-        t_policy += t1 - t0
-        if on_tick is not None:
-            on_tick(robot)
-        axes.append(frame.axes)
-        modes.append(frame.mode)
-        if frame.behavior:
-            events.append((t, frame.behavior))
-        if obs.fallen:
-            fell, fall_time = True, (k + 1) * DT
-            break
-    m = len(axes)
-    return Rollout(
-        mood=episode.meta.mood, policy=policy.name, seed=seed, robot_poses=np.array(robot_poses),
-        human_poses=human[:m].copy(), tracked=np.asarray(tracked[:m], dtype=bool), axes=np.array(axes),
-        modes=tuple(modes), behaviors=tuple(events), fell=fell, fall_time=fall_time,
-        policy_seconds=t_policy, physics_seconds=t_physics, policy_stats=getattr(policy, "stats", {}),
-    )
+        frame = policy.act(*inputs)
+        run.apply(frame, time.perf_counter() - t0)
+    return run.result()
+
+
+def rollouts_in_step(robots: Sequence[Any], episodes: Sequence[Episode], policies: Sequence[Policy],
+                     seeds: Sequence[int], seconds: float | None = None) -> list[Rollout]:
+    """Several rollouts side by side, tick by tick, each on its own robot; on every tick the plans of all
+    synchronous :class:`ModelPolicy` runs that need one are made in one batched model call
+    (:func:`autoop.runtime.plan_together`, grouped by model and guidance weight). Each rollout is what
+    :func:`rollout` gives for it alone, to float rounding of the batched GEMMs (which a closed loop can
+    amplify over time: results are reproducible for the same grouping). A rollout's ``policy_seconds``
+    holds its own runtime work and an equal share of each batched call it was in.
+    """
+    from autoop.runtime import plan_together
+
+    if not (len(robots) == len(episodes) == len(policies) == len(seeds)):
+        raise ValueError("rollouts_in_step: robots, episodes, policies and seeds must have one entry per rollout")
+    if len({id(r) for r in robots}) != len(robots):
+        raise ValueError("rollouts_in_step: every rollout needs its own robot")
+    runs = [_Run(r, e, p, s, seconds) for r, e, p, s in zip(robots, episodes, policies, seeds)]
+    while active := [r for r in runs if not r.done]:
+        inputs = {id(r): r.observe() for r in active}
+        spent = {id(r): 0.0 for r in active}
+        batched = [r for r in active if isinstance(r.policy, ModelPolicy) and r.policy.batchable]
+        in_batch = {id(r) for r in batched}
+        due: dict[tuple[int, Any], list[_Run]] = {}
+        for r in batched:
+            t0 = time.perf_counter()
+            if r.policy.predictor.begin(*inputs[id(r)][:3]):
+                due.setdefault((id(r.policy.model), r.policy.runtime.guidance), []).append(r)
+            spent[id(r)] += time.perf_counter() - t0
+        plans: dict[int, Any] = {}
+        for group in due.values():
+            t0 = time.perf_counter()
+            made = plan_together([r.policy.predictor for r in group])
+            share = (time.perf_counter() - t0) / len(group)
+            for r, plan in zip(group, made):
+                plans[id(r)] = plan
+                spent[id(r)] += share
+        for r in active:
+            t0 = time.perf_counter()
+            if id(r) in in_batch:
+                frame = r.policy.predictor.end(plans.get(id(r)))
+            else:
+                frame = r.policy.act(*inputs[id(r)])
+            r.apply(frame, spent[id(r)] + time.perf_counter() - t0)
+    return [r.result() for r in runs]

@@ -73,12 +73,16 @@ class Diffusion(torch.nn.Module):
         t = torch.randint(0, self.steps, (batch,), generator=generator, device=gdev)
         return t.to(device)
 
-    def posterior_step(self, x0_hat: Tensor, x_t: Tensor, t: int, generator: torch.Generator | None) -> Tensor:
-        """One ancestral step ``x_{t-1} ~ q(x_{t-1} | x_t, x0_hat)``; at ``t = 0`` the mean, without noise."""
+    def posterior_step(self, x0_hat: Tensor, x_t: Tensor, t: int, generator: torch.Generator | None = None,
+                       noise: Tensor | None = None) -> Tensor:
+        """One ancestral step ``x_{t-1} ~ q(x_{t-1} | x_t, x0_hat)``; at ``t = 0`` the mean, without noise.
+        ``noise``: the standard normal draw to use (None: drawn from ``generator``)."""
         mean = (x0_hat * self._coef_x0[t]).add_(x_t, alpha=self._coef_xt[t])
         if t == 0:
             return mean
-        return mean.add_(_randn(tuple(x_t.shape), generator, x_t), alpha=self._sigma[t])
+        if noise is None:
+            noise = _randn(tuple(x_t.shape), generator, x_t)
+        return mean.add_(noise, alpha=self._sigma[t])
 
     def sampler_coefficients(self) -> tuple[list[float], list[float], list[float]]:
         """The posterior step's ``(coef_x0, coef_xt, sigma)`` per step ``t`` (python floats, ``sigma[0] = 0``):
@@ -92,7 +96,7 @@ class Diffusion(torch.nn.Module):
         return [_randn(shape, generator, like) for _ in range(self.steps)]
 
     def sample(self, denoise: Callable[[Tensor, int], Tensor], shape: tuple[int, ...], like: Tensor,
-               generator: torch.Generator | None = None) -> Tensor:
+               generator: torch.Generator | None = None, noise: list[Tensor] | None = None) -> Tensor:
         """DDPM ancestral sampling from ``x_{T-1} ~ N(0, I)``.
 
         Args:
@@ -100,11 +104,16 @@ class Diffusion(torch.nn.Module):
             shape: shape of the sample, e.g. ``(B, N, 10)``.
             like: a tensor giving dtype and device.
             generator: the only source of randomness (None: torch's default generator).
+            noise: the ``T`` draws to use instead (:meth:`draw_noise`'s order); ``generator`` is then unused.
 
         Returns:
             the final sample (the x0 prediction of the last step), normalized units.
         """
-        x = _randn(shape, generator, like)
-        for t in range(self.steps - 1, -1, -1):
-            x = self.posterior_step(denoise(x, t), x, t, generator)
+        if noise is None:
+            noise = self.draw_noise(shape, like, generator)
+        if len(noise) != self.steps or any(tuple(z.shape) != tuple(shape) for z in noise):
+            raise ValueError(f"noise: expected {self.steps} tensors of shape {tuple(shape)}")
+        x = noise[0]
+        for j, t in enumerate(range(self.steps - 1, -1, -1)):
+            x = self.posterior_step(denoise(x, t), x, t, noise=noise[j + 1] if t else None)
         return x

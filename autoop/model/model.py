@@ -6,7 +6,7 @@ channels); the model normalizes inside and returns raw, unclamped commands.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from typing import Any
@@ -159,8 +159,22 @@ class CommandModel(nn.Module):
 
     # ------------------------------------------------------------------------------------------ inference
 
-    def _plain_sample(self, cond: Tensor, b: int, guided: bool, w: float, shape: tuple[int, ...], like: Tensor,
-                      generator: torch.Generator | None) -> tuple[Tensor, Tensor]:
+    def _noise(self, shape: tuple[int, ...], like: Tensor,
+               generator: torch.Generator | Sequence[torch.Generator] | None) -> list[Tensor]:
+        """The sampler's noise: from one generator, or one generator per sample, each drawing exactly what
+        it would draw for that sample alone (so a batch of predictions equals the predictions one by one)."""
+        assert self.diffusion is not None
+        if generator is None or isinstance(generator, torch.Generator):
+            return self.diffusion.draw_noise(shape, like, generator)
+        gens = list(generator)
+        if len(gens) != shape[0] or not all(isinstance(g, torch.Generator) for g in gens):
+            raise ValueError(f"generator: expected one torch.Generator per sample ({shape[0]}), got {len(gens)} "
+                             f"item(s)")
+        per = [self.diffusion.draw_noise((1, *shape[1:]), like, g) for g in gens]
+        return [torch.cat([p[t] for p in per]) for t in range(self.diffusion.steps)]
+
+    def _plain_sample(self, cond: Tensor, b: int, guided: bool, w: float, noise: list[Tensor]
+                      ) -> tuple[Tensor, Tensor]:
         """The sampler on the plain ``nn.TransformerEncoder`` (training mode, and the reference of the fused
         path): ``x0 (B, N, 10)`` normalized and the conditional query tokens ``(B, 2, d)`` of the last step."""
         net = self.network
@@ -175,11 +189,12 @@ class CommandModel(nn.Module):
                 last["queries"] = queries[:b]
             return torch.lerp(out[b:], out[:b], w) if guided else out
 
-        x0 = self.diffusion.sample(denoise, shape, like, generator)
+        x0 = self.diffusion.sample(denoise, tuple(noise[0].shape), noise[0], noise=noise)
         return x0, last["queries"]
 
     @torch.inference_mode()
-    def predict(self, human: Tensor, past: Tensor, mood: Tensor, generator: torch.Generator | None = None,
+    def predict(self, human: Tensor, past: Tensor, mood: Tensor,
+                generator: torch.Generator | Sequence[torch.Generator] | None = None,
                 guidance: float | None = None) -> Prediction:
         """Sample one window per sample (put the model in eval mode first for dropout-free results).
 
@@ -187,7 +202,8 @@ class CommandModel(nn.Module):
             human: ``(B, M, 8)`` raw past human poses in the heading frame + tracked flag.
             past: ``(B, M, 11)`` raw past commands + mode flag (walk = 1).
             mood: ``(B,)`` int64 mood indices.
-            generator: the source of the sampler's noise (None: torch's default generator).
+            generator: the source of the sampler's noise (None: torch's default generator), or one generator
+                per sample: sample ``i`` is then what a batch of one would give with ``generator[i]``.
             guidance: guidance weight ``w`` (None: ``config.guidance``); ``w = 1`` runs one pass per step,
                 otherwise the conditional and unconditional passes run in one batch of 2B. Ignored by
                 the baseline and by ``wo_commands`` (no command condition to guide on).
@@ -211,12 +227,11 @@ class CommandModel(nn.Module):
                 cond = net.condition_tokens(torch.cat([h, h]), torch.cat([p, p]), torch.cat([mood, mood]), drop)
             else:
                 cond = net.condition_tokens(h, p, mood)
-            shape = (b, cfg.future_frames, NUM_CHANNELS)
+            noise = self._noise((b, cfg.future_frames, NUM_CHANNELS), h, generator)
             if self.training or not self.fused_inference:  # the fused path assumes eval mode (no dropout)
-                x0, queries = self._plain_sample(cond, b, guided, w, shape, h, generator)
+                x0, queries = self._plain_sample(cond, b, guided, w, noise)
             else:
-                x0, queries = fused_sample(net, cond, b, guided, w, self.diffusion.draw_noise(shape, h, generator),
-                                           self.diffusion.sampler_coefficients())
+                x0, queries = fused_sample(net, cond, b, guided, w, noise, self.diffusion.sampler_coefficients())
         behavior, mode = net.classify(queries, mood)
         commands = self.normalizer.denormalize_future(x0)
         if cfg.residual:

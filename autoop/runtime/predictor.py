@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import time
 from collections import deque
+from collections.abc import Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
@@ -188,6 +189,7 @@ class StreamingPredictor:
         self._quiet_until: dict[str, float] = {}  # behavior -> no re-trigger before this time (s)
         self._mode = "stand"
         self._untracked_run = 0  # consecutive ticks without a tracked human
+        self._begun: tuple[float, np.ndarray, bool] | None = None  # between begin() and end()
         self.stats = RuntimeStats()
 
     # ------------------------------------------------------------------------------------------- inputs
@@ -237,10 +239,14 @@ class StreamingPredictor:
         Touches no predictor state but the noise generator (safe in the planning thread)."""
         start = time.perf_counter()
         pred = self.model.predict(human, past, self._mood, generator=self._gen, guidance=self.config.guidance)
-        ms = 1e3 * (time.perf_counter() - start)
-        plan = pred.commands[0].numpy().astype(np.float64)
-        logits_b = pred.behavior_logits[0].numpy().astype(np.float64)
-        logits_m = pred.mode_logits[0].numpy().astype(np.float64)
+        return self._to_plan(pred, 0, sent, 1e3 * (time.perf_counter() - start))
+
+    def _to_plan(self, pred: Any, i: int, sent: np.ndarray | None, ms: float) -> _Plan:
+        """Sample ``i`` of a :class:`~autoop.model.Prediction` as this predictor's plan (smoothed onto the
+        commands already sent; no commands if they are not finite)."""
+        plan = pred.commands[i].numpy().astype(np.float64)
+        logits_b = pred.behavior_logits[i].numpy().astype(np.float64)
+        logits_m = pred.mode_logits[i].numpy().astype(np.float64)
         if not (np.isfinite(plan).all() and np.isfinite(logits_m).all()):
             return _Plan(None, logits_b, logits_m, ms)
         sigma = self.config.smoothing_sigma
@@ -323,16 +329,59 @@ class StreamingPredictor:
         it returns None on ticks with no plan left to execute (the model is late): send nothing then, and
         the robot's dead-man timeout engages.
         """
+        row, stand = self._read(robot_pose, human_pose)
+        if stand:
+            return self._untracked_stand(t, row)
+        if self.config.asynchronous:
+            self._plan_async(t)
+        elif self._due():
+            self._new_plan(t)
+        return self._emit(t, row)
+
+    # ------------------------------------------------------------------- the tick in two halves (batching)
+    def begin(self, t: float, robot_pose: Any, human_pose: Any | None) -> bool:
+        """First half of a synchronous :meth:`step`: read this tick's poses; True if the tick needs a new
+        plan. Then call :meth:`end` with the plan (:func:`plan_together` makes the plans of several
+        predictors in one model call), or with None when this returned False."""
+        if self.config.asynchronous:
+            raise RuntimeError("begin/end split the synchronous step; an asynchronous runtime plans in its own "
+                               "thread (use step)")
+        if self._begun is not None:
+            raise RuntimeError("begin called twice without end")
+        row, stand = self._read(robot_pose, human_pose)
+        self._begun = (t, row, stand)
+        return not stand and self._due()
+
+    def end(self, plan: _Plan | None = None) -> CommandFrame:
+        """Second half of a synchronous :meth:`step`: adopt ``plan`` (required when :meth:`begin` asked for
+        one) and return this tick's command."""
+        if self._begun is None:
+            raise RuntimeError("end called without begin")
+        (t, row, stand), self._begun = self._begun, None
+        if stand:
+            return self._untracked_stand(t, row)
+        if self._due():
+            if plan is None:
+                raise ValueError(f"end: the tick at t = {t:.2f} s needs a plan (begin returned True)")
+            self._adopt(plan, t)
+        frame = self._emit(t, row)
+        assert frame is not None
+        return frame
+
+    def _read(self, robot_pose: Any, human_pose: Any | None) -> tuple[np.ndarray, bool]:
+        """This tick's human row, and whether the human has been lost long enough for the safe stand."""
         robot = self._robot(robot_pose)
         row = self._human_row(human_pose, robot)
         self._pending_human = row
         after = self.config.untracked_stand_after
-        if after is not None and self._untracked_run * DT > after + 1e-9:
-            return self._untracked_stand(t, row)
-        if self.config.asynchronous:
-            self._plan_async(t)
-        elif self._plan is None or self._cursor >= self.replan_every:
-            self._new_plan(t)
+        return row, after is not None and self._untracked_run * DT > after + 1e-9
+
+    def _due(self) -> bool:
+        """Whether a synchronous runtime plans on this tick."""
+        return self._plan is None or self._cursor >= self.replan_every
+
+    def _emit(self, t: float, row: np.ndarray) -> CommandFrame | None:
+        """The command of this tick from the current plan (a neutral stand without one)."""
         behavior_now = None
         if self._plan is None or self._cursor >= len(self._plan):
             if self.config.asynchronous and self.stats.plans > 0:
@@ -395,3 +444,27 @@ def from_local_default(robot: np.ndarray) -> np.ndarray:
     """World pose of a stand-in person 2 m ahead of the robot at 1.7 m, facing it (before any tracking)."""
     local = np.concatenate([[2.0, 0.0, 1.7], quat_from_yaw(np.pi)])
     return from_heading_frame(local, robot)
+
+
+def plan_together(predictors: Sequence[StreamingPredictor]) -> list[_Plan]:
+    """The plans of several synchronous predictors (whose :meth:`~StreamingPredictor.begin` asked for one)
+    in one batched model call; pass ``plans[i]`` to ``predictors[i].end``.
+
+    They must share one model and one guidance weight; moods may differ. Each sample draws its noise from
+    its own predictor's generator, so the plans equal what each predictor would make alone (to float
+    rounding of the batched GEMMs). Each plan's ``ms`` is the whole call's wall time.
+    """
+    if not predictors:
+        return []
+    model, guidance = predictors[0].model, predictors[0].config.guidance
+    for p in predictors:
+        if p.model is not model or p.config.guidance != guidance:
+            raise ValueError("plan_together: the predictors must share one model and one guidance weight")
+    requests = [p._request() for p in predictors]
+    human = torch.cat([r[0] for r in requests])
+    past = torch.cat([r[1] for r in requests])
+    mood = torch.cat([p._mood for p in predictors])
+    start = time.perf_counter()
+    pred = model.predict(human, past, mood, generator=[p._gen for p in predictors], guidance=guidance)
+    ms = 1e3 * (time.perf_counter() - start)
+    return [p._to_plan(pred, i, r[2], ms) for i, (p, r) in enumerate(zip(predictors, requests))]

@@ -124,20 +124,22 @@ def test_rollouts_side_by_side_equal_the_rollouts_alone(trained):
     assert all(s["plans"] >= 5 for s in model_stats)  # 2.5 s of 25-frame windows, batched
 
 
-def test_jobs_are_grouped_by_checkpoint_in_alike_sizes_independent_of_workers():
-    from autoop.eval.evaluate import EvalJob, group_jobs
+def test_jobs_are_grouped_by_episode_in_alike_sizes_independent_of_workers():
     from autoop.errors import AutoOpError
+    from autoop.eval.evaluate import EvalJob, group_jobs
     from autoop.runtime import RuntimeConfig
 
     rt = RuntimeConfig()
-    jobs = [EvalJob(p, "bdx", e, s, None, rt) for p in ("run", SCRIPTED) for e in range(10) for s in range(3)]
-    groups = group_jobs(jobs, 8)
+    jobs = [EvalJob(p, "bdx", e, s, None, rt) for p in ("run", SCRIPTED) for e in range(4) for s in range(11)]
+    groups = group_jobs(jobs, 4)
     model = [g for g in groups if g[0].policy == "run"]
-    assert sorted(len(g) for g in model) == [7, 7, 8, 8] and sum(model, ()) == tuple(jobs[:30])  # order kept
+    assert sum(model, ()) == tuple(jobs[:44])  # plan order kept
+    assert all(len({j.episode for j in g}) == 1 for g in model)  # the seeds of one episode
+    assert [len(g) for g in model[:3]] == [4, 3, 4] and len(model) == 12  # 11 seeds: 3 groups of 3-4
     assert all(len(g) == 1 for g in groups if g[0].policy == SCRIPTED)
-    assert len(groups) == 4 + 30 and group_jobs(jobs, 8) == groups
-    assert all(len(g) == 1 for g in group_jobs(jobs, 1))
-    asynchronous = [EvalJob("run", "bdx", e, 0, None, RuntimeConfig(asynchronous=True)) for e in range(4)]
+    assert group_jobs(jobs, 4) == groups and all(len(g) == 1 for g in group_jobs(jobs, 1))
+    assert [len(g) for g in group_jobs(jobs[:12], 8)] == [6, 5, 1]  # 11 seeds of episode 0, 1 of episode 1
+    asynchronous = [EvalJob("run", "bdx", 0, s, None, RuntimeConfig(asynchronous=True)) for s in range(4)]
     assert all(len(g) == 1 for g in group_jobs(asynchronous, 8))
     with pytest.raises(AutoOpError, match="--batch"):
         group_jobs(jobs, 0)

@@ -110,16 +110,16 @@ def plan_eval(dataset: Dataset, policies: Sequence[str], embodiments: Sequence[s
             for i in episodes for s in range(seeds)]
 
 
-#: Rollouts of one checkpoint run side by side in a worker, their plans batched (``--batch``).
+#: Most rollouts run side by side in a worker, their plans batched (``--batch``).
 DEFAULT_BATCH: int = 8
 
 
 def group_jobs(jobs: Sequence[EvalJob], batch: int = DEFAULT_BATCH) -> list[tuple[EvalJob, ...]]:
-    """The jobs in the groups a worker runs side by side (:func:`autoop.eval.rollouts_in_step`): the model
-    jobs of one checkpoint, embodiment and (synchronous) runtime, in plan order, cut into the fewest runs of
-    consecutive jobs of at most ``batch``, as equal in size as can be (so the workers get alike shares);
-    scripted and asynchronous jobs alone. Depends only on the jobs and ``batch``, not on the workers, so an
-    evaluation is reproducible for a given ``batch``."""
+    """The jobs in the groups a worker runs side by side (:func:`autoop.eval.rollouts_in_step`): the seeds
+    of one episode for one checkpoint, embodiment and (synchronous) runtime, in plan order (alike lengths:
+    they finish together), cut into the fewest runs of at most ``batch`` of alike size; scripted and
+    asynchronous jobs alone. Depends only on the jobs and ``batch``, not on the workers, so an evaluation
+    gives the same numbers on any number of cores (for a given ``batch``)."""
     if batch < 1:
         raise AutoOpError(f"--batch must be at least 1, got {batch}")
     groups: list[tuple[EvalJob, ...]] = []
@@ -128,7 +128,7 @@ def group_jobs(jobs: Sequence[EvalJob], batch: int = DEFAULT_BATCH) -> list[tupl
         if batch == 1 or job.policy == SCRIPTED or job.runtime.asynchronous:
             groups.append((job,))
         else:
-            pending.setdefault((job.policy, job.embodiment, job.runtime), []).append(job)
+            pending.setdefault((job.policy, job.embodiment, job.runtime, job.episode), []).append(job)
     for same in pending.values():
         n = -(-len(same) // batch)  # groups
         bounds = np.linspace(0, len(same), n + 1).round().astype(int)

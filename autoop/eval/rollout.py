@@ -231,12 +231,16 @@ def rollout(robot: Any, episode: Episode, policy: Policy, seed: int, seconds: fl
 
 def rollouts_in_step(robots: Sequence[Any], episodes: Sequence[Episode], policies: Sequence[Policy],
                      seeds: Sequence[int], seconds: float | None = None) -> list[Rollout]:
-    """Several rollouts side by side, tick by tick, each on its own robot; on every tick the plans of all
-    synchronous :class:`ModelPolicy` runs that need one are made in one batched model call
-    (:func:`autoop.runtime.plan_together`, grouped by model and guidance weight). Each rollout is what
-    :func:`rollout` gives for it alone, to float rounding of the batched GEMMs (which a closed loop can
-    amplify over time: results are reproducible for the same grouping). A rollout's ``policy_seconds``
-    holds its own runtime work and an equal share of each batched call it was in.
+    """Several rollouts, each on its own robot, whose model plans are made together: each rollout runs on
+    alone until its runtime needs a new plan; when every unfinished rollout waits for one, the plans of all
+    synchronous :class:`ModelPolicy` rollouts are made in one batched model call per model and guidance
+    weight (:func:`autoop.runtime.plan_together`), and each goes on. Physics is interleaved only at plan
+    boundaries (interleaving it every tick cost 20-35 % more physics time on bdx: the robots evict each
+    other from the CPU caches). Policies of other kinds run their rollouts to the end alone.
+
+    Each rollout is what :func:`rollout` gives for it alone, to float rounding of the batched GEMMs (which a
+    closed loop can amplify over time: results are reproducible for the same grouping). A rollout's
+    ``policy_seconds`` holds its own runtime work and an equal share of each batched call it was in.
     """
     from autoop.runtime import plan_together
 
@@ -245,30 +249,41 @@ def rollouts_in_step(robots: Sequence[Any], episodes: Sequence[Episode], policie
     if len({id(r) for r in robots}) != len(robots):
         raise ValueError("rollouts_in_step: every rollout needs its own robot")
     runs = [_Run(r, e, p, s, seconds) for r, e, p, s in zip(robots, episodes, policies, seeds)]
+    waiting: dict[int, float] = {}  # id(run) -> policy seconds spent on its current tick so far
     while active := [r for r in runs if not r.done]:
-        inputs = {id(r): r.observe() for r in active}
-        spent = {id(r): 0.0 for r in active}
-        batched = [r for r in active if isinstance(r.policy, ModelPolicy) and r.policy.batchable]
-        in_batch = {id(r) for r in batched}
+        for r in active:
+            if id(r) not in waiting:
+                spent = _run_until_a_plan_is_due(r)
+                if spent is not None:
+                    waiting[id(r)] = spent
         due: dict[tuple[int, Any], list[_Run]] = {}
-        for r in batched:
-            t0 = time.perf_counter()
-            if r.policy.predictor.begin(*inputs[id(r)][:3]):
+        for r in runs:
+            if id(r) in waiting:
                 due.setdefault((id(r.policy.model), r.policy.runtime.guidance), []).append(r)
-            spent[id(r)] += time.perf_counter() - t0
-        plans: dict[int, Any] = {}
         for group in due.values():
             t0 = time.perf_counter()
-            made = plan_together([r.policy.predictor for r in group])
+            plans = plan_together([r.policy.predictor for r in group])
             share = (time.perf_counter() - t0) / len(group)
-            for r, plan in zip(group, made):
-                plans[id(r)] = plan
-                spent[id(r)] += share
-        for r in active:
-            t0 = time.perf_counter()
-            if id(r) in in_batch:
-                frame = r.policy.predictor.end(plans.get(id(r)))
-            else:
-                frame = r.policy.act(*inputs[id(r)])
-            r.apply(frame, spent[id(r)] + time.perf_counter() - t0)
+            for r, plan in zip(group, plans):
+                t0 = time.perf_counter()
+                frame = r.policy.predictor.end(plan)
+                r.apply(frame, waiting.pop(id(r)) + share + time.perf_counter() - t0)
     return [r.result() for r in runs]
+
+
+def _run_until_a_plan_is_due(run: _Run) -> float | None:
+    """Tick ``run`` until it ends (None) or its synchronous model runtime needs a plan: then the tick is
+    left begun (observed, not applied) and the policy seconds spent on it are returned."""
+    batchable = isinstance(run.policy, ModelPolicy) and run.policy.batchable
+    while not run.done:
+        inputs = run.observe()
+        t0 = time.perf_counter()
+        if batchable:
+            predictor = run.policy.predictor
+            if predictor.begin(*inputs[:3]):
+                return time.perf_counter() - t0
+            frame = predictor.end(None)
+        else:
+            frame = run.policy.act(*inputs)
+        run.apply(frame, time.perf_counter() - t0)
+    return None

@@ -205,49 +205,17 @@ def study_stage(data: Path, checkpoint: Path, names: list[str], cfg: DemoConfig,
             "window_seconds": cfg.window_seconds, "per_embodiment": result}
 
 
-@dataclass(frozen=True)
-class VideoJob:
-    """One MP4: the model on ``embodiment`` replaying ``episode`` of ``data`` with seed 0."""
-
-    data: str
-    episode: int
-    checkpoint: str
-    embodiment: str
-    seconds: float
-    size: tuple[int, int]
-    path: str
-
-
-def render_video(job: VideoJob) -> str | None:
-    """Render ``job`` (in a fresh process, so the GL back end is chosen here); None, or why it failed."""
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    from autoop.data.store import Dataset
-    from autoop.eval.rollout import ModelPolicy
-    from autoop.model import load_checkpoint
-    from autoop.video import record_rollout
-
-    episode = Dataset.open(job.data).episode(job.episode)
-    model = load_checkpoint(job.checkpoint)[0]
-    try:
-        record_rollout(Path(job.path), job.embodiment, episode, ModelPolicy(model), job.seconds, job.size)
-    except AutoOpError as e:  # no offscreen GL here: the report says so instead of failing the whole demo
-        return str(e)
-    return None
-
-
 def video_stage(data: Path, checkpoint: Path, names: list[str], cfg: DemoConfig, out: Path) -> dict[str, Any]:
     """One MP4 per embodiment, rendered in parallel spawned processes; ``{"files": ..., "errors": ...}``."""
-    import multiprocessing as mp
-
     from autoop.data.store import Dataset
     from autoop.eval.evaluate import select_episodes
+    from autoop.video import VideoJob, render_videos
 
     episode = select_episodes(Dataset.open(data), "all", ["default"])[0]
     out.mkdir(parents=True, exist_ok=True)
     jobs = [VideoJob(str(data), episode, str(checkpoint), emb, cfg.video_seconds, cfg.video_size,
                      str(out / f"video_{emb}.mp4")) for emb in names]
-    with mp.get_context("spawn").Pool(max(1, min(cfg.workers, len(jobs)))) as pool:
-        errors = pool.map(render_video, jobs)
+    errors = render_videos(jobs, cfg.workers)
     files, failed = {}, {}
     for job, err in zip(jobs, errors):
         if err is None:

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -55,3 +56,52 @@ def record_rollout(path: Path, embodiment: str, episode: Any, policy: Any, secon
             writer.close()
     finally:
         robot.close()
+
+
+@dataclass(frozen=True)
+class VideoJob:
+    """One MP4: ``policy`` (a checkpoint directory, or ``"scripted"``) on ``embodiment`` replaying episode
+    ``episode`` of the dataset ``data`` with seed 0, for ``seconds`` (None: the whole episode)."""
+
+    data: str
+    episode: int
+    policy: str
+    embodiment: str
+    seconds: float | None
+    size: tuple[int, int]
+    path: str
+    runtime: Any = None  # an autoop.runtime.RuntimeConfig for a checkpoint (None: the defaults)
+
+
+def render_video(job: VideoJob) -> str | None:
+    """Render ``job`` in this process; None, or why it failed. Offscreen GL works only if mujoco was not
+    imported before in this process (its GL back end is chosen at import): :func:`render_videos` runs it
+    in fresh processes."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from autoop.data.store import Dataset
+    from autoop.eval.evaluate import SCRIPTED
+    from autoop.eval.rollout import ModelPolicy, ScriptedPolicy
+
+    episode = Dataset.open(job.data).episode(job.episode)
+    if job.policy == SCRIPTED:
+        policy: Any = ScriptedPolicy()
+    else:
+        from autoop.model import load_checkpoint
+
+        policy = ModelPolicy(load_checkpoint(job.policy)[0], job.runtime)
+    try:
+        record_rollout(Path(job.path), job.embodiment, episode, policy, job.seconds, job.size)
+    except AutoOpError as e:  # no offscreen GL here: say so, let the caller decide
+        return str(e)
+    return None
+
+
+def render_videos(jobs: Sequence[VideoJob], workers: int = 1) -> list[str | None]:
+    """:func:`render_video` of each job in spawned processes (``workers`` at a time), so the GL back end is
+    chosen there whatever this process imported; per job None or why it failed."""
+    import multiprocessing as mp
+
+    if not jobs:
+        return []
+    with mp.get_context("spawn").Pool(max(1, min(workers, len(jobs)))) as pool:
+        return pool.map(render_video, list(jobs))

@@ -48,6 +48,18 @@ def test_eval_cli_writes_json_markdown_and_trajectories(trained, tmp_path, capsy
     assert (out / "trajectories_scripted_bdx.png").exists()
 
 
+def test_eval_cli_renders_a_video_of_the_first_rollout(trained, tmp_path, capsys):
+    import imageio.v2 as imageio
+
+    data, run = trained
+    video = tmp_path / "first.mp4"
+    assert main(["eval", "--checkpoint", str(run), "--data", str(data), "--seeds", "1", "--seconds", "1",
+                 "--workers", "1", "--no-scripted", "--json", "--video", str(video)]) == 0
+    frames = imageio.mimread(str(video))
+    assert len(frames) == 25 and frames[0].ndim == 3  # 1 s at 25 fps
+    assert np.std(frames[-1]) > 5  # a rendered scene, not a blank image
+
+
 def test_eval_cli_refuses_bad_names(trained, capsys):
     data, run = trained
     assert main(["eval", "--checkpoint", str(run), "--data", str(data), "--embodiment", "robodog"]) == 2

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 
@@ -75,26 +74,22 @@ def falls_line(rows: list[dict]) -> str:
 
 
 def _video(args: argparse.Namespace, policy: str, embodiment: str, moods: list[str], rt) -> None:
+    """The first rollout (first episode, seed 0) to ``args.video``, rendered in a fresh process (offscreen
+    GL needs its back end chosen before mujoco is imported, and the evaluation has imported it)."""
     from autoop.data.store import Dataset
-    from autoop.eval.evaluate import SCRIPTED, select_episodes
-    from autoop.eval.rollout import ModelPolicy, ScriptedPolicy
-    from autoop.video import record_rollout
+    from autoop.eval.evaluate import select_episodes
+    from autoop.video import VideoJob, render_videos
 
     ds = Dataset.open(args.data)
-    episode = ds.episode(select_episodes(ds, args.split, moods)[0])
-    if policy == SCRIPTED:
-        pol = ScriptedPolicy()
-    else:
-        from autoop.model import load_checkpoint
-
-        pol = ModelPolicy(load_checkpoint(policy)[0], rt)
-    record_rollout(args.video, embodiment, episode, pol, args.seconds)
+    job = VideoJob(str(args.data), select_episodes(ds, args.split, moods)[0], policy, embodiment, args.seconds,
+                   (640, 480), str(args.video), rt)
+    error = render_videos([job])[0]
+    if error is not None:
+        raise AutoOpError(error)
     print(f"video: {args.video}", file=sys.stderr)
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.video is not None:
-        os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported: the GL back end is chosen then
     from tqdm import tqdm
 
     from autoop.eval.evaluate import DEFAULT_BATCH, SCRIPTED, evaluate, runtime_config, usable_embodiments

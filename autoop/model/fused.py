@@ -30,6 +30,7 @@ else ``addmm`` (same results to float rounding). ``tests/test_model_network.py``
 the plain ``nn.TransformerEncoder`` sampler. Design note: docs/model.md "Inference path".
 """
 
+# ruff: noqa: UP006, UP035  (typing.List/Tuple: the signatures TorchScript compiles)
 from __future__ import annotations
 
 import functools

@@ -47,14 +47,19 @@ def rss_mib() -> float:
 
 def soak(minutes: float = 60.0, embodiment: str = "bdx", model: Any = None, checkpoint: str | Path | None = None,
          block_minutes: float = 5.0, episode_minutes: float = 5.0, dropout: float = 0.01, seed: int = 0,
-         on_block: Callable[[dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
-    """Run the soak (see the module docstring); returns one dict per block (keys: :data:`COLUMNS`)."""
+         on_block: Callable[[dict[str, Any]], None] | None = None,
+         max_turn: float | None = None) -> list[dict[str, Any]]:
+    """Run the soak (see the module docstring); returns one dict per block (keys: :data:`COLUMNS`).
+    ``max_turn``: a diagnostic of the robot's envelope, ``|walk.yaw_rate|`` of every command clamped to it
+    (normalized units) before the adapter."""
     import embodiments
     from autoop.hri.human import SimulatedHuman, sample_participants
     from autoop.model import default_checkpoint, load_checkpoint
     from autoop.runtime import RuntimeConfig, StreamingPredictor
-    from interface import MOODS, quat_from_yaw
+    from interface import MOODS, CommandFrame, channel_index, quat_from_yaw
     from interface.timing import DT
+
+    yaw_rate = channel_index("walk.yaw_rate")
 
     if model is None:
         model = load_checkpoint(checkpoint if checkpoint is not None else default_checkpoint())[0]
@@ -98,6 +103,10 @@ def soak(minutes: float = 60.0, embodiment: str = "bdx", model: Any = None, chec
             t0 = time.perf_counter()
             frame = rt.step(k_ep * DT, obs.root_pose, seen)
             t1 = time.perf_counter()
+            if max_turn is not None and abs(frame.axes[yaw_rate]) > max_turn:
+                axes = frame.axes.copy()
+                axes[yaw_rate] = np.clip(axes[yaw_rate], -max_turn, max_turn)
+                frame = CommandFrame(frame.t, axes, frame.mode, frame.behavior)
             applied = robot.apply(frame)
             obs = robot.step()
             t2 = time.perf_counter()
@@ -165,9 +174,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--dropout", type=float, default=0.01, help="fraction of tracked mocap frames lost as NaN")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", type=Path, default=None, help="also write the rows to this JSON file")
+    ap.add_argument("--max-turn", type=float, default=None,
+                    help="diagnostic: clamp |walk.yaw_rate| of every command to this (normalized) before the adapter")
     args = ap.parse_args(argv)
     if not args.minutes > 0 or not args.block_minutes > 0 or not args.episode_minutes > 0:
         ap.error("--minutes, --block-minutes and --episode-minutes must be positive")
+    if args.max_turn is not None and not 0 < args.max_turn <= 1:
+        ap.error("--max-turn must lie in (0, 1]")
 
     import torch
 
@@ -183,7 +196,8 @@ def main(argv: list[str] | None = None) -> int:
         print(format_row(row), flush=True)
 
     rows = soak(args.minutes, args.embodiment, checkpoint=args.checkpoint, block_minutes=args.block_minutes,
-                episode_minutes=args.episode_minutes, dropout=args.dropout, seed=args.seed, on_block=show)
+                episode_minutes=args.episode_minutes, dropout=args.dropout, seed=args.seed, on_block=show,
+                max_turn=args.max_turn)
     wall = time.perf_counter() - start
     print(f"\n{summary(rows)}; wall {wall:.0f} s ({args.minutes * 60.0 / wall:.1f}x real time overall)")
     if args.json is not None:

@@ -69,3 +69,9 @@ def test_soak_counts_a_fall_and_starts_the_next_episode(soak):
         embodiments.REGISTRY._classes.pop(_AlwaysPushed.name, None)
     falls, episodes = sum(r["falls"] for r in rows), sum(r["episodes"] for r in rows)
     assert falls >= 5 and episodes in (falls, falls + 1)  # each episode ends in its fall, then the next starts
+
+
+def test_soak_refuses_a_turn_limit_outside_the_normalized_range(soak):
+    for bad in ("0", "1.5", "-0.2"):
+        with pytest.raises(SystemExit):
+            soak.main(["--minutes", "0.1", "--max-turn", bad])

@@ -97,6 +97,17 @@ def test_paper_table_and_orderings(trained, tmp_path):
     assert same == {k: v for k, v in doc["table"]["Ours 25 frames"].items() if k not in timing}
 
 
+def test_paper_table_cli_trains_with_the_given_seed(trained, tmp_path, capsys):
+    data, _ = trained
+    out = tmp_path / "seeded"
+    assert main(["experiments", "table", "--data", str(data), "--out", str(out), "--config", "tiny", "--steps", "5",
+                 "--seeds", "1", "--seconds", "1", "--variants", "transformer", "--train-seed", "3",
+                 "--workers", "1"]) == 0
+    assert "training seed 3" in capsys.readouterr().out
+    assert json.loads((out / "table.json").read_text())["train_seed"] == 3
+    assert json.loads((out / "runs" / "transformer" / "config.json").read_text())["seed"] == 3
+
+
 def test_orderings_by_hand():
     row = {"fae_deg": [40.0, 1.0], "te_m": [1.5, 0.1], "msd": [2.0, 0.1]}
     summary = {"Ours 25 frames": row, "transformer": {**row, "fae_deg": [50.0, 2.0], "msd": [1.0, 0.1]}}

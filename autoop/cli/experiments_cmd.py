@@ -28,6 +28,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--seconds", type=float, default=None, help="cut each rollout to this long (s)")
     t.add_argument("--embodiment", default="bdx", help="robot to evaluate on")
     t.add_argument("--variants", default=None, help="comma-separated subset of the variants")
+    t.add_argument("--train-seed", type=int, default=0, help="seed of every variant's training (default 0)")
     t.add_argument("--workers", type=int, default=None,
                    help="evaluation processes (with --backend ray: the most rollouts in flight)")
     scale.add_arguments(t)
@@ -58,7 +59,7 @@ def run_table(args: argparse.Namespace) -> int:
     variants = None if args.variants is None else [v.strip() for v in args.variants.split(",") if v.strip()]
     paper_table(args.data, args.out, config=args.config, seeds=args.seeds, steps=args.steps,
                 embodiment=args.embodiment, seconds=args.seconds, variants=variants, workers=args.workers,
-                log=lambda s: print(s, file=sys.stderr), backend=backend)
+                train_seed=args.train_seed, log=lambda s: print(s, file=sys.stderr), backend=backend)
     print((args.out / "table.md").read_text())
     return 0
 

@@ -83,7 +83,8 @@ def paper_table(data: str | Path, out: str | Path, *, config: str = "default", s
     summary["scripted operator"] = by_policy[SCRIPTED]
     checks = orderings(summary)
     lines = [f"Simulation-based evaluation on {embodiment}, default mood, test split, {seeds} seeds "
-             f"(mean +- std over seeds); training config `{config}`" + (f", {steps} steps" if steps else "") + ".",
+             f"(mean +- std over seeds); training config `{config}`" + (f", {steps} steps" if steps else "")
+             + (f", training seed {train_seed}" if train_seed else "") + ".",
              "", "| Variant | FAE [deg] | TE [m] | MSD | falls |", "|---|---|---|---|---|"]
     for label, s in summary.items():
         lines.append(f"| {label} | {_ms(s['fae_deg'])} | {_ms(s['te_m'])} | {_ms(s['msd'])} | {s['fell'][0]:.2f} |")
@@ -91,7 +92,8 @@ def paper_table(data: str | Path, out: str | Path, *, config: str = "default", s
     for c in checks:
         verdict = "n/a" if c["holds"] is None else ("yes" if c["holds"] else "no")
         lines.append(f"| {c['claim']} | {verdict} |")
-    doc = {"embodiment": embodiment, "seeds": seeds, "config": config, "steps": steps, "table": summary,
+    doc = {"embodiment": embodiment, "seeds": seeds, "config": config, "steps": steps, "train_seed": train_seed,
+           "table": summary,
            "orderings": checks, "runs": runs, "rollouts": report.to_dict()["rollouts"]}
     out.mkdir(parents=True, exist_ok=True)
     (out / "table.md").write_text("\n".join(lines) + "\n")

@@ -276,6 +276,13 @@ def test_begin_and_end_are_checked():
         rt.begin(0.0, _pose(0, 0, 0.38, 0), None)
     with pytest.raises(ValueError, match="needs a plan"):
         rt.end(None)
+    fresh = StreamingPredictor(model, "default")
+    assert fresh.begin(0.0, _pose(0, 0, 0.38, 0), None)
+    plan = plan_together([fresh])[0]
+    fresh.end(plan)
+    assert not fresh.begin(DT, _pose(0, 0, 0.38, 0), None)  # the window's second frame
+    with pytest.raises(ValueError, match="needs no plan"):
+        fresh.end(plan)
     other = StreamingPredictor(make_model(seed=5), "default")
     assert other.begin(0.0, _pose(0, 0, 0.38, 0), None)
     with pytest.raises(ValueError, match="share one model"):

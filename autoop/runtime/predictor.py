@@ -364,6 +364,8 @@ class StreamingPredictor:
             if plan is None:
                 raise ValueError(f"end: the tick at t = {t:.2f} s needs a plan (begin returned True)")
             self._adopt(plan, t)
+        elif plan is not None:
+            raise ValueError(f"end: the tick at t = {t:.2f} s needs no plan (begin returned False); none is adopted")
         frame = self._emit(t, row)
         assert frame is not None
         return frame

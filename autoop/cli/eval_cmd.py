@@ -33,8 +33,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, default=None, help="processes (default: the available cores; with "
                    "--backend ray: the most rollouts in flight, default as many as the cluster's CPUs)")
     p.add_argument("--batch", type=int, default=None,
-                   help="rollouts of the checkpoint run side by side per worker, their model calls batched "
-                        "(default 8; 1: each alone). Results are reproducible for a given --batch")
+                   help="the seeds of an episode run together in a worker, up to this many, their plans made "
+                        "in one batched model call (default 8; 1: each alone). The numbers do not depend on "
+                        "--workers; another --batch changes them only by float rounding")
     scale.add_arguments(p)
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument("--out", type=Path, default=None, help="write eval.json, eval.md and trajectory PNGs here")

@@ -8,7 +8,7 @@ human motion: the real-time factor, milliseconds per 50 Hz tick in the policy an
 model's plan latency. Target (issue 7): at least 10x real time per core on the biped.
 
 The model runs ``--side-by-side`` seeds (default 3) of the episode one by one, then as the evaluation runs
-them by default: in one process with their plans batched (``autoop.eval.rollouts_in_step``: each runs
+them by default: in one process with their plans batched (``autoop.eval.rollouts_batched``: each runs
 alone until it needs a plan, then the plans are made together); each row is over its rollouts together.
 The machine's speed drifts by 10-30 % within minutes, so compare rows of one run, and repeat. Then the model alone: one plan at batch 1 against the time per window
 at batch 8 and 32.
@@ -46,7 +46,7 @@ def main() -> None:
     from autoop.data.store import Dataset
     from autoop.eval.evaluate import select_episodes
     from autoop.eval.plots import static_human_episode
-    from autoop.eval.rollout import ModelPolicy, ScriptedPolicy, rollout, rollouts_in_step
+    from autoop.eval.rollout import ModelPolicy, ScriptedPolicy, rollout, rollouts_batched
     from autoop.model import load_checkpoint
 
     torch.set_num_threads(1)
@@ -77,7 +77,7 @@ def main() -> None:
         robot.close()
         if args.side_by_side > 1:
             robots = [embodiments.make(name) for _ in range(k)]
-            rs = rollouts_in_step(robots, [episode] * k, [ModelPolicy(model) for _ in range(k)], list(range(k)),
+            rs = rollouts_batched(robots, [episode] * k, [ModelPolicy(model) for _ in range(k)], list(range(k)),
                                   args.seconds)
             for rb in robots:
                 rb.close()

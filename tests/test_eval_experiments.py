@@ -118,11 +118,11 @@ def test_orderings_by_hand():
 
 
 def test_rollouts_side_by_side_equal_the_rollouts_alone(trained):
-    """rollouts_in_step (batched plans) gives each rollout what rollout() gives it alone: model rollouts of
+    """rollouts_batched (batched plans) gives each rollout what rollout() gives it alone: model rollouts of
     different episodes, lengths and seeds, with a scripted one in the same group (not batched)."""
     import embodiments
     from autoop.data.store import Dataset
-    from autoop.eval import ModelPolicy, ScriptedPolicy, rollout, rollouts_in_step
+    from autoop.eval import ModelPolicy, ScriptedPolicy, rollout, rollouts_batched
     from autoop.model import load_checkpoint
 
     data, run = trained
@@ -133,7 +133,7 @@ def test_rollouts_side_by_side_equal_the_rollouts_alone(trained):
     robots = [embodiments.make("bdx") for _ in range(4)]
     try:
         policies = [ModelPolicy(model), ModelPolicy(model), ScriptedPolicy(), ModelPolicy(model)]
-        together = rollouts_in_step(robots, [*episodes, ds.episode(1)], policies, [*seeds, 3], seconds=2.5)
+        together = rollouts_batched(robots, [*episodes, ds.episode(1)], policies, [*seeds, 3], seconds=2.5)
         alone = [rollout(robots[0], e, p, s, seconds=2.5)
                  for e, p, s in zip([*episodes, ds.episode(1)], [ModelPolicy(model), ModelPolicy(model),
                                                               ScriptedPolicy(), ModelPolicy(model)], [*seeds, 3])]

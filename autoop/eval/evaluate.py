@@ -6,7 +6,7 @@ episode's human motion while the policy drives the robot. Metrics are averaged o
 the paper's table does (``mean +- std``). Episodes run in parallel processes (or Ray tasks:
 :mod:`autoop.scale`), each process loading the checkpoint once; within a process up to ``batch`` rollouts
 of one checkpoint run side by side with their model calls batched (:func:`group_jobs`,
-:func:`autoop.eval.rollouts_in_step`).
+:func:`autoop.eval.rollouts_batched`).
 """
 
 from __future__ import annotations
@@ -115,7 +115,7 @@ DEFAULT_BATCH: int = 8
 
 
 def group_jobs(jobs: Sequence[EvalJob], batch: int = DEFAULT_BATCH) -> list[tuple[EvalJob, ...]]:
-    """The jobs in the groups a worker runs side by side (:func:`autoop.eval.rollouts_in_step`): the seeds
+    """The jobs in the groups a worker runs side by side (:func:`autoop.eval.rollouts_batched`): the seeds
     of one episode for one checkpoint, embodiment and (synchronous) runtime, in plan order (alike lengths:
     they finish together), cut into the fewest runs of at most ``batch`` of alike size; scripted and
     asynchronous jobs alone. Depends only on the jobs and ``batch``, not on the workers, so an evaluation
@@ -168,19 +168,16 @@ class _Worker:
 
     def run(self, group: Sequence[EvalJob]) -> list[dict[str, Any]]:
         """The rows of a group of jobs (:func:`group_jobs`), run side by side on robots of their own."""
-        from autoop.eval.rollout import rollout, rollouts_in_step
+        from autoop.eval.rollout import rollouts_batched
 
         if len({j.embodiment for j in group}) != 1:
             raise ValueError("a group of jobs runs on one embodiment")
         robots = self._robots(group[0].embodiment, len(group))
         episodes = [self.dataset.episode(j.episode) for j in group]
         policies = [self._policy(j) for j in group]
-        if len(group) == 1:
-            results = [rollout(robots[0], episodes[0], policies[0], group[0].seed, group[0].seconds)]
-        else:
-            if len({j.seconds for j in group}) != 1:
-                raise ValueError("a group of jobs shares one rollout length")
-            results = rollouts_in_step(robots, episodes, policies, [j.seed for j in group], group[0].seconds)
+        if len({j.seconds for j in group}) != 1:
+            raise ValueError("a group of jobs shares one rollout length")
+        results = rollouts_batched(robots, episodes, policies, [j.seed for j in group], group[0].seconds)
         return [{"policy": j.policy, "embodiment": j.embodiment, "episode": j.episode, "seed": j.seed,
                  "mood": e.meta.mood, "seconds": r.seconds, "fall_time": r.fall_time, **r.metrics(),
                  "runtime_stats": r.policy_stats, "_rollout": r if j.keep_rollout else None}

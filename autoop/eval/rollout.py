@@ -61,7 +61,7 @@ class ModelPolicy:
 
     @property
     def batchable(self) -> bool:
-        """Whether :func:`rollouts_in_step` may batch its plans with others' (a synchronous runtime)."""
+        """Whether :func:`rollouts_batched` may batch its plans with others' (a synchronous runtime)."""
         return not self.runtime.asynchronous
 
     @property
@@ -147,7 +147,7 @@ def start_pose(episode: Episode) -> np.ndarray:
 
 
 class _Run:
-    """One closed-loop rollout in progress, a tick at a time (:func:`rollout` runs one, :func:`rollouts_in_step`
+    """One closed-loop rollout in progress, a tick at a time (:func:`rollout` runs one, :func:`rollouts_batched`
     several side by side)."""
 
     def __init__(self, robot: Any, episode: Episode, policy: Policy, seed: int, seconds: float | None,
@@ -221,15 +221,11 @@ def rollout(robot: Any, episode: Episode, policy: Policy, seed: int, seconds: fl
         on_tick: called with the robot after every control tick (e.g. a video writer).
     """
     run = _Run(robot, episode, policy, seed, seconds, on_tick)
-    while not run.done:
-        inputs = run.observe()
-        t0 = time.perf_counter()
-        frame = policy.act(*inputs)
-        run.apply(frame, time.perf_counter() - t0)
+    _advance(run, batching=False)
     return run.result()
 
 
-def rollouts_in_step(robots: Sequence[Any], episodes: Sequence[Episode], policies: Sequence[Policy],
+def rollouts_batched(robots: Sequence[Any], episodes: Sequence[Episode], policies: Sequence[Policy],
                      seeds: Sequence[int], seconds: float | None = None) -> list[Rollout]:
     """Several rollouts, each on its own robot, whose model plans are made together: each rollout runs on
     alone until its runtime needs a new plan; when every unfinished rollout waits for one, the plans of all
@@ -245,15 +241,15 @@ def rollouts_in_step(robots: Sequence[Any], episodes: Sequence[Episode], policie
     from autoop.runtime import plan_together
 
     if not (len(robots) == len(episodes) == len(policies) == len(seeds)):
-        raise ValueError("rollouts_in_step: robots, episodes, policies and seeds must have one entry per rollout")
+        raise ValueError("rollouts_batched: robots, episodes, policies and seeds must have one entry per rollout")
     if len({id(r) for r in robots}) != len(robots):
-        raise ValueError("rollouts_in_step: every rollout needs its own robot")
+        raise ValueError("rollouts_batched: every rollout needs its own robot")
     runs = [_Run(r, e, p, s, seconds) for r, e, p, s in zip(robots, episodes, policies, seeds)]
     waiting: dict[int, float] = {}  # id(run) -> policy seconds spent on its current tick so far
     while active := [r for r in runs if not r.done]:
         for r in active:
             if id(r) not in waiting:
-                spent = _run_until_a_plan_is_due(r)
+                spent = _advance(r, batching=True)
                 if spent is not None:
                     waiting[id(r)] = spent
         due: dict[tuple[int, Any], list[_Run]] = {}
@@ -271,10 +267,10 @@ def rollouts_in_step(robots: Sequence[Any], episodes: Sequence[Episode], policie
     return [r.result() for r in runs]
 
 
-def _run_until_a_plan_is_due(run: _Run) -> float | None:
-    """Tick ``run`` until it ends (None) or its synchronous model runtime needs a plan: then the tick is
-    left begun (observed, not applied) and the policy seconds spent on it are returned."""
-    batchable = isinstance(run.policy, ModelPolicy) and run.policy.batchable
+def _advance(run: _Run, batching: bool) -> float | None:
+    """Tick ``run`` until it ends (None); with ``batching``, stop where its synchronous model runtime needs
+    a plan: that tick is left begun (observed, not applied) and the policy seconds spent on it returned."""
+    batchable = batching and isinstance(run.policy, ModelPolicy) and run.policy.batchable
     while not run.done:
         inputs = run.observe()
         t0 = time.perf_counter()

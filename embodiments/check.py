@@ -5,18 +5,28 @@ stand; walk forward at 50% and 100% of the vx range; backward at 100%; strafe bo
 head yaw and pitch sweeps in stand mode; every supported behavior once; walk/stand switches; a 60 s random
 command sequence. Measured velocities are root velocities in the heading frame averaged over the probe's
 measurement window (its last half); head angles are measured relative to the torso.
+
+The ``push`` probe (:func:`run_push_probe`) measures the largest 0.2 s horizontal push the robot survives, in
+8 directions of its heading frame (0 deg = forward, 90 deg = left), standing (stand mode, neutral command)
+and walking (walk mode, ``walk.vx`` = 0.5). Each trial starts from a fresh seeded reset: 1 s of standing
+(plus 2 s of walking for the walking condition), then a constant force on the root body's centre of mass
+(:meth:`~embodiments.contract.Embodiment.push`) for the physics substeps that cover 0.2 s, fixed in the
+world frame along the chosen direction of the heading at the push's start, then 3 s more of the same
+command; it survives if the embodiment's own fall rule has not fired by the end. A bisection over the force
+magnitude (between 0 and ``max_fraction`` x body weight, ``steps`` halvings, so the resolution is
+``max_fraction / 2**steps`` of the weight) finds the largest push survived.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterator
+from typing import Any, Callable, Iterator, NamedTuple
 
 import numpy as np
 
 from embodiments.contract import Embodiment
-from interface import CommandFrame, UnknownNameError, behavior
+from interface import CommandFrame, UnknownNameError, ValidationError, behavior, yaw_of
 from interface.timing import CONTROL_HZ, DT
 
 Segment = tuple[float, dict[str, float], str, str | None]  # seconds, axes, mode, behavior at its start
@@ -30,6 +40,7 @@ class Probe:
     segments: tuple[Segment, ...]
     measure: tuple[str, ...] = ("vx", "vy", "yaw_rate")
     sweep: bool = False  # head probes: error over the whole sweep, not an average
+    push: bool = False  # the push probe: run by run_push_probe, not a command schedule
 
 
 @dataclass
@@ -112,6 +123,7 @@ def probes(robot: Embodiment, seed: int = 0, random_seconds: float = 60.0) -> li
         switches += [(2.0, {"walk.vx": 0.5}, "walk", None), (2.0, {}, "stand", None)]
     out.append(Probe("walk_stand_switches", tuple(switches), measure=()))
     out.append(Probe("random_60s", random_segments(seed, random_seconds, caps.behaviors), measure=()))
+    out.append(Probe(PUSH, (), measure=(), push=True))
     return out
 
 
@@ -121,6 +133,8 @@ _PHYS = {"vx": "walk.vx", "vy": "walk.vy", "yaw_rate": "walk.yaw_rate", "head_ya
 
 def run_probe(robot: Embodiment, probe: Probe, seed: int = 0,
               on_frame: Callable[[Embodiment], None] | None = None) -> ProbeResult:
+    if probe.push:
+        raise ValueError("the push probe is run by run_push_probe")
     robot.reset(seed)
     for _ in range(CONTROL_HZ):  # one second of standing
         robot.apply(CommandFrame(robot.observe().t, {}, "stand"))
@@ -195,26 +209,43 @@ def _head_angles(robot: Embodiment) -> tuple[float, float]:
 
 def run_check(robot: Embodiment, seed: int = 0, only: list[str] | None = None, random_seconds: float = 60.0,
               on_frame: Callable[[Embodiment], None] | None = None,
-              progress: Callable[[Iterator[Probe]], Iterator[Probe]] | None = None) -> dict[str, Any]:
-    """Every probe (or those named in ``only``); returns the JSON-ready report."""
+              progress: Callable[[Iterator[Probe]], Iterator[Probe]] | None = None,
+              skip: list[str] | None = None, push_options: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Every probe (or those named in ``only``, less those in ``skip``); returns the JSON-ready report.
+
+    The push probe's result is the report's ``push`` section (absent when it did not run; ``{"unsupported":
+    why}`` on a robot that cannot be pushed), run with ``push_options`` (keyword arguments of
+    :func:`run_push_probe`); ``on_frame`` sees every probe but that one (its trials are many and short).
+    """
     every = probes(robot, seed, random_seconds)
-    selected = [p for p in every if only is None or p.name in only]
-    if only:
-        unknown = set(only) - {p.name for p in every}
+    known = [p.name for p in every]
+    for names in (only, skip):
+        unknown = set(names or ()) - set(known)
         if unknown:
-            raise UnknownNameError("probe", sorted(unknown)[0], [p.name for p in every])
+            raise UnknownNameError("probe", sorted(unknown)[0], known)
+    selected = [p for p in every if (only is None or p.name in only) and p.name not in (skip or ())]
+    if any(p.push for p in selected):
+        _check_push_options(**(push_options or {}))  # before the other probes run
     results = []
+    push = None
     it: Iterator[Probe] = iter(selected)
     if progress is not None:
         it = progress(it)
     wall = time.perf_counter()
     sim = 0.0
     for p in it:
+        if p.push:
+            try:
+                push = run_push_probe(robot, seed=seed, **(push_options or {}))
+            except NotImplementedError as e:  # a robot without Embodiment.push
+                push = {"unsupported": str(e)}
+            sim += push.get("sim_seconds", 0.0)
+            continue
         r = run_probe(robot, p, seed, on_frame)
         results.append(r)
         sim += r.duration + 1.0
     wall = time.perf_counter() - wall
-    return {
+    report = {
         "embodiment": robot.name,
         "seed": seed,
         "realtime_factor": sim / wall if wall else 0.0,
@@ -222,4 +253,151 @@ def run_check(robot: Embodiment, seed: int = 0, only: list[str] | None = None, r
         "unsupported": robot.capabilities().unsupported_report(),
         "capabilities": robot.capabilities().to_dict(),
     }
+    if push is not None:
+        report["push"] = push
+    return report
 
+
+# ---------------------------------------------------------------------------------------------- the push probe
+
+PUSH = "push"
+#: Push directions, degrees in the robot's heading frame (0 = forward, 90 = left).
+PUSH_DIRECTIONS = (0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0)
+PUSH_SECONDS = 0.2
+#: Condition -> (seconds of the command before the push, after the 1 s of standing; axes; mode).
+PUSH_CONDITIONS: dict[str, tuple[float, dict[str, float], str]] = {
+    "standing": (0.0, {}, "stand"),
+    "walking": (2.0, {"walk.vx": 0.5}, "walk"),
+}
+PUSH_AFTER = 3.0  # seconds of the same command after the push
+
+
+class PushTrial(NamedTuple):
+    survived: bool
+    sim_seconds: float  # simulated, the 1 s of standing included; a trial stops at its fall
+    push_seconds: float  # how long the push really lasted (whole physics substeps)
+
+
+def push_trial(robot: Embodiment, condition: str, force_n: float, direction_deg: float, seed: int = 0,
+               seconds: float = PUSH_SECONDS) -> PushTrial:
+    """One push trial (see the module docstring) of ``force_n`` newtons towards ``direction_deg``."""
+    before, axes, mode = PUSH_CONDITIONS[condition]
+    robot.reset(seed)
+    schedule = [(1.0, {}, "stand", False), (before, axes, mode, False), (seconds, axes, mode, True),
+                (PUSH_AFTER, axes, mode, False)]
+    ticks = 0
+    pushed = 0.0
+    for dur, ax, md, push in schedule:
+        n = int(round(dur / DT))
+        if push:
+            yaw = float(yaw_of(robot.observe().root_pose[3:]))
+            a = np.radians(direction_deg) + yaw
+            pushed = robot.push(force_n * np.array([np.cos(a), np.sin(a), 0.0]), seconds)
+            n = int(np.ceil(seconds / DT - 1e-9))  # the control steps that cover the push
+        for _ in range(n):
+            robot.apply({"axes": ax, "mode": md})
+            obs = robot.step()
+            ticks += 1
+            if obs.fallen:
+                return PushTrial(False, ticks * DT, pushed)
+    return PushTrial(True, ticks * DT, pushed)
+
+
+class PushThreshold(NamedTuple):
+    fraction: float  # the largest push survived, fraction of body weight
+    saturated: bool  # every trial survived: the threshold is at least ``fraction``, maybe above the range
+    trials: int
+    sim_seconds: float
+
+
+def push_threshold(robot: Embodiment, condition: str, direction_deg: float, seed: int = 0,
+                   max_fraction: float = 1.0, steps: int = 6, seconds: float = PUSH_SECONDS) -> PushThreshold:
+    """The largest push survived in one direction, by bisection over [0, max_fraction] x body weight (the
+    unpushed trial is assumed survived, and survival to fall monotonically with the force)."""
+    weight = robot.body_weight
+    lo, hi = 0.0, float(max_fraction)
+    sim = 0.0
+    saturated = True
+    for _ in range(steps):
+        mid = 0.5 * (lo + hi)
+        ok, s, _ = push_trial(robot, condition, mid * weight, direction_deg, seed, seconds)
+        sim += s
+        lo, hi = (mid, hi) if ok else (lo, mid)
+        saturated = saturated and ok
+    return PushThreshold(lo, saturated, steps, sim)
+
+
+PushJob = tuple[str, float]  # condition, direction (deg)
+
+
+def _check_push_options(steps: int = 6, max_fraction: float = 1.0, directions: tuple[float, ...] = PUSH_DIRECTIONS,
+                        **_: Any) -> None:
+    if int(steps) != steps or steps < 1:
+        raise ValidationError("push steps", steps, "expected a whole number of bisection steps >= 1")
+    if not (np.isfinite(max_fraction) and max_fraction > 0):
+        raise ValidationError("push max", max_fraction, "expected a fraction of body weight > 0")
+    if len(directions) == 0:
+        raise ValidationError("push directions", list(directions), "expected at least one direction")
+
+
+def run_push_probe(robot: Embodiment, seed: int = 0, directions: tuple[float, ...] = PUSH_DIRECTIONS,
+                   steps: int = 6, max_fraction: float = 1.0, seconds: float = PUSH_SECONDS,
+                   map_jobs: Callable[[list[PushJob]], list[PushThreshold]] | None = None,
+                   ) -> dict[str, Any]:
+    """The push probe's report (see the module docstring)::
+
+        {"duration_s": 0.2, "body_weight_n": W, "max_fraction": 1.0, "bisection_steps": 6, "seed": 0,
+         "sim_seconds": ..., "trials": ...,
+         "standing": {"directions_deg": [...], "force_n": [...], "fraction_of_weight": [...],
+                      "impulse_ns": [...], "saturated": [...], "min_fraction": x, "min_direction_deg": d,
+                      "fell_unpushed": False, "mode": "stand", "command": {}},
+         "walking": {... the same keys, "mode": "walk", "command": {"walk.vx": 0.5}}}
+
+    ``force_n[i]`` is the largest push survived in ``directions_deg[i]`` (N), ``fraction_of_weight[i]`` the
+    same over ``body_weight_n`` and ``impulse_ns[i]`` force x ``duration_s`` (N s); ``duration_s`` is the
+    physics time the push really lasts (whole substeps). ``saturated[i]``: every trial in that direction
+    survived, so the threshold is at least the value given (``max_fraction`` is too low to find it). When
+    the robot falls in a condition without any push (``fell_unpushed``), every direction reads 0 and no
+    bisection runs; ``trials`` and ``sim_seconds`` count every trial, the two unpushed ones included. ``map_jobs`` runs the
+    (condition, direction) bisections elsewhere (e.g. in worker processes, see benchmarks/push_probe.py);
+    by default they run here, one after the other, on ``robot``.
+    """
+    _check_push_options(steps=steps, max_fraction=max_fraction, directions=directions)
+    conditions = tuple(PUSH_CONDITIONS)
+    weight = float(robot.body_weight)
+    sim, trials, duration = 0.0, 0, seconds
+    fell_unpushed = {}
+    for c in conditions:
+        ok, s, duration = push_trial(robot, c, 0.0, 0.0, seed, seconds)
+        fell_unpushed[c] = not ok
+        sim, trials = sim + s, trials + 1
+    jobs = [(c, float(d)) for c in conditions if not fell_unpushed[c] for d in directions]
+    if map_jobs is None:
+        found = [push_threshold(robot, c, d, seed, max_fraction, steps, seconds) for c, d in jobs]
+    else:
+        found = map_jobs(jobs)
+    by_job = dict(zip(jobs, found))
+    out: dict[str, Any] = {"duration_s": duration, "body_weight_n": weight, "max_fraction": float(max_fraction),
+                           "bisection_steps": steps, "seed": seed}
+    for c in conditions:
+        got = [by_job.get((c, float(d))) for d in directions]
+        fractions = [float(g.fraction) if g is not None else 0.0 for g in got]
+        i = int(np.argmin(fractions))
+        section = {
+            "directions_deg": [float(d) for d in directions],
+            "force_n": [f * weight for f in fractions],
+            "fraction_of_weight": fractions,
+            "impulse_ns": [f * weight * duration for f in fractions],
+            "saturated": [bool(g is not None and g.saturated) for g in got],
+            "min_fraction": fractions[i],
+            "min_direction_deg": float(directions[i]),
+            "fell_unpushed": fell_unpushed[c],
+            "mode": PUSH_CONDITIONS[c][2],
+            "command": dict(PUSH_CONDITIONS[c][1]),
+        }
+        out[c] = section
+    for g in found:
+        sim, trials = sim + g.sim_seconds, trials + g.trials
+    out["sim_seconds"] = sim
+    out["trials"] = trials
+    return out

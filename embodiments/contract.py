@@ -147,6 +147,17 @@ class Embodiment(ABC):
     def metrics(self) -> EpisodeMetrics:
         """Measurements of the episode so far."""
 
+    @property
+    def body_weight(self) -> float:
+        """The robot's weight, N (default: the nominal mass of its capabilities times 9.81)."""
+        return float(self.capabilities().mass) * 9.81
+
+    def push(self, force: np.ndarray, seconds: float) -> float:
+        """An external push: constant ``force`` (N, world frame) on the root body at its centre of mass for
+        ``seconds`` of physics from the next :meth:`step` on; returns how long it really lasts, s. Robots
+        that cannot be pushed raise NotImplementedError (the check's push probe then says so)."""
+        raise NotImplementedError(f"{self.name} cannot be pushed")
+
     def render(self, width: int = 640, height: int = 480, camera: str | None = None) -> np.ndarray:
         """An RGB image (H, W, 3) of the scene; robots without rendering raise NotImplementedError."""
         raise NotImplementedError(f"{self.name} does not render")

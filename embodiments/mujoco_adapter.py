@@ -3,7 +3,8 @@
 Subclasses provide :meth:`build_spec` (the robot's MjSpec with a free-joint root body), :meth:`make_controller`
 and :meth:`capabilities`. This class adds the shared scene, command validation and clamping, the safety
 layer, 50 Hz control over a faster physics step, the person, the capture volume, fall detection, the
-optional assist wrench, per-episode metrics and offscreen rendering.
+optional assist wrench, external pushes (:meth:`MujocoEmbodiment.push`), per-episode metrics and offscreen
+rendering.
 """
 
 from __future__ import annotations
@@ -120,12 +121,19 @@ class MujocoEmbodiment(Embodiment):
         self._assist: list[float] = []
         self._clamped = 0
         self._deadman_steps = 0
+        self._push_force = np.zeros(3)
+        self._push_left = 0
         mujoco.mj_forward(self.model, self.data)
         return self.observe()
 
     @property
     def t(self) -> float:
         return float(self.data.time - self._t0)
+
+    @property
+    def body_weight(self) -> float:
+        """The model's weight, N: the root subtree's mass (the whole robot) times 9.81."""
+        return self.mass * 9.81
 
     def capabilities_report(self) -> list[str]:
         return self._caps.unsupported_report()
@@ -188,11 +196,42 @@ class MujocoEmbodiment(Embodiment):
                 self.controller.update(self.data)
             if self.assist_enabled:
                 self._apply_assist()
-            mujoco.mj_step(self.model, self.data)
+            if self._push_left > 0:
+                self._push_step()
+            else:
+                mujoco.mj_step(self.model, self.data)
         self._steps += 1
         self._wall += time.perf_counter() - wall0
         self._measure(applied)
         return self.observe()
+
+    def push(self, force: np.ndarray, seconds: float) -> float:
+        """Push the robot: a constant force ``force`` (N, world frame, 3 numbers) on the root body, at that
+        body's centre of mass (``data.xfrc_applied``, no torque), for ``round(seconds / timestep)`` physics
+        substeps from the next :meth:`step` on; a push that outlasts one control step goes on in the
+        following ones, and after its last substep the root's force is what it was before the push.
+
+        The force is added to whatever else writes ``xfrc_applied`` on the root (the assist wrench writes
+        its torque part, a test subclass may write a force): those are left as they are. A new push replaces
+        one still going on; :meth:`reset` ends it. Returns the seconds it will last (whole substeps).
+        """
+        f = np.asarray(force, dtype=np.float64)
+        if f.shape != (3,) or not np.isfinite(f).all():
+            raise ValidationError("force", np.asarray(force).tolist(), "expected 3 finite numbers (N, world frame)")
+        if not np.isfinite(seconds) or seconds < 0:
+            raise ValidationError("seconds", seconds, "expected a duration >= 0 s")
+        n = int(round(float(seconds) / self.model.opt.timestep))
+        self._push_force = f.copy()
+        self._push_left = n
+        return n * float(self.model.opt.timestep)
+
+    def _push_step(self) -> None:
+        """One physics substep with the push added to the root's applied force, which is restored after."""
+        before = self.data.xfrc_applied[self._root, :3].copy()
+        self.data.xfrc_applied[self._root, :3] = before + self._push_force
+        mujoco.mj_step(self.model, self.data)
+        self.data.xfrc_applied[self._root, :3] = before
+        self._push_left -= 1
 
     def _apply_assist(self) -> None:
         """Virtual spring-damper on torso roll and pitch (only with assist on), recorded as a fraction of weight."""

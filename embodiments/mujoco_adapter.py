@@ -46,6 +46,8 @@ class MujocoEmbodiment(Embodiment):
     root_body: str = "torso"
     #: Body whose pose is the robot's head pose.
     head_body: str = "head"
+    #: Bodies that carry the robot on the floor (its feet), for drift measurements; empty: not declared.
+    foot_bodies: tuple[str, ...] = ()
 
     def __init__(self, scene: SceneConfig | None = None, safety: SafetyConfig | None = None,
                  assist: bool = False, assist_stiffness: float = 0.4) -> None:
@@ -224,6 +226,12 @@ class MujocoEmbodiment(Embodiment):
         self._push_force = f.copy()
         self._push_left = n
         return n * float(self.model.opt.timestep)
+
+    def foot_positions(self) -> np.ndarray:
+        """World positions (m) of the :attr:`foot_bodies` origins, ``(len(foot_bodies), 3)``."""
+        if not self.foot_bodies:
+            raise NotImplementedError(f"{self.name} declares no foot_bodies")
+        return np.array([self.data.xpos[self.model.body(b).id] for b in self.foot_bodies])
 
     def _push_step(self) -> None:
         """One physics substep with the push added to the root's applied force, which is restored after."""

@@ -56,6 +56,7 @@ class Bdx(MujocoEmbodiment):
     name = "bdx"
     root_body = "torso"
     head_body = "head"
+    foot_bodies = ("left_foot", "right_foot")
 
     def __init__(self, scene: SceneConfig | None = None, safety: SafetyConfig | None = None, assist: bool = False,
                  gains: BipedGains = BipedGains(), controller: ControllerConfig = ControllerConfig()) -> None:

@@ -49,9 +49,9 @@ def _bump(p: float) -> float:
 
 
 CLIPS: dict[str, Callable[[float], ClipFrame]] = {
-    "dance": lambda p: ClipFrame(torso_roll=0.10 * _sin(p, 4), height=-0.02 * (1 + _sin(p, 8)) / 2,
+    "dance": lambda p: ClipFrame(torso_roll=0.06 * _sin(p, 4), height=-0.012 * (1 + _sin(p, 8)) / 2,
                                  head_roll=-0.25 * _sin(p, 4), head_pitch=0.15 * _sin(p, 8), head_yaw=0.3 * _sin(p, 2)),
-    "jump": lambda p: ClipFrame(height=-0.05 * _bump(p / 0.6) + 0.025 * _bump((p - 0.6) / 0.25),
+    "jump": lambda p: ClipFrame(height=-0.05 * _bump(p / 0.6) + 0.008 * _bump((p - 0.6) / 0.3),
                                 torso_pitch=0.12 * _bump(p / 0.6), head_pitch=-0.3 * _bump((p - 0.5) / 0.4)),
     "spin": lambda p: ClipFrame(head_yaw=0.3 * _bump(p), step=(0.0, 0.0, 1.1, 0.5)),
     "nod": lambda p: ClipFrame(head_pitch=0.35 * max(0.0, _sin(p, 2))),
@@ -63,8 +63,8 @@ CLIPS: dict[str, Callable[[float], ClipFrame]] = {
     "peek": lambda p: ClipFrame(torso_roll=0.08 * _bump(p), head_pitch=-0.3 * _bump(p / 0.5),
                                 head_yaw=0.5 * _bump((p - 0.4) / 0.6), head_roll=0.2 * _bump(p)),
     "look_away": lambda p: ClipFrame(head_yaw=0.9 * _bump(p), head_pitch=0.2 * _bump(p)),
-    "wiggle": lambda p: ClipFrame(torso_roll=0.08 * _sin(p, 6), head_roll=0.3 * _sin(p, 6), head_yaw=0.2 * _sin(p, 3)),
-    "hop": lambda p: ClipFrame(height=-0.04 * _bump(p / 0.6) + 0.02 * _bump((p - 0.6) / 0.3),
+    "wiggle": lambda p: ClipFrame(torso_roll=0.03 * _sin(p, 6), head_roll=0.3 * _sin(p, 6), head_yaw=0.2 * _sin(p, 3)),
+    "hop": lambda p: ClipFrame(height=-0.04 * _bump(p / 0.6) + 0.006 * _bump((p - 0.6) / 0.35),
                                torso_pitch=0.08 * _bump(p / 0.6)),
     "huff": lambda p: ClipFrame(torso_pitch=-0.08 * _bump(p / 0.4), head_pitch=-0.45 * _bump(p / 0.4),
                                 neck_pitch=-0.15 * _bump(p / 0.4)),

@@ -49,15 +49,18 @@ class ControllerConfig:
         dt: controller period (s).
         knee: knee angle of the walking crouch (rad); sets the pelvis height.
         neck_rest: forward lean of the neck at rest (rad).
-        velocity_lead: joint targets lead the IK solution by this much of its velocity (s).
+        velocity_lead: while stepping, joint targets lead the IK solution by this much of its velocity (s).
         min_knee: the leg IK keeps the knee above this (rad).
         attitude_gain: stance-ankle offset per rad of torso attitude error (ankle strategy).
         com_kp, com_kd: pelvis shift per metre of measured CoM error and per m/s of its velocity error.
         height_range: stand-mode pelvis height offsets head.height may ask for (m).
+        posture_smoothing: time constant (s) of the low-pass on the stand-mode torso pitch, roll and height
+            targets (before their slew limit).
         step_gain, step_adjust_until, step_adjust_max: capture-point landing adjustment (off by default:
             gains 0.3-1.0 added falls on the random sequences).
-        rigid_reanchor, reanchor_max: move the plan rigidly onto the measured stance foot at each landing,
-            by at most ``reanchor_max`` metres.
+        rigid_reanchor, reanchor_max, reanchor_max_yaw: move the plan rigidly onto the measured stance foot at
+            each landing, by at most ``reanchor_max`` metres and ``reanchor_max_yaw`` radians (a larger drift is
+            taken up over the following anchors).
         stand_reanchor_period: while standing with both feet planted, move the plan onto the measured feet
             (their midpoint and mean yaw) every this many seconds. Posture changes in stand (squatting for
             head height, leaning, clips) make the soles creep a few mm/s; without this the CoM target stays
@@ -76,11 +79,13 @@ class ControllerConfig:
     com_kp: float = 0.5
     com_kd: float = 0.05
     height_range: tuple[float, float] = (-0.06, 0.03)
+    posture_smoothing: float = 0.05
     step_gain: float = 0.0
     step_adjust_until: float = 0.6
     step_adjust_max: float = 0.06
     rigid_reanchor: bool = True
     reanchor_max: float = 0.05
+    reanchor_max_yaw: float = 0.15
     stand_reanchor_period: float = 0.5
     walking_clip_body: float = 0.33
     walk_neck_lower: float = 0.35
@@ -124,7 +129,8 @@ class BipedController:
         self.gait = GaitPlanner(config.gait, config.dt, self.gains.horizon)
         self.clips = player()
         self.cmd = PhysicalCommand()
-        self._posture = np.zeros(5)  # slewed torso pitch, roll, height, head-height neck offset, spare
+        self._posture = np.zeros(3)  # torso pitch, roll and height offset in stand: smoothed, then slewed
+        self._posture_want = np.zeros(3)  # the same after the low-pass, before the slew limit
         self._q_prev: np.ndarray | None = None
         self._com_offset = np.zeros(2)
         self._com_m_prev: np.ndarray | None = None
@@ -173,6 +179,7 @@ class BipedController:
         self.clips.stop()
         self.cmd = PhysicalCommand()
         self._posture[:] = 0
+        self._posture_want[:] = 0
         self.q_target = q[self._qadr].copy()
         self._q_prev = self.q_target.copy()
         self._com_m_prev = None
@@ -252,8 +259,12 @@ class BipedController:
             cmd.torso_roll if standing else 0.0,
             np.clip(cmd.head_height, lo, hi) if standing else 0.0,
         ])
+        # commands arrive at 50 Hz, this runs at 100 Hz: followed directly, the body would move in a staircase
+        # (a jump every other tick), and the stiff legs hammer the soles loose at 50 Hz (a full-range squat
+        # slid the feet 2 cm in 20 s); a first-order low-pass spreads each step before the slew limit
+        self._posture_want += (want - self._posture_want) * min(1.0, cfg.dt / cfg.posture_smoothing)
         step = np.array([0.5, 0.5, 0.15]) * cfg.dt
-        self._posture[:3] += np.clip(want - self._posture[:3], -step, step)
+        self._posture += np.clip(self._posture_want - self._posture, -step, step)
         # while stepping, clips move the torso a third as much: the head carries the expression
         body = 1.0 if standing else cfg.walking_clip_body
         pitch = self._posture[0] + body * clip.torso_pitch
@@ -282,7 +293,10 @@ class BipedController:
         qdot = (q - self._q_prev) / cfg.dt if self._q_prev is not None else np.zeros_like(q)
         self._q_prev = q.copy()
         self.q_target = q
-        data.ctrl[self._act] = np.clip(q + cfg.velocity_lead * qdot, self._lo, self._hi)
+        # the lead helps the swing leg keep up; in stand it only amplifies the tick-to-tick jitter of the
+        # targets, which shakes the soles loose (a full-range squat slid the feet 0.2 m in 20 s with it)
+        lead = cfg.velocity_lead if (self.gait.walking or self.gait.step is not None) else 0.0
+        data.ctrl[self._act] = np.clip(q + lead * qdot, self._lo, self._hi)
 
     def _com_feedback(self, data: mujoco.MjData, com_ref: np.ndarray) -> np.ndarray:
         """Pelvis shift (m) from the measured CoM's position and velocity error against the plan."""
@@ -341,14 +355,20 @@ class BipedController:
         self._move_plan(_se2_mid(g.feet["left"], g.feet["right"]), _se2_mid(measured["left"], measured["right"]))
 
     def _move_plan(self, planned: np.ndarray, measured: np.ndarray) -> None:
-        """Move gait plan and CoM preview rigidly so the ground-plane pose ``planned`` (x, y, yaw) lands on
-        ``measured``; skipped beyond ``reanchor_max`` metres or 0.3 rad (a fall, not a drift)."""
-        dyaw = wrap(measured[2] - planned[2])
+        """Move gait plan and CoM preview rigidly so the ground-plane pose ``planned`` (x, y, yaw) goes toward
+        ``measured``: all the way when they are within ``reanchor_max`` metres and ``reanchor_max_yaw``
+        radians, else by those amounts (a large drift is taken up over several anchors, never dropped: a
+        plan left behind once stays lost, and every later correction is then refused too)."""
+        cfg = self.cfg
+        dyaw = float(np.clip(wrap(measured[2] - planned[2]), -cfg.reanchor_max_yaw, cfg.reanchor_max_yaw))
+        d = measured[:2] - planned[:2]
+        dist = float(np.hypot(d[0], d[1]))
+        if dist > cfg.reanchor_max:
+            d = d * (cfg.reanchor_max / dist)
+        target = planned[:2] + d
         c, s = np.cos(dyaw), np.sin(dyaw)
         rotated = np.array([c * planned[0] - s * planned[1], s * planned[0] + c * planned[1]])
-        T = np.array([measured[0] - rotated[0], measured[1] - rotated[1], dyaw])
-        if np.hypot(T[0], T[1]) > self.cfg.reanchor_max or abs(dyaw) > 0.3:
-            return
+        T = np.array([target[0] - rotated[0], target[1] - rotated[1], dyaw])
         self.gait.transform(T)
         self.preview.transform(T)
 

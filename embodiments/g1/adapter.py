@@ -56,6 +56,7 @@ class G1(MujocoEmbodiment):
     name = "g1"
     root_body = "pelvis"
     head_body = "torso_link"
+    foot_bodies = ("left_ankle_roll_link", "right_ankle_roll_link")
 
     def __init__(self, scene: SceneConfig | None = None, safety: SafetyConfig | None = None, assist: bool = False,
                  policy_dir: str | Path | None = None, gains: G1Gains = G1Gains(),

@@ -55,8 +55,8 @@ class GaitConfig:
     max_turn: float = 0.5
     max_accel: tuple[float, float, float] = (0.1, 0.06, 0.35)  # per-step change of (vx, vy, yaw_rate)
     limit_norm: float = 1.0  # p of the p-norm that combines the per-step limits (2: ellipsoid, 1: diamond)
-    swing_height_calm: float = 0.035
-    swing_height_energetic: float = 0.05
+    swing_height_calm: float = 0.05
+    swing_height_energetic: float = 0.055
     zmp_inset: float = 0.012
     zmp_forward: float = 0.01
     start_time: float = 0.35

@@ -25,8 +25,9 @@ CAPABILITIES = Capabilities(
         ChannelMap("head.pitch", True, -0.5, 0.6, "rad", "neck_pitch + head_pitch (total head pitch on the torso)"),
         ChannelMap("head.yaw", True, -1.0, 1.0, "rad", "head_yaw joint"),
         ChannelMap("head.roll", True, -0.4, 0.4, "rad", "head_roll joint"),
-        ChannelMap("head.height", True, -0.06, 0.03, "m", "pelvis height through the legs in stand mode; "
-                   "neck lean in walk mode", note="in walk mode the neck reaches about -0.04..+0.01 m"),
+        ChannelMap("head.height", True, -0.06, 0.01, "m", "pelvis height through the legs in stand mode; "
+                   "neck lean in walk mode", note="in walk mode the neck reaches about -0.04..+0.01 m; up to "
+                   "+0.01 m only: higher, a leg rolled by torso.roll runs out of reach (docs/bdx.md)"),
         ChannelMap("torso.pitch", True, -0.25, 0.25, "rad", "pelvis pitch through the legs (stand mode)"),
         ChannelMap("torso.roll", True, -0.12, 0.12, "rad", "pelvis roll through the legs (stand mode)"),
         ChannelMap("gait.energy", True, 0.0, 1.0, "1", "step period 0.36 -> 0.33 s, swing height 3.5 -> 5 cm"),

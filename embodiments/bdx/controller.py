@@ -78,7 +78,7 @@ class ControllerConfig:
     attitude_gain: float = 1.2
     com_kp: float = 0.5
     com_kd: float = 0.05
-    height_range: tuple[float, float] = (-0.06, 0.03)
+    height_range: tuple[float, float] = (-0.06, 0.01)
     posture_smoothing: float = 0.05
     step_gain: float = 0.0
     step_adjust_until: float = 0.6

@@ -100,6 +100,29 @@ def random_segments(seed: int, seconds: float = 60.0, behaviors: tuple[str, ...]
     return tuple(out)
 
 
+def with_energy(segments: tuple[Segment, ...], energy: float) -> tuple[Segment, ...]:
+    """``segments`` with ``gait.energy`` held at ``energy`` in every walking segment."""
+    return tuple((d, {**a, "gait.energy": energy} if m == "walk" else a, m, b) for d, a, m, b in segments)
+
+
+def stress_turn_segments() -> tuple[Segment, ...]:
+    """The motions that used to fell the biped, at full declared ranges, with gait.energy 0 then 1: sustained
+    fastest turn while walking fastest (6 s each way), sudden reversals of speed and turn, turning backward,
+    turn with strafe, turning in place."""
+    out: list[Segment] = []
+    for e in (0.0, 1.0):
+        out += [(6.0, {"walk.vx": 1.0, "walk.yaw_rate": 1.0, "gait.energy": e}, "walk", None),
+                (6.0, {"walk.vx": 1.0, "walk.yaw_rate": -1.0, "gait.energy": e}, "walk", None),
+                (3.0, {"walk.vx": -1.0, "walk.yaw_rate": 1.0, "gait.energy": e}, "walk", None),
+                (3.0, {"walk.vx": 1.0, "walk.vy": 1.0, "walk.yaw_rate": -1.0, "gait.energy": e}, "walk", None),
+                (2.0, {"walk.yaw_rate": 1.0, "gait.energy": e}, "walk", None),
+                (2.0, {"walk.vx": 1.0, "walk.yaw_rate": -1.0, "gait.energy": e}, "walk", None)]
+        for k in range(6):
+            sgn = 1.0 if k % 2 == 0 else -1.0
+            out.append((1.5, {"walk.vx": sgn, "walk.vy": sgn, "walk.yaw_rate": -sgn, "gait.energy": e}, "walk", None))
+    return tuple(out)
+
+
 def probes(robot: Embodiment, seed: int = 0, random_seconds: float = 60.0) -> list[Probe]:
     caps = robot.capabilities()
     out = [
@@ -122,6 +145,7 @@ def probes(robot: Embodiment, seed: int = 0, random_seconds: float = 60.0) -> li
     for _ in range(3):
         switches += [(2.0, {"walk.vx": 0.5}, "walk", None), (2.0, {}, "stand", None)]
     out.append(Probe("walk_stand_switches", tuple(switches), measure=()))
+    out.append(Probe("stress_turn", stress_turn_segments(), measure=()))
     out.append(Probe("random_60s", random_segments(seed, random_seconds, caps.behaviors), measure=()))
     out.append(Probe(PUSH, (), measure=(), push=True))
     return out

@@ -131,3 +131,17 @@ def test_turn_reversal_at_full_speed_does_not_fell_bdx():
         for _ in range(75):
             robot.apply(CommandFrame(robot.t, {"walk.vx": s, "walk.yaw_rate": -s, "walk.vy": s}, "walk"))
             assert not robot.step().fallen
+
+
+def test_stress_turn_probe_is_in_the_check_at_full_ranges_with_both_energies():
+    from embodiments.check import probes, stress_turn_segments, with_energy
+
+    robot = Bdx()
+    names = [p.name for p in probes(robot)]
+    assert "stress_turn" in names
+    segs = stress_turn_segments()
+    energies = {a["gait.energy"] for _, a, _, _ in segs}
+    assert energies == {0.0, 1.0}
+    assert any(a.get("walk.vx") == 1.0 and abs(a.get("walk.yaw_rate", 0.0)) == 1.0 for _, a, _, _ in segs)
+    held = with_energy(((1.0, {"walk.vx": 0.5, "gait.energy": 0.3}, "walk", None), (1.0, {}, "stand", None)), 1.0)
+    assert held[0][1]["gait.energy"] == 1.0 and "gait.energy" not in held[1][1]

@@ -153,8 +153,8 @@ QUOTED = {
     "89.8": "docs/model.md", "60.1": "docs/model.md", "1.7/min": "docs/model.md",
     "8-10": "docs/model.md", "0.08": "docs/model.md", "0.62": "docs/model.md", "2000-step": "docs/model.md",
     "1739 s": "autoop/checkpoints/default/README.md", "37-minute": "autoop/checkpoints/default/README.md",
-    "fell 20 times": "docs/robustness.md", "25 episodes": "docs/robustness.md",
-    "6 falls in 14 episodes": "docs/robustness.md", "97-131 s": "docs/hri-data.md", "about 5 min": "docs/studies.md",
+    "20 times": "docs/robustness.md", "25 episodes": "docs/robustness.md", "12 episodes": "docs/robustness.md",
+    "0.23 x": "docs/bdx.md", "97-131 s": "docs/hri-data.md", "about 5 min": "docs/studies.md",
     "about 5 minutes on 2 cores": "autoop/cli/demo_cmd.py",
 }
 

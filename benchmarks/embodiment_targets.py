@@ -55,7 +55,7 @@ def main() -> None:
     from interface import CommandFrame
 
     robot = embodiments.make(args.embodiment)
-    names = ["forward_50", "forward_100", "backward", "strafe_left", "strafe_right", "turn_left", "turn_right",
+    names = ["forward_50", "forward_100", "forward_energetic", "backward", "strafe_left", "strafe_right", "turn_left", "turn_right",
              "head_yaw_sweep", "head_pitch_sweep"]
     report = run_check(robot, seed=0, only=names)
     print(f"## {args.embodiment}: tracking (seed 0)\n")

@@ -30,6 +30,8 @@ class ChannelMap:
         unit: m/s, rad/s, rad, m, or 1.
         drives: what it moves on this body (e.g. ``"neck joint head_yaw"``).
         note: caveats, or why it is unsupported.
+        energy_gain: the positive end grows with gait.energy to ``at_high * (1 + energy_gain * energy)``
+            (the interface's "more energy, faster": a stick channel's top speed at full energy).
     """
 
     channel: str
@@ -39,29 +41,37 @@ class ChannelMap:
     unit: str = ""
     drives: str = ""
     note: str = ""
+    energy_gain: float = 0.0
 
     def __post_init__(self) -> None:
         channel(self.channel, "ChannelMap")
+        if self.energy_gain and channel(self.channel).kind == "trigger":
+            raise ValueError(f"ChannelMap {self.channel}: energy_gain applies to stick channels only")
 
-    def to_physical(self, value: float) -> float:
-        """Physical target of a normalized value (0 for an unsupported channel)."""
+    def high(self, energy: float = 0.0) -> float:
+        """The physical value at normalized +1 at gait energy ``energy`` (0..1)."""
+        return self.at_high * (1.0 + self.energy_gain * float(np.clip(energy, 0.0, 1.0)))
+
+    def to_physical(self, value: float, energy: float = 0.0) -> float:
+        """Physical target of a normalized value at gait energy ``energy`` (0 for an unsupported channel)."""
         if not self.supported:
             return 0.0
         c = channel(self.channel)
         if c.kind == "trigger":
             return self.at_low + value * (self.at_high - self.at_low)
-        return value * self.at_high if value >= 0 else -value * self.at_low
+        return value * self.high(energy) if value >= 0 else -value * self.at_low
 
-    def to_normalized(self, physical: float) -> float:
+    def to_normalized(self, physical: float, energy: float = 0.0) -> float:
         """Inverse of :meth:`to_physical` (clipped to the channel's range)."""
         if not self.supported:
             return 0.0
         c = channel(self.channel)
+        high = self.high(energy)
         if c.kind == "trigger":
             span = self.at_high - self.at_low
             v = (physical - self.at_low) / span if span else 0.0
         elif physical >= 0:
-            v = physical / self.at_high if self.at_high else 0.0
+            v = physical / high if high else 0.0
         else:
             v = -physical / self.at_low if self.at_low else 0.0
         return float(np.clip(v, c.low, c.high))
@@ -118,8 +128,10 @@ class Capabilities:
         return self.channels[CHANNEL_NAMES.index(name)]
 
     def to_physical(self, axes: np.ndarray) -> dict[str, float]:
-        """Physical targets of a normalized command vector, keyed by channel name."""
-        return {c.channel: c.to_physical(float(v)) for c, v in zip(self.channels, axes)}
+        """Physical targets of a normalized command vector, keyed by channel name (stick channels with an
+        ``energy_gain`` scale with the vector's own gait.energy)."""
+        energy = float(axes[CHANNEL_NAMES.index("gait.energy")])
+        return {c.channel: c.to_physical(float(v), energy) for c, v in zip(self.channels, axes)}
 
     @property
     def supported_channels(self) -> tuple[str, ...]:
@@ -137,7 +149,8 @@ class Capabilities:
             "description": self.description,
             "channels": [
                 {"channel": c.channel, "supported": c.supported, "at_low": c.at_low, "at_high": c.at_high,
-                 "unit": c.unit, "drives": c.drives, "note": c.note}
+                 "unit": c.unit, "drives": c.drives, "note": c.note,
+                 "energy_gain": c.energy_gain}
                 for c in self.channels
             ],
             "behaviors": list(self.behaviors),

@@ -1,7 +1,7 @@
 """``autoop embodiment check``: a fixed probe of an embodiment, in physical units.
 
 Probes, each from a fresh reset (seeded) and one second of standing:
-stand; walk forward at 50% and 100% of the vx range; backward at 100%; strafe both ways; turn both ways;
+stand; walk forward at 50% and 100% of the vx range (and 100% at full gait.energy); backward at 100%; strafe both ways; turn both ways;
 head yaw and pitch sweeps in stand mode; every supported behavior once; walk/stand switches; a 60 s random
 command sequence. Measured velocities are root velocities in the heading frame averaged over the probe's
 measurement window (its last half); head angles are measured relative to the torso.
@@ -129,6 +129,7 @@ def probes(robot: Embodiment, seed: int = 0, random_seconds: float = 60.0) -> li
         Probe("stand", ((4.0, {}, "stand", None),)),
         Probe("forward_50", ((6.0, {"walk.vx": 0.5}, "walk", None),)),
         Probe("forward_100", ((6.0, {"walk.vx": 1.0}, "walk", None),)),
+        Probe("forward_energetic", ((6.0, {"walk.vx": 1.0, "gait.energy": 1.0}, "walk", None),)),
         Probe("backward", ((6.0, {"walk.vx": -1.0}, "walk", None),)),
         Probe("strafe_left", ((6.0, {"walk.vy": 1.0}, "walk", None),)),
         Probe("strafe_right", ((6.0, {"walk.vy": -1.0}, "walk", None),)),

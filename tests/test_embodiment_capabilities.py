@@ -45,3 +45,22 @@ def test_capabilities_must_declare_everything():
         _caps(behaviors=("moonwalk",))
     with pytest.raises(UnknownNameError):
         ChannelMap("walk.vz", True)
+
+
+def test_energy_gain_raises_the_forward_end_with_gait_energy():
+    from embodiments.bdx.adapter import CAPABILITIES
+    from interface import NEUTRAL, channel_index
+
+    m = ChannelMap("walk.vx", True, -0.3, 0.5, "m/s", energy_gain=0.2)
+    assert m.to_physical(1.0, 0.0) == pytest.approx(0.5)
+    assert m.to_physical(1.0, 1.0) == pytest.approx(0.6)
+    assert m.to_physical(-1.0, 1.0) == pytest.approx(-0.3)  # backward is not boosted
+    assert m.to_normalized(0.3, 1.0) == pytest.approx(0.5)
+    for e in (0.0, 0.4, 1.0):
+        assert m.to_physical(m.to_normalized(0.42, e), e) == pytest.approx(0.42)
+    with pytest.raises(ValueError, match="stick channels only"):
+        ChannelMap("gait.energy", True, 0.0, 1.0, "1", energy_gain=0.1)
+    axes = NEUTRAL.copy()
+    axes[channel_index("walk.vx")] = 1.0
+    axes[channel_index("gait.energy")] = 1.0
+    assert CAPABILITIES.to_physical(axes)["walk.vx"] == pytest.approx(0.55)

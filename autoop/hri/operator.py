@@ -168,7 +168,9 @@ class ScriptedOperator:
         return CommandFrame(t, axes, self.mode, beh)
 
     def _norm(self, name: str, physical: float) -> float:
-        return self.caps.channel(name).to_normalized(physical)
+        # at this mood's gait energy: where the robot's top speed grows with energy, the same physical speed
+        # is a smaller stick deflection
+        return self.caps.channel(name).to_normalized(physical, self.policy.energy)
 
     def _targets(self, t: float) -> np.ndarray:
         pol = self.policy

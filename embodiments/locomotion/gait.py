@@ -27,12 +27,15 @@ class GaitConfig:
 
     Attributes:
         step_time_calm / step_time_energetic: step period at gait.energy 0 and 1 (s).
-        min_step_time: shortest step the planner may choose to reach a commanded speed (s).
+        min_step_time / min_step_time_energetic: shortest step the planner may choose to reach a commanded
+            speed, at gait.energy 0 and 1 (s; linear in between).
         step_time_hysteresis: a new step keeps the last one's period unless they differ by more than this (s).
         double_support: fraction of a step with both feet down.
         spacing: lateral distance between the feet's ankle points (m).
         max_forward, max_backward, max_lateral, max_turn: per-step limits (m, m, m, rad); lateral and turn
             limits apply to the leading foot's step.
+        max_forward_energetic: the forward limit at gait.energy 1 (m; linear from ``max_forward`` at 0):
+            more energy, longer and quicker steps, a higher top speed.
         max_accel: largest change of the stepping velocity (m/s, m/s, rad/s) from one step to the next;
             the planner ramps toward a new command at this rate.
         limit_norm: a step mixing forward, lateral and turning motion is scaled into the unit ball of this
@@ -46,10 +49,12 @@ class GaitConfig:
     step_time_calm: float = 0.36
     step_time_energetic: float = 0.33
     min_step_time: float = 0.33
+    min_step_time_energetic: float = 0.32
     step_time_hysteresis: float = 0.02
     double_support: float = 0.2
     spacing: float = 0.13
     max_forward: float = 0.15
+    max_forward_energetic: float = 0.17
     max_backward: float = 0.10
     max_lateral: float = 0.08
     max_turn: float = 0.5
@@ -156,17 +161,22 @@ class GaitPlanner:
             return previous
         return t
 
+    def max_forward(self, energy: float) -> float:
+        """Forward per-step limit at gait energy ``energy`` (m)."""
+        c = self.cfg
+        return c.max_forward + energy * (c.max_forward_energetic - c.max_forward)
+
     def _raw_step_time(self, cmd: StepCommand) -> float:
         c = self.cfg
         t = c.step_time_calm + cmd.energy * (c.step_time_energetic - c.step_time_calm)
-        limit = c.max_forward if cmd.vx >= 0 else c.max_backward
+        limit = self.max_forward(cmd.energy) if cmd.vx >= 0 else c.max_backward
         if abs(cmd.vx) > 1e-6:
             t = min(t, 0.95 * limit / abs(cmd.vx))
         if abs(cmd.vy) > 1e-6:  # the leading foot takes twice the per-step share
             t = min(t, 0.95 * c.max_lateral / (2.0 * abs(cmd.vy)))
         if abs(cmd.yaw_rate) > 1e-6:
             t = min(t, 0.95 * c.max_turn / (2.0 * abs(cmd.yaw_rate)))
-        t = max(t, c.min_step_time)
+        t = max(t, c.min_step_time + cmd.energy * (c.min_step_time_energetic - c.min_step_time))
         # a whole number of ticks, so that steps land exactly when the previewed reference says they do
         return float(max(1, np.floor(t / self.dt + 1e-9)) * self.dt)
 
@@ -183,8 +193,11 @@ class GaitPlanner:
         leading_turn = (cmd.yaw_rate > 0) == (swing == "left")
         dy = 2.0 * cmd.vy * duration if leading_lat else 0.0
         dth = 2.0 * cmd.yaw_rate * duration if leading_turn else 0.0
-        # scale into the per-step ellipsoid
-        fx = c.max_forward if dx >= 0 else c.max_backward
+        # scale into the per-step ellipsoid; the longer steps of high energy only for straight walking: the
+        # extra length shrinks as the command turns or strafes (sustained fastest turn with the long steps fell)
+        mixed = min(1.0, 2.0 * duration * (abs(cmd.yaw_rate) / c.max_turn + abs(cmd.vy) / c.max_lateral))
+        fx = c.max_forward + (1.0 - mixed) * (self.max_forward(cmd.energy) - c.max_forward) if dx >= 0 \
+            else c.max_backward
         p = c.limit_norm
         e = abs(dx / fx) ** p + abs(dy / c.max_lateral) ** p + abs(dth / c.max_turn) ** p
         if e > 1.0:

@@ -357,8 +357,8 @@ class BipedController:
     def _move_plan(self, planned: np.ndarray, measured: np.ndarray) -> None:
         """Move gait plan and CoM preview rigidly so the ground-plane pose ``planned`` (x, y, yaw) goes toward
         ``measured``: all the way when they are within ``reanchor_max`` metres and ``reanchor_max_yaw``
-        radians, else by those amounts (a large drift is taken up over several anchors, never dropped: a
-        plan left behind once stays lost, and every later correction is then refused too)."""
+        radians, else by those amounts: a large drift is taken up over several anchors, never dropped (when
+        such corrections were skipped, a plan left behind once stayed lost: every later one was larger)."""
         cfg = self.cfg
         dyaw = float(np.clip(wrap(measured[2] - planned[2]), -cfg.reanchor_max_yaw, cfg.reanchor_max_yaw))
         d = measured[:2] - planned[:2]

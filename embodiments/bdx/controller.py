@@ -259,17 +259,19 @@ class BipedController:
             cmd.torso_roll if standing else 0.0,
             np.clip(cmd.head_height, lo, hi) if standing else 0.0,
         ])
+        # while stepping, clips move the torso a third as much: the head carries the expression
+        body = 1.0 if standing else cfg.walking_clip_body
+        # a clip's body motion goes through the same smoothing and slew as the posture: the body may not sink
+        # faster than it falls (jump's crouch, followed directly, lifted both feet off the floor for 0.12 s),
+        # nor rock faster than the soles hold (wiggle's 4 Hz torso roll slid them)
+        want += body * np.array([clip.torso_pitch, clip.torso_roll, clip.height])
         # commands arrive at 50 Hz, this runs at 100 Hz: followed directly, the body would move in a staircase
         # (a jump every other tick), and the stiff legs hammer the soles loose at 50 Hz (a full-range squat
         # slid the feet 2 cm in 20 s); a first-order low-pass spreads each step before the slew limit
         self._posture_want += (want - self._posture_want) * min(1.0, cfg.dt / cfg.posture_smoothing)
         step = np.array([0.5, 0.5, 0.15]) * cfg.dt
         self._posture += np.clip(self._posture_want - self._posture, -step, step)
-        # while stepping, clips move the torso a third as much: the head carries the expression
-        body = 1.0 if standing else cfg.walking_clip_body
-        pitch = self._posture[0] + body * clip.torso_pitch
-        roll = self._posture[1] + body * clip.torso_roll
-        height = self._posture[2] + body * clip.height
+        pitch, roll, height = self._posture
 
         yaw = self._pelvis_yaw(feet.left[3], feet.right[3])
         R = _rot(yaw, pitch, roll)

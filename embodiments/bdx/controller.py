@@ -269,7 +269,9 @@ class BipedController:
         # (a jump every other tick), and the stiff legs hammer the soles loose at 50 Hz (a full-range squat
         # slid the feet 2 cm in 20 s); a first-order low-pass spreads each step before the slew limit
         self._posture_want += (want - self._posture_want) * min(1.0, cfg.dt / cfg.posture_smoothing)
-        step = np.array([0.5, 0.5, 0.15]) * cfg.dt
+        # slew: 0.3 rad/s of torso pitch and roll, 8 cm/s of height (at 0.5 rad/s and 15 cm/s a 5-minute stand
+        # of squats, leaning and clips slid the feet 12-14 mm; at these rates 3-5 mm)
+        step = np.array([0.3, 0.3, 0.08]) * cfg.dt
         self._posture += np.clip(self._posture_want - self._posture, -step, step)
         pitch, roll, height = self._posture
 

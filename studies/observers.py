@@ -33,6 +33,9 @@ def _pipeline(cfg: ObserverConfig) -> Pipeline:
 
 
 def _folds(labels: Sequence[str], groups: Sequence[object], cfg: ObserverConfig) -> StratifiedGroupKFold:
+    if len(set(groups)) < 2:
+        raise ValueError(f"grouped cross-validation holds each group (a recording or replayed human motion) out "
+                         f"as a whole and needs at least 2 groups; got {len(set(groups))}")
     n_groups = min(len({g for g, lab in zip(groups, labels) if lab == c}) for c in set(labels))
     k = max(2, min(cfg.folds, n_groups))
     return StratifiedGroupKFold(n_splits=k, shuffle=True, random_state=cfg.seed)

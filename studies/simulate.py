@@ -71,7 +71,8 @@ def train_observer(dataset: Dataset, moods: tuple[str, ...], seconds: float, cfg
     motions: list[Motion] = []
     labels: list[str] = []
     groups: list[int] = []
-    for i in select_episodes(dataset, "train", moods):
+    chosen = select_episodes(dataset, "train", moods)
+    for i in chosen:
         mood = dataset.episodes[i].meta.mood
         ws = windows(from_episode(dataset.episode(i)), seconds, seconds / 4)
         motions += ws
@@ -90,13 +91,24 @@ class Assignment:
     seed: int
 
 
+#: Grouped cross-validation (the observers') needs at least this many groups (recordings) per class.
+MIN_GROUPS = 2
+
+
 def assign(dataset: Dataset, protocol: Protocol, schedule: Schedule, cfg: SimulationConfig) -> list[Assignment]:
     out = []
     for block in protocol.blocks:
         if block.kind == MOOD_RECOGNITION:
             pools = {c: select_episodes(dataset, cfg.mood_split, [c])[:cfg.episodes] for c in block.conditions}
         else:
-            pool = select_episodes(dataset, cfg.operator_split, [block.mood or "default"])[:cfg.episodes]
+            mood = block.mood or "default"
+            pool = select_episodes(dataset, cfg.operator_split, [mood])[:cfg.episodes]
+            if len(pool) < MIN_GROUPS:
+                capped = f" (--episodes {cfg.episodes} caps it)" if cfg.episodes is not None else ""
+                raise StudyError(dataset.root, f"block {block.id!r}: the operator discriminator holds each replayed "
+                                               f"human motion out as a whole, so it needs at least {MIN_GROUPS} "
+                                               f"episodes of mood {mood!r} in the {cfg.operator_split!r} split; it "
+                                               f"has {len(pool)}{capped}", field="episodes")
             pools = {c: pool for c in block.conditions}
         for i, pid in enumerate(schedule.participants):
             seen: dict[str, int] = {}
@@ -196,8 +208,8 @@ def simulate(cfg: SimulationConfig, out: str | Path,
     schedule = make_schedule(protocol, cfg.participants, cfg.seed)
     mood_blocks = [b for b in protocol.blocks if b.kind == MOOD_RECOGNITION]
     moods = tuple(dict.fromkeys(c for b in mood_blocks for c in b.conditions))
+    assignments = assign(dataset, protocol, schedule, cfg)  # checks the pools before any work
     observer = train_observer(dataset, moods, cfg.seconds, cfg.observer) if moods else None
-    assignments = assign(dataset, protocol, schedule, cfg)
     dirs = {}
     for emb in cfg.embodiments:
         runtime = RuntimeConfig()

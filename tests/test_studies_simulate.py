@@ -37,3 +37,41 @@ def test_simulated_study_writes_ordinary_sheets(tmp_path):
     assert r["simulation"]["operator"]["operator"]["windows"] > 0
     with pytest.raises(StudyError, match="already holds a study"):
         simulate(cfg, tmp_path / "sim")
+
+
+def _dataset(root: Path, per_mood: dict[str, list[str]]) -> Path:
+    """Synthetic episodes (tests/factories.py): for each mood, one episode per split named."""
+    from factories import make_episode
+
+    from autoop.data.store import append_episodes
+
+    eps, seed = [], 0
+    for mood, splits in per_mood.items():
+        for split in splits:
+            eps.append(make_episode(seed, n=60, mood=mood, embodiment="bdx", extra={"split": split}))
+            seed += 1
+    append_episodes(root, eps)
+    return root
+
+
+MOODS5 = ("default", "happy", "sad", "angry", "shy")
+
+
+def test_one_replayed_motion_is_refused_before_any_rollout(tmp_path, capsys):
+    """The discriminator holds each replayed human motion out as a whole: with one there is no held-out fold
+    (it used to fail after every rollout with a raw scikit-learn traceback)."""
+    data = _dataset(tmp_path / "ds", {m: ["test", "train", "train"] for m in MOODS5})
+    cfg = SimulationConfig("unused-checkpoint", str(data), ("bdx",), participants=2, seconds=2.0, episodes=1)
+    with pytest.raises(StudyError, match="at least 2 episodes of mood 'default'.*--episodes 1 caps it"):
+        simulate(cfg, tmp_path / "sim")
+    assert not (tmp_path / "sim").exists()
+    assert main(["study", "simulate", "--data", str(data), "--episodes", "1", "--out", str(tmp_path / "sim")]) == 2
+    assert "--episodes must be at least 2" in capsys.readouterr().err and not (tmp_path / "sim").exists()
+
+
+def test_grouped_folds_need_two_groups():
+    from studies.observers import ObserverConfig, _folds
+
+    with pytest.raises(ValueError, match="at least 2 groups; got 1"):
+        _folds(["a", "a", "b", "b"], [7, 7, 7, 7], ObserverConfig())
+    assert _folds(["a", "a", "b", "b"], [0, 1, 2, 3], ObserverConfig()).n_splits == 2

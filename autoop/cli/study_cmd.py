@@ -175,6 +175,9 @@ def _simulate(args: argparse.Namespace) -> int:
             raise AutoOpError(f"unknown embodiment {n!r}; registered: {', '.join(emb_pkg.names())}")
     if args.participants < 1 or args.seconds <= 0 or args.window_seconds <= 0:
         raise AutoOpError("--participants, --seconds and --window-seconds must be positive")
+    if args.episodes is not None and args.episodes < 2:
+        raise AutoOpError(f"--episodes must be at least 2 (got {args.episodes}): the scripted observers are "
+                          "cross-validated with each replayed human motion held out as a whole")
     cfg = SimulationConfig(str(args.checkpoint), str(args.data), names, args.protocol, args.participants,
                            args.seconds, args.episodes, args.window_seconds, seed=args.seed, workers=args.workers,
                            observer=ObserverConfig(features=args.discriminator_features))

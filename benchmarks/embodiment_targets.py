@@ -55,7 +55,8 @@ def main() -> None:
     from interface import CommandFrame
 
     robot = embodiments.make(args.embodiment)
-    names = ["forward_50", "forward_100", "forward_energetic", "backward", "strafe_left", "strafe_right", "turn_left", "turn_right",
+    names = ["forward_50", "forward_100", "forward_energetic", "backward", "strafe_left", "strafe_right",
+             "turn_left", "turn_right",
              "head_yaw_sweep", "head_pitch_sweep"]
     report = run_check(robot, seed=0, only=names)
     print(f"## {args.embodiment}: tracking (seed 0)\n")
@@ -77,7 +78,8 @@ def main() -> None:
     print(f"\n## speed\n\n| what | real-time factor |\n|---|---|\n| 20 s walk, one core, apply+step | {20 / wall:.1f}x |")
 
     fell, at, dur = _stress_run(args.embodiment)
-    print(f"\n## stress_turn probe ({dur:.0f} s: fastest turn while walking fastest, reversals; gait.energy 0 and 1)\n")
+    print(f"\n## stress_turn probe ({dur:.0f} s: fastest turn while walking fastest, reversals; "
+          "gait.energy 0 and 1)\n")
     print(f"fell: {fell}" + ("" if at is None else f" at {at:.1f} s"))
 
     energies = [None if e.strip() == "drawn" else float(e) for e in args.energy.split(",") if e.strip()]
@@ -88,8 +90,8 @@ def main() -> None:
     print(f"\n## 60 s random command sequences ({args.workers} processes, {time.perf_counter() - t:.0f} s)\n")
     print("| seed | gait.energy | fell | at (s) | real-time factor |\n|---|---|---|---|---|")
     for seed, energy, fell, at, rt in runs:
-        print(f"| {seed} | {'drawn' if energy is None else energy} | {fell} | {'' if at is None else f'{at:.1f}'} | "
-              f"{rt:.1f}x |")
+        shown = "drawn" if energy is None else energy
+        print(f"| {seed} | {shown} | {fell} | {'' if at is None else f'{at:.1f}'} | {rt:.1f}x |")
     falls = sum(1 for r in runs if r[2])
     print(f"\nno fall in {len(runs) - falls} of {len(runs)} sequences")
 

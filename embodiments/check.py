@@ -1,10 +1,11 @@
 """``autoop embodiment check``: a fixed probe of an embodiment, in physical units.
 
 Probes, each from a fresh reset (seeded) and one second of standing:
-stand; walk forward at 50% and 100% of the vx range (and 100% at full gait.energy); backward at 100%; strafe both ways; turn both ways;
-head yaw and pitch sweeps in stand mode; every supported behavior once; walk/stand switches; a 60 s random
-command sequence. Measured velocities are root velocities in the heading frame averaged over the probe's
-measurement window (its last half); head angles are measured relative to the torso.
+stand; walk forward at 50% and 100% of the vx range (and 100% at full gait.energy); backward at 100%; strafe
+both ways; turn both ways; head yaw and pitch sweeps in stand mode; every supported behavior once; walk/stand
+switches; the stress_turn sequence; a 60 s random command sequence. Measured velocities are root velocities
+in the heading frame averaged over the probe's measurement window (its last half); head angles are measured
+relative to the torso.
 
 The ``push`` probe (:func:`run_push_probe`) measures the largest 0.2 s horizontal push the robot survives, in
 8 directions of its heading frame (0 deg = forward, 90 deg = left), standing (stand mode, neutral command)

@@ -64,6 +64,7 @@ class MujocoEmbodiment(Embodiment):
         self._root = self.model.body(self.root_body).id
         self._head = self.model.body(self.head_body).id
         self._root_qadr = int(self.model.jnt_qposadr[self.model.body_jntadr[self._root]])
+        self._foot_ids = np.array([self.model.body(b).id for b in self.foot_bodies], dtype=int)
         self.mass = float(self.model.body_subtreemass[self._root])
         dt = self.model.opt.timestep
         self.substeps = int(round(DT / dt))
@@ -231,7 +232,7 @@ class MujocoEmbodiment(Embodiment):
         """World positions (m) of the :attr:`foot_bodies` origins, ``(len(foot_bodies), 3)``."""
         if not self.foot_bodies:
             raise NotImplementedError(f"{self.name} declares no foot_bodies")
-        return np.array([self.data.xpos[self.model.body(b).id] for b in self.foot_bodies])
+        return self.data.xpos[self._foot_ids].copy()
 
     def _push_step(self) -> None:
         """One physics substep with the push added to the root's applied force, which is restored after."""

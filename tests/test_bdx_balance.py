@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from embodiments.bdx.adapter import Bdx
-from embodiments.bdx.controller import ControllerConfig
 from embodiments.mujoco_adapter import center_pose
 from embodiments.stand_drift import long_stand
 from interface import NEUTRAL, CommandFrame, channel_index

@@ -20,7 +20,8 @@ CAPABILITIES = Capabilities(
     description="BDX-like biped, 0.66 m, 14.8 kg, 6-DoF legs (ankle roll added), 4-DoF neck; ZMP preview walking",
     channels=(
         ChannelMap("walk.vx", True, -0.3, 0.5, "m/s", "forward speed of the root (footsteps)",
-                   note="forward up to 0.55 m/s at full gait.energy (longer, quicker steps)", energy_gain=0.1),
+                   note="forward up to 0.55 m/s at full gait.energy (longer, quicker steps)",
+                   energy_gain=0.1),
         ChannelMap("walk.vy", True, -0.15, 0.15, "m/s", "sideways speed (leading-foot side steps)"),
         ChannelMap("walk.yaw_rate", True, -0.7, 0.7, "rad/s", "turning rate (footstep yaw)"),
         ChannelMap("head.pitch", True, -0.5, 0.6, "rad", "neck_pitch + head_pitch (total head pitch on the torso)"),
@@ -31,8 +32,8 @@ CAPABILITIES = Capabilities(
                    "+0.01 m only: higher, a leg rolled by torso.roll runs out of reach (docs/bdx.md)"),
         ChannelMap("torso.pitch", True, -0.25, 0.25, "rad", "pelvis pitch through the legs (stand mode)"),
         ChannelMap("torso.roll", True, -0.12, 0.12, "rad", "pelvis roll through the legs (stand mode)"),
-        ChannelMap("gait.energy", True, 0.0, 1.0, "1", "step period 0.36 -> 0.33 s (shortest 0.33 -> 0.32 s), longest step 0.15 -> 0.20 m, "
-                   "swing height 5 -> 5.5 cm"),
+        ChannelMap("gait.energy", True, 0.0, 1.0, "1", "step period 0.36 -> 0.33 s (shortest 0.33 -> 0.32 s), "
+                   "longest straight step 0.15 -> 0.17 m, swing height 5 -> 5.5 cm"),
     ),
     behaviors=tuple(b.name for b in CATALOG if b.name in CLIPS),
     unsupported_behaviors={b.name: "no clip" for b in CATALOG if b.name not in CLIPS},

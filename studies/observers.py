@@ -110,3 +110,39 @@ def two_sample(a: Sequence[Motion], b: Sequence[Motion], groups_a: Sequence[obje
     top = np.argsort(-np.abs(coef))[:5]
     cues = tuple((names[i], round(float(coef[i]), 3)) for i in top)
     return TwoSample(prob, y == 1, tuple(groups), correct, len(y), cues)
+
+
+def crossfit_mood_predictions(reference: Sequence[Motion], labels: Sequence[str], groups: Sequence[object],
+                              others: dict[str, tuple[Sequence[Motion], Sequence[object]]],
+                              cfg: ObserverConfig = ObserverConfig()) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Mood predictions for ``reference`` windows (out of fold) and for each of ``others``, cross-fitted by
+    group: the observer that answers a window of group ``g`` (a replayed human motion) was trained on the
+    reference windows of the other groups only. ``others[name] = (windows, groups)``; a window whose group is
+    not among the reference groups is answered by the observer trained on every reference window.
+
+    Use: the operator's rollouts are the reference (their own mood recognition, out of fold) and a model's
+    rollouts on the same human motions are answered by observers that never saw those motions.
+    """
+    if len(set(labels)) < 2:
+        raise ValueError("a mood observer needs at least two moods")
+    x = feature_matrix(list(reference))
+    y = np.asarray(labels)
+    g = np.asarray(groups, dtype=object)
+    ref_pred = np.empty(len(y), dtype=object)
+    other_x = {k: (feature_matrix(list(m)) if len(m) else np.zeros((0, x.shape[1])), np.asarray(gs, dtype=object))
+               for k, (m, gs) in others.items()}
+    other_pred = {k: np.empty(len(v[1]), dtype=object) for k, v in other_x.items()}
+    for train, test in _folds(list(y), list(g), cfg).split(x, y, g):
+        model = _pipeline(cfg).fit(x[train], y[train])
+        ref_pred[test] = model.predict(x[test])
+        held = set(g[test].tolist())
+        for k, (ox, og) in other_x.items():
+            mask = np.array([v in held for v in og], dtype=bool)
+            if mask.any():
+                other_pred[k][mask] = model.predict(ox[mask])
+    full = _pipeline(cfg).fit(x, y)
+    for k, (ox, og) in other_x.items():
+        left = np.array([v is None for v in other_pred[k]], dtype=bool)
+        if left.any():
+            other_pred[k][left] = full.predict(ox[left])
+    return ref_pred.astype(str), {k: v.astype(str) for k, v in other_pred.items()}

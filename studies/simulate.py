@@ -179,7 +179,7 @@ def answer(protocol: Protocol, assignments: list[Assignment], rollouts: dict, ob
     return responses, measured
 
 
-def _visible_channels(embodiment: str) -> np.ndarray:
+def visible_channels(embodiment: str) -> np.ndarray:
     """``(10,)`` bool: the channels ``embodiment`` executes (its capabilities)."""
     import embodiments
 
@@ -218,7 +218,7 @@ def simulate(cfg: SimulationConfig, out: str | Path,
         t1 = time.perf_counter()
         rows = list(run_jobs(cfg.data, jobs, cfg.workers, progress, backend))
         rollouts = {(r["policy"], r["episode"], r["seed"]): r["_rollout"] for r in rows}
-        responses, measured = answer(protocol, assignments, rollouts, observer, cfg, _visible_channels(emb))
+        responses, measured = answer(protocol, assignments, rollouts, observer, cfg, visible_channels(emb))
         falls = sum(1 for r in rows if r["fell"])
         sim = {
             "embodiment": emb, "checkpoint": cfg.checkpoint, "data": cfg.data,

@@ -153,3 +153,17 @@ def cluster_bootstrap(correct: Sequence[int], total: Sequence[int], seed: int = 
     r = stats.bootstrap((c, n), pooled, paired=True, vectorized=True, n_resamples=n_resamples,
                         confidence_level=1 - alpha, method="percentile", rng=np.random.default_rng(seed))
     return (float(r.confidence_interval.low), float(r.confidence_interval.high))
+
+
+def mean_ci(values: Sequence[float], seed: int = 0, n_resamples: int = 4999,
+            alpha: float = 0.05) -> tuple[float, float]:
+    """Percentile bootstrap interval of the mean of ``values`` (independent units: episodes, say); the value
+    itself when all are equal, nan for fewer than 2."""
+    x = np.asarray(values, dtype=float)
+    if x.size < 2:
+        return (float("nan"), float("nan"))
+    if np.all(x == x[0]):
+        return (float(x[0]), float(x[0]))
+    r = stats.bootstrap((x,), np.mean, vectorized=True, n_resamples=n_resamples, confidence_level=1 - alpha,
+                        method="percentile", rng=np.random.default_rng(seed))
+    return (float(r.confidence_interval.low), float(r.confidence_interval.high))

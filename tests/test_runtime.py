@@ -289,3 +289,46 @@ def test_begin_and_end_are_checked():
         plan_together([rt, other])
     with pytest.raises(RuntimeError, match="asynchronous"):
         StreamingPredictor(model, "default", RuntimeConfig(asynchronous=True)).begin(0.0, _pose(0, 0, 0.38, 0), None)
+
+
+def _even_heads(model, behavior_bias: dict[str, float] | None = None):
+    """Classifier heads whose outputs do not depend on the input: equal mode logits, behavior logits from
+    ``behavior_bias`` (others far below)."""
+    with torch.no_grad():
+        model.network.mode_head.weight.zero_()
+        model.network.mode_head.bias.zero_()
+        model.network.behavior_head.weight.zero_()
+        model.network.behavior_head.bias.fill_(-30.0)
+        for name, b in (behavior_bias or {"none": 0.0}).items():
+            model.network.behavior_head.bias[behavior_id(name)] = b
+    return model
+
+
+def test_sampled_mode_follows_the_heads_probabilities_calibrated_for_the_class_weights():
+    # make_model trains with mode weights (1, 2): equal logits are q = (1/2, 1/2), the data's p = (2/3, 1/3)
+    model = _even_heads(make_model())
+    human = _pose(1.5, 0.0, 1.7, np.pi)
+    modes = {}
+    for discrete in ("argmax", "sample"):
+        p = StreamingPredictor(model, "default", RuntimeConfig(replan_every=1, discrete=discrete, seed=3))
+        modes[discrete] = [p.step(i * DT, _pose(0, 0, 0.3, 0.0), human).mode for i in range(900)]
+    assert set(modes["argmax"]) == {MODES[0]}
+    share = np.mean([m == MODES[0] for m in modes["sample"]])
+    assert abs(share - 2 / 3) < 0.06, share
+
+
+def test_sampled_behaviors_fire_where_argmax_never_does_and_repeat_with_the_seed():
+    # behavior weights of make_model: linspace(0.5, 2, 16); nod's q 0.3 is below the argmax threshold
+    q_nod = 0.3
+    model = _even_heads(make_model(), {"none": 0.0, "nod": float(np.log(q_nod / (1 - q_nod)))})
+    human = _pose(1.5, 0.0, 1.7, np.pi)
+
+    def fired(discrete: str, seed: int) -> list[float]:
+        p = StreamingPredictor(model, "default", RuntimeConfig(discrete=discrete, seed=seed))
+        return [f.t for f in (p.step(i * DT, _pose(0, 0, 0.3, 0.0), human) for i in range(3000)) if f.behavior]
+
+    assert fired("argmax", 0) == []
+    a = fired("sample", 0)
+    assert a and a == fired("sample", 0) and a != fired("sample", 1)
+    with pytest.raises(ValueError, match="discrete"):
+        RuntimeConfig(discrete="threshold")

@@ -50,6 +50,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     col.add_argument("--episode-seconds", type=float, default=60.0, help="length of one episode, s")
     col.add_argument("--embodiment", default="bdx", help="robot to record on")
     col.add_argument("--participants", type=int, default=6, help="distinct simulated participants")
+    col.add_argument("--scenario", default="training",
+                     help="kind of simulated people: training (default), outside-ranges, ignores-robot, stands-long, "
+                          "passes-close (autoop/hri/scenarios.py)")
     col.add_argument("--top-up-rounds", type=int, default=3,
                      help="rounds of replacement episodes for the seconds robot falls cut short (default 3; 0: none)")
     col.add_argument("--workers", type=int, default=None, help="processes (default: the available cores; with "
@@ -102,12 +105,17 @@ def run_import(args: argparse.Namespace) -> int:
 def run_collect(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
+    from autoop.errors import AutoOpError
+    from autoop.eval.fidelity_set import reserved_seed
     from autoop.hri.collect import CollectConfig, collect, parse_minutes
 
+    if (owner := reserved_seed(args.seed)) is not None:
+        raise AutoOpError(f"--seed {args.seed} is the fidelity benchmark's held-out set {owner}: data collected "
+                          "with it would put the benchmark's people and motions into training; choose another seed")
     backend = scale.from_args(args)
     cfg = CollectConfig(parse_minutes(args.minutes), seed=args.seed, episode_seconds=args.episode_seconds,
                         embodiment=args.embodiment, participants=args.participants,
-                        top_up_rounds=args.top_up_rounds)
+                        top_up_rounds=args.top_up_rounds, scenario=args.scenario)
 
     def bar(results, total):
         import sys

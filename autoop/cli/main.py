@@ -7,7 +7,8 @@ import sys
 from collections.abc import Sequence
 
 from autoop import __version__
-from autoop.cli import data_cmd, embodiment_cmd, eval_cmd, experiments_cmd, schema_cmd, study_cmd, train_cmd
+from autoop.cli import (data_cmd, embodiment_cmd, eval_cmd, experiments_cmd, fidelity_cmd, schema_cmd, study_cmd,
+                        train_cmd)
 from autoop.cli.demo_cmd import add_parser as add_demo_parser
 from autoop.errors import AutoOpError
 from interface import InterfaceError
@@ -27,6 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
     train_cmd.add_parser(sub)
     eval_cmd.add_parser(sub)
     experiments_cmd.add_parser(sub)
+    fidelity_cmd.add_parser(sub)
     study_cmd.add_parser(sub)
     add_demo_parser(sub)
     return parser

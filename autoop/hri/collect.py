@@ -29,6 +29,7 @@ from autoop.data.store import Dataset, DatasetWriter
 from autoop.errors import AutoOpError
 from autoop.hri.human import Participant, SimulatedHuman, sample_participants
 from autoop.hri.operator import OperatorStyle, ScriptedOperator
+from autoop.hri.scenarios import TRAINING, scenario
 from autoop.scale import PROCESS, Backend, check, imap_unordered
 from interface import MOODS, CommandBatch, quat_from_yaw, to_heading_frame
 from interface.timing import DT
@@ -56,6 +57,8 @@ class CollectConfig:
         top_up_rounds: rounds of replacement episodes after the planned ones: a round plans, per mood and
             split, new episodes (new seeds) for the seconds that falls cut short, until the minutes are
             reached or the rounds are spent. 0 collects only the planned episodes.
+        scenario: the kind of simulated people (:data:`autoop.hri.scenarios.SCENARIOS`); ``training`` is
+            the default people.
     """
 
     minutes: Mapping[str, float]
@@ -65,8 +68,10 @@ class CollectConfig:
     participants: int = 6
     test_fraction: float = 0.25
     top_up_rounds: int = 3
+    scenario: str = TRAINING
 
     def __post_init__(self) -> None:
+        scenario(self.scenario)  # an unknown name is refused here
         for mood, m in self.minutes.items():
             if mood not in MOODS:
                 raise AutoOpError(f"unknown mood {mood!r} in --minutes; known: {', '.join(MOODS)}")
@@ -78,7 +83,10 @@ class CollectConfig:
             raise AutoOpError("top_up_rounds must be >= 0")
 
     def fingerprint(self) -> str:
-        doc = json.dumps({**asdict(self), "minutes": dict(sorted(self.minutes.items()))}, sort_keys=True)
+        doc = {**asdict(self), "minutes": dict(sorted(self.minutes.items()))}
+        if self.scenario == TRAINING:
+            del doc["scenario"]  # collections made before scenarios existed keep their fingerprint
+        doc = json.dumps(doc, sort_keys=True)
         return hashlib.sha256(doc.encode()).hexdigest()[:16]
 
 
@@ -109,7 +117,7 @@ def parse_minutes(text: str) -> dict[str, float]:
 
 def plan_jobs(cfg: CollectConfig) -> list[Job]:
     """Every episode of the collection, deterministic in the config."""
-    people = sample_participants(cfg.participants, cfg.seed)
+    people = sample_participants(cfg.participants, cfg.seed, scenario(cfg.scenario).ranges)
     root = np.random.SeedSequence(cfg.seed)
     jobs: list[Job] = []
     for m_index, mood in enumerate(MOODS):
@@ -153,7 +161,7 @@ def plan_top_up(cfg: CollectConfig, round_: int, first_index: int, kept: Mapping
     have: dict[tuple[str, str], float] = {}
     for k in kept.values():
         have[(k.mood, k.split)] = have.get((k.mood, k.split), 0.0) + k.seconds
-    people = sample_participants(cfg.participants, cfg.seed)
+    people = sample_participants(cfg.participants, cfg.seed, scenario(cfg.scenario).ranges)
     rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 7919, round_]))
     jobs: list[Job] = []
     for mood in MOODS:
@@ -185,7 +193,7 @@ def run_job(job: Job, cfg: CollectConfig) -> EpisodeResult:
         start_yaw = float(rng.uniform(-np.pi, np.pi))
         obs = robot.reset(job.seed, root_pose=np.concatenate([[0.0, 0.0, 0.0], quat_from_yaw(start_yaw)]))
         volume = robot.scene_config.capture_volume
-        human = SimulatedHuman(job.participant, volume, rng)
+        human = SimulatedHuman(job.participant, volume, rng, scenario(cfg.scenario).habits)
         head = human.reset()
         robot.set_human(head)
         operator = ScriptedOperator(job.mood, robot.capabilities(), rng, _operator_style(rng))
@@ -222,7 +230,7 @@ def run_job(job: Job, cfg: CollectConfig) -> EpisodeResult:
         source="sim", seed=job.seed,
         extra={"job": job.index, "split": job.split, "fell": fell, "fall_time": fall_time,
                "collection": cfg.fingerprint(), "participant_style": asdict(job.participant),
-               "planned_seconds": job.seconds, "top_up": job.top_up},
+               "planned_seconds": job.seconds, "top_up": job.top_up, "scenario": cfg.scenario},
     )
     episode = Episode(meta, np.array(human_poses[:keep]), np.array(robot_poses[:keep]),
                       np.array(tracked[:keep], dtype=bool), commands)

@@ -33,6 +33,11 @@ state machine (:data:`ACTIVITIES`) and reacts to the robot:
   close range. The orientation is yaw (about world z) then pitch (about the head's y axis, + looks down),
   i.e. ``quat_mul(quat_from_yaw(yaw), quat_from_axis_angle((0, 1, 0), pitch))``, unit, sign-canonical.
 
+* **Habits** (:class:`Habits`) bend this for scenarios the training recordings do not hold (the fidelity
+  benchmark's held-out people, :mod:`autoop.hri.scenarios`): a person who ignores the robot (no reaction,
+  no glances, never approaches), one who stands still for long, one who passes close by. The default
+  habits are the person described above, draw for draw.
+
 All randomness comes from the generator passed in, so a seed gives the same person and trajectory.
 """
 
@@ -111,17 +116,56 @@ class Participant:
                 raise ValueError(f"participant {self.id!r}: {name} = {getattr(self, name)!r}, expected {want}")
 
 
-def sample_participants(n: int, seed: int) -> list[Participant]:
+@dataclass(frozen=True)
+class Habits:
+    """How a person deals with the robot, beyond their :class:`Participant` style.
+
+    Attributes:
+        reacts: steps away from a robot inside ``personal_space``, backs off from one that comes close,
+            glances at it, watches and faces it, approaches and circles it. False: the robot is not there
+            for this person (approach, circle and back_off are never chosen).
+        activity_weights: ``(activity, factor)`` pairs multiplying the style's activity weights.
+        stand_seconds: ``(low, high)`` duration of a ``stand`` (s, uniform); None: the style's 2-6 s.
+        pass_offset: ``(low, high)`` lateral offset of a ``pass_by`` from the robot, m (uniform).
+    """
+
+    reacts: bool = True
+    activity_weights: tuple[tuple[str, float], ...] = ()
+    stand_seconds: tuple[float, float] | None = None
+    pass_offset: tuple[float, float] = (0.85, 1.15)
+
+    def __post_init__(self) -> None:
+        for name, factor in self.activity_weights:
+            if name not in ACTIVITIES:
+                raise ValueError(f"habits: unknown activity {name!r}; known: {', '.join(ACTIVITIES)}")
+            if not (math.isfinite(factor) and factor >= 0):
+                raise ValueError(f"habits: weight factor of {name} = {factor!r}, expected a finite number >= 0")
+        for label, pair in (("stand_seconds", self.stand_seconds), ("pass_offset", self.pass_offset)):
+            if pair is not None and not (len(pair) == 2 and all(math.isfinite(v) for v in pair)
+                                         and 0 <= pair[0] <= pair[1]):
+                raise ValueError(f"habits: {label} = {pair!r}, expected finite (low, high) with 0 <= low <= high")
+
+    def factor(self, activity: str) -> float:
+        return float(dict(self.activity_weights).get(activity, 1.0))
+
+
+def sample_participants(n: int, seed: int, ranges: dict[str, tuple[float, float]] | None = None) -> list[Participant]:
     """``n`` participants ``p00, p01, ...`` with distinct styles, deterministic in ``seed``.
 
-    Each attribute is Latin-hypercube sampled over its range: the ``n`` values fall one in each of ``n``
+    Each attribute is Latin-hypercube sampled over its range (``ranges``, default
+    :data:`PARTICIPANT_RANGES`; every attribute must be given): the ``n`` values fall one in each of ``n``
     equal strata (randomly paired across attributes), so the group spans the range and no two share a value.
     """
     if n < 0:
         raise ValueError(f"n = {n}: expected a non-negative number of participants")
+    ranges = PARTICIPANT_RANGES if ranges is None else ranges
+    if set(ranges) != set(PARTICIPANT_RANGES):
+        raise ValueError(f"participant ranges: expected exactly {', '.join(PARTICIPANT_RANGES)}, got "
+                         f"{', '.join(ranges)}")
     rng = np.random.default_rng(seed)
     values: dict[str, np.ndarray] = {}
-    for name, (lo, hi) in PARTICIPANT_RANGES.items():
+    for name in PARTICIPANT_RANGES:
+        lo, hi = ranges[name]
         u = (rng.permutation(n) + rng.random(n)) / max(n, 1)
         values[name] = lo + (hi - lo) * u
     return [
@@ -162,8 +206,10 @@ class SimulatedHuman:
     Construction resets the person (one random start), so :meth:`step` can be called at once.
     """
 
-    def __init__(self, participant: Participant, volume: CaptureVolume, rng: np.random.Generator) -> None:
+    def __init__(self, participant: Participant, volume: CaptureVolume, rng: np.random.Generator,
+                 habits: Habits = Habits()) -> None:
         self.participant = participant
+        self.habits = habits
         self.volume = volume
         self._rng = rng
         self._cx, self._cy = float(volume.center[0]), float(volume.center[1])
@@ -297,7 +343,9 @@ class SimulatedHuman:
                 w = 0.0
             if a == "approach" and d < p.personal_space + 0.3 + self._v ** 2 / (1.2 * p.accel):
                 w = 0.0  # already close (or too close to stop in time): nothing to approach
-            out.append(w)
+            if not self.habits.reacts and a in ("approach", "circle", "back_off"):
+                w = 0.0
+            out.append(w * self.habits.factor(a))
         return out
 
     def _next_activity(self) -> None:
@@ -335,7 +383,7 @@ class SimulatedHuman:
             self._t_max = 30.0
             side = 1.0 if rng.random() < 0.5 else -1.0
             nx, ny = -uy * side, ux * side                      # lateral unit
-            off = float(rng.uniform(0.85, 1.15))
+            off = float(rng.uniform(*self.habits.pass_offset))
             beyond = float(rng.uniform(1.5, 2.5))
             w1 = (rx + nx * off, ry + ny * off)
             w2 = self._clip_inside(w1[0] - ux * beyond, w1[1] - uy * beyond, 0.3)
@@ -344,8 +392,10 @@ class SimulatedHuman:
             self._t_max = float(rng.uniform(0.5, 1.5)) if short else 2.0 + float(rng.random()) * (
                 4.0 - 2.0 * p.restlessness)
             if not short:
-                self._face = rng.random() < 0.35 + 0.4 * p.curiosity
-                self._watch = rng.random() < 0.75
+                if self.habits.stand_seconds is not None:
+                    self._t_max = float(rng.uniform(*self.habits.stand_seconds))
+                self._face = rng.random() < 0.35 + 0.4 * p.curiosity and self.habits.reacts
+                self._watch = rng.random() < 0.75 and self.habits.reacts
         elif activity == "circle":
             self._t_max = float(rng.uniform(6.0, 14.0)) * (0.5 + p.curiosity)
             self._cruise *= 0.75
@@ -407,7 +457,7 @@ class SimulatedHuman:
         rx, ry = self._robot
         d, ux, uy = self._robot_dist()
         act = self._activity
-        if act in ("stand", "approach") and d < 0.6 * p.personal_space and self._t > 0.5:
+        if act in ("stand", "approach") and d < 0.6 * p.personal_space and self._t > 0.5 and self.habits.reacts:
             self._begin("back_off")  # the robot came too close: step back
             act = "back_off"
         if self._t >= self._t_max and not (act == "leave" and self._phase == "wait"):
@@ -455,7 +505,7 @@ class SimulatedHuman:
             return self._goal, dist_goal(self._goal)
         # leave: go out, wait, come back in.
         if self._phase == "go" and self._goal is not None and dist_goal(self._goal) < 0.4 * ARRIVE_TOL:
-            self._phase, self._goal, self._face = "wait", None, True
+            self._phase, self._goal, self._face = "wait", None, self.habits.reacts
             self._wait_end = self._t + float(self._rng.uniform(2.0, 6.0))
         elif self._phase == "wait" and self._t >= self._wait_end:
             self._phase, self._face = "return", False
@@ -489,7 +539,7 @@ class SimulatedHuman:
             v_des = 0.0
         # Repulsion: too close to the robot and not meaning to be.
         step_tx = step_ty = 0.0
-        if d < p.personal_space and act not in ("approach", "stand"):
+        if d < p.personal_space and act not in ("approach", "stand") and self.habits.reacts:
             strength = (p.personal_space - d) / p.personal_space
             step_tx, step_ty = ux * STEP_SPEED * min(1.0, 2.0 * strength), uy * STEP_SPEED * min(1.0, 2.0 * strength)
             if goal is not None:
@@ -542,7 +592,7 @@ class SimulatedHuman:
         if self._glance_left > 0.0:
             self._glance_left -= h
         else:
-            rate = p.glance_rate * {"circle": 1.8, "pass_by": 1.3, "stand": 1.5}.get(act, 1.0)
+            rate = p.glance_rate * {"circle": 1.8, "pass_by": 1.3, "stand": 1.5}.get(act, 1.0) * self.habits.reacts
             if rng.random() < 1.0 - math.exp(-rate * h):
                 self._glance_left = float(rng.uniform(0.5, 1.5))
         watching = self._watch or (act == "approach" and self._phase == "go")

@@ -66,6 +66,10 @@ from interface.errors import InterfaceError
 from interface.timing import DT
 
 
+#: How the discrete heads are read (:attr:`RuntimeConfig.discrete`).
+DISCRETE: tuple[str, ...] = ("argmax", "sample")
+
+
 @dataclass(frozen=True)
 class RuntimeConfig:
     """How the predictor turns windows into a 50 Hz command stream.
@@ -85,6 +89,13 @@ class RuntimeConfig:
         lead_frames: how early an asynchronous plan is requested (frames).
         untracked_stand_after: seconds of consecutive untracked (or bad) human frames after which the runtime
             sends the safe stand until tracking returns; None: never (the model drives on the held pose).
+        discrete: how a window's mode and behavior are read from the heads. ``"argmax"``: the likeliest
+            mode; the likeliest behavior class if it is not ``none`` and its probability reaches
+            ``behavior_threshold``. ``"sample"``: both drawn from the heads' probabilities calibrated for
+            the training's class weights (a head trained with weighted cross-entropy outputs
+            ``q_c ~ w_c p_c``; ``p_c ~ q_c / w_c`` is the estimate of the data's own frequency), with a
+            generator seeded from ``seed``; ``behavior_threshold`` is not used. Debouncing and the mode
+            check apply to both.
     """
 
     replan_every: int | None = None
@@ -95,8 +106,11 @@ class RuntimeConfig:
     asynchronous: bool = False
     lead_frames: int = 5
     untracked_stand_after: float | None = 1.0
+    discrete: str = "argmax"
 
     def __post_init__(self) -> None:
+        if self.discrete not in DISCRETE:
+            raise ValueError(f"runtime discrete: expected one of {', '.join(DISCRETE)}, got {self.discrete!r}")
         if self.replan_every is not None and (isinstance(self.replan_every, bool) or self.replan_every < 1):
             raise ValueError(f"runtime replan_every: expected a positive number of frames, got {self.replan_every!r}")
         if not self.smoothing_sigma >= 0:
@@ -167,11 +181,15 @@ class StreamingPredictor:
             raise ValueError(f"runtime replan_every: {k} frames is longer than the model's window "
                              f"({self.future_frames} frames)")
         self.replan_every = k
+        self._behavior_w = model.behavior_weights.detach().cpu().numpy().astype(np.float64)
+        self._mode_w = model.mode_weights.detach().cpu().numpy().astype(np.float64)
         self.reset()
 
     def reset(self) -> None:
         """Forget the history (a new episode); the noise generator restarts from the seed."""
         self._gen = torch.Generator().manual_seed(self.config.seed)
+        # the discrete heads' draws: a stream of their own, so the continuous samples are those of argmax
+        self._rng = np.random.default_rng([self.config.seed, 0x5EED])
         self._human: deque[np.ndarray] = deque(maxlen=self.past_frames)
         self._past: deque[np.ndarray] = deque(maxlen=self.past_frames)
         self._sent: deque[np.ndarray] = deque(maxlen=max(1, int(np.ceil(4 * self.config.smoothing_sigma))))
@@ -269,8 +287,23 @@ class StreamingPredictor:
             return
         self._plan = plan.commands
         self._cursor = offset
-        self._plan_mode = MODES[int(np.argmax(plan.mode_logits))]
+        if self.config.discrete == "sample":
+            self._plan_mode = MODES[self._draw(plan.mode_logits, self._mode_w)]
+        else:
+            self._plan_mode = MODES[int(np.argmax(plan.mode_logits))]
         self._plan_behavior = self._pick_behavior(plan.behavior_logits, t)
+
+    def _calibrated(self, logits: np.ndarray, weights: np.ndarray) -> np.ndarray | None:
+        """Class probabilities of a head, corrected for its training class weights (None: no finite logit)."""
+        finite = np.where(np.isfinite(logits), logits, -np.inf)
+        if not np.isfinite(finite).any():
+            return None
+        p = np.exp(finite - finite.max()) / weights
+        return p / p.sum()
+
+    def _draw(self, logits: np.ndarray, weights: np.ndarray) -> int:
+        p = self._calibrated(logits, weights)
+        return 0 if p is None else int(self._rng.choice(len(p), p=p))
 
     def _new_plan(self, t: float) -> None:
         self._adopt(self._sample(*self._request()), t)
@@ -304,14 +337,19 @@ class StreamingPredictor:
         self._executor: ThreadPoolExecutor | None = None
 
     def _pick_behavior(self, logits: np.ndarray, t: float) -> str | None:
-        finite = np.where(np.isfinite(logits), logits, -np.inf)
-        if not np.isfinite(finite).any():
-            return None
-        p = np.exp(finite - finite.max())
-        p /= p.sum()
-        best = int(np.argmax(p))
-        if best == 0 or p[best] < self.config.behavior_threshold:
-            return None
+        if self.config.discrete == "sample":
+            best = self._draw(logits, self._behavior_w)
+            if best == 0:
+                return None
+        else:
+            finite = np.where(np.isfinite(logits), logits, -np.inf)
+            if not np.isfinite(finite).any():
+                return None
+            p = np.exp(finite - finite.max())
+            p /= p.sum()
+            best = int(np.argmax(p))
+            if best == 0 or p[best] < self.config.behavior_threshold:
+                return None
         name = behavior_name(best)
         if t < self._busy_until or t < self._quiet_until.get(name, -np.inf):
             self.stats.behaviors_debounced += 1

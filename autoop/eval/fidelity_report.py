@@ -1,0 +1,109 @@
+"""The fidelity benchmark's markdown table and figure, from its result document
+(:func:`autoop.eval.fidelity_stats.summarize`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+
+def _f(x: float, d: int = 1) -> str:
+    return "nan" if x != x else f"{x:.{d}f}"
+
+
+def _ci(e: dict, d: int = 1) -> str:
+    lo, hi = e["diff_ci"]
+    return f"{e['diff']:+.{d}f} [{_f(lo, d)}, {_f(hi, d)}]"
+
+
+def _row(name: str, g: dict) -> str:
+    m = g["metrics"]
+    fae, te = m["fae_deg"], m["te_m"]
+    w = g["worst_seed"].get("model", {}).get("fae_deg", float("nan"))
+    ws = g["worse_than_stand_still"]
+    falls = g["falls"]
+    return (f"| {name} | {g['episodes']} | {_f(fae['model'])} | {_f(fae['operator'])} | {_f(fae['stand_still'])} | "
+            f"{_ci(fae)} | {_f(w)} | {_ci(te, 2)} | {_f(m['walk_fraction']['model'], 2)} / "
+            f"{_f(m['walk_fraction']['operator'], 2)} | {_f(m['mode_switches_per_min']['model'])} / "
+            f"{_f(m['mode_switches_per_min']['operator'])} | {_f(m['behaviors_per_min']['model'])} / "
+            f"{_f(m['behaviors_per_min']['operator'])} | {_f(m['msd']['model'], 2)} / {_f(m['msd']['operator'], 2)} | "
+            f"{falls['model']['rollouts']}/{falls['model']['of']} / {falls['operator']['rollouts']}/"
+            f"{falls['operator']['of']} | {ws['model']['rollouts']}/{ws['model']['of']} / "
+            f"{ws['operator']['rollouts']}/{ws['operator']['of']} |")
+
+
+HEAD = ("| mood or people | episodes | FAE model | FAE operator | FAE stand-still | FAE model - operator [95% CI] | "
+        "FAE worst model seed | TE model - operator, m [95% CI] | walk fraction model / operator | "
+        "mode switches/min model / operator | behaviors/min model / operator | MSD model / operator | "
+        "falls model / operator | FAE worse than stand-still model / operator |")
+
+
+def markdown(doc: dict[str, Any]) -> str:
+    """The result as markdown: per embodiment a table per mood and per held-out scenario, the observers,
+    the targets."""
+    ck = doc["checkpoints"]
+    lines = [f"# Fidelity benchmark ({doc['set']['version']}, set {doc['set']['set_hash']})", "",
+             f"Checkpoints ({len(ck)} training seed(s) of one recipe): " + ", ".join(f"`{c}`" for c in ck) + ".",
+             f"Evaluation seeds per episode: {doc['seeds']}. Degrees, metres, per minute; model - operator is "
+             "paired on the same human motion and seeds, its interval a bootstrap over episodes.", ""]
+    for emb, e in doc["embodiment"].items():
+        lines += [f"## {emb}", "", HEAD, "|" + "---|" * 15]
+        lines += [_row(mood, g) for mood, g in e["moods"].items()]
+        lines.append(_row("**all moods**", e["all_moods"]))
+        lines += [_row(f"held out: {s}", g) for s, g in e["scenarios"].items()]
+        obs = e.get("observers")
+        if obs:
+            mr, dc = obs["mood_recognition"], obs["discriminator"]
+            lines += ["", f"Mood recognition ({mr['window_s']:g} s windows, observers trained on the operator's "
+                          f"rollouts of other episodes): operator {100 * mr['operator']:.1f} %, model "
+                          f"{100 * mr['model']:.1f} % (gap {100 * mr['gap']:+.1f} points). Operator-vs-model "
+                          f"discriminator ({dc['window_s']:g} s windows, held out by episode): "
+                          f"{100 * dc['accuracy']:.1f} % (50 % is indistinguishable)."]
+            if len(dc["per_checkpoint"]) > 1:
+                lines.append("Per checkpoint: " + "; ".join(
+                    f"`{Path(p['checkpoint']).name}` discriminator {100 * p['accuracy']:.1f} %, mood {100 * q['model']:.1f} %"
+                    for p, q in zip(dc["per_checkpoint"], mr["per_checkpoint"])) + ".")
+        t = e["targets"]
+        crit = ["fae_deg", "te_m", "walk_fraction", "mode_switches_per_min", "behaviors_per_min", "falls"]
+        lines += ["", "Targets (pass / FAIL): " + "; ".join(
+            f"{mood}: " + ", ".join(f"{c} {'pass' if t[mood][c]['pass'] else 'FAIL'}" for c in crit)
+            for mood in e["moods"])]
+        if "observers" in t:
+            lines.append("Observers: " + ", ".join(f"{k} {'pass' if v['pass'] else 'FAIL'} ({100 * v['value']:.1f} %)"
+                                                   for k, v in t["observers"].items()))
+        lines.append("")
+    lines.append("Wall time per set part, s: " + ", ".join(f"{k} {v:g}" for k, v in doc["wall_s"].items()))
+    return "\n".join(lines) + "\n"
+
+
+def figure(doc: dict[str, Any], path: str | Path) -> None:
+    """FAE and walk fraction per mood and held-out scenario, per embodiment: stand-still, operator, model
+    (the model's bar with the paired interval, operator + model - operator CI)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    embs = list(doc["embodiment"])
+    fig, axes = plt.subplots(len(embs), 2, figsize=(13, 3.6 * len(embs)), squeeze=False)
+    for row, emb in zip(axes, embs):
+        e = doc["embodiment"][emb]
+        groups = {**e["moods"], **{f"*{k}": v for k, v in e["scenarios"].items()}}
+        names = list(groups)
+        x = np.arange(len(names))
+        for ax, metric, label in ((row[0], "fae_deg", "FAE, deg"), (row[1], "walk_fraction", "walk fraction")):
+            ms = [groups[n]["metrics"][metric] for n in names]
+            ax.bar(x - 0.27, [m["stand_still"] for m in ms], 0.27, label="stand-still", color="#bbbbbb")
+            ax.bar(x, [m["operator"] for m in ms], 0.27, label="scripted operator", color="#4c72b0")
+            lo = [m["model"] - (m["operator"] + m["diff_ci"][0]) for m in ms]
+            hi = [(m["operator"] + m["diff_ci"][1]) - m["model"] for m in ms]
+            ax.bar(x + 0.27, [m["model"] for m in ms], 0.27, label="model", color="#dd8452",
+                   yerr=np.clip([lo, hi], 0, None), capsize=2)
+            ax.set_xticks(x, names, rotation=30, ha="right", fontsize=8)
+            ax.set_ylabel(label)
+            ax.set_title(f"{emb}: {label} (* held-out people)", fontsize=9)
+        row[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -61,6 +61,27 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     col.add_argument("--json", action="store_true", help="print the collection report as JSON")
     col.set_defaults(func=run_collect)
 
+    dag = dsub.add_parser(
+        "dagger", help="one DAgger round: a checkpoint drives, the scripted operator labels what it would do",
+        description="Closed-loop data aggregation: the checkpoint drives the robot in MuJoCo with a simulated "
+                    "person reacting to it; a shadow scripted operator of each mood takes the model's commands as "
+                    "its own and labels, every --label-every frames, the next N frames it would have sent. "
+                    "Writes the label windows to OUT (.npz) for `autoop train --extra-windows` (autoop/hri/dagger.py).",
+    )
+    dag.add_argument("--checkpoint", type=Path, required=True, help="run directory of the model that drives")
+    dag.add_argument("--out", type=Path, required=True, help="window file to write (.npz; never overwritten)")
+    dag.add_argument("--minutes", default="default=8,angry=6,sad=8,shy=7,happy=8", help="minutes per mood")
+    dag.add_argument("--seed", type=int, default=1, help="seeds the episodes (use seeds no collection used)")
+    dag.add_argument("--episode-seconds", type=float, default=60.0, help="length of one episode, s")
+    dag.add_argument("--embodiment", default="bdx", help="robot to drive")
+    dag.add_argument("--label-every", type=int, default=5, help="frames between label windows")
+    dag.add_argument("--discrete", choices=["argmax", "sample"], default=None,
+                     help="how the driving model's runtime reads its discrete heads")
+    dag.add_argument("--workers", type=int, default=None, help="processes (default: the available cores)")
+    scale.add_arguments(dag)
+    dag.add_argument("--json", action="store_true", help="print the round's report as JSON")
+    dag.set_defaults(func=run_dagger)
+
     plot = dsub.add_parser("plot", help="PNG pictures of a dataset per mood",
                            description="Per-mood x-y trajectories, channel histograms, behavior counts, distance and "
                                        "facing-angle distributions, and a table of per-mood statistics.")
@@ -133,6 +154,35 @@ def run_collect(args: argparse.Namespace) -> int:
         if report.short_seconds:
             print("still short after the top-up rounds: "
                   + ", ".join(f"{m} {s:.0f} s" for m, s in report.short_seconds.items()))
+    return 0
+
+
+def run_dagger(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from autoop.hri.collect import parse_minutes
+    from autoop.hri.dagger import DaggerConfig, collect_round
+    from autoop.model import load_checkpoint
+
+    load_checkpoint(args.checkpoint)  # a bad checkpoint is refused before any episode
+    runtime = {} if args.discrete is None else {"discrete": args.discrete}
+    cfg = DaggerConfig(str(args.checkpoint), parse_minutes(args.minutes), seed=args.seed,
+                       episode_seconds=args.episode_seconds, embodiment=args.embodiment,
+                       label_every=args.label_every, runtime=runtime)
+
+    def bar(results, total):
+        import sys
+
+        return tqdm(results, total=total, desc="DAgger episodes", unit="episode", file=sys.stderr, disable=args.json)
+
+    report = collect_round(cfg, args.out, workers=args.workers, progress=bar, backend=scale.from_args(args))
+    if args.json:
+        print_json(report.__dict__)
+    else:
+        print(f"{report.out}: {report.windows} label windows from {report.episodes} episodes ({report.falls} falls)")
+        for mood, s in report.per_mood.items():
+            print(f"  {mood}: model FAE {s['fae_deg']:.1f} deg, walks {s['walk_fraction']:.2f} of the time; the "
+                  f"operator's labels walk {s['label_walk_fraction']:.2f}")
     return 0
 
 

@@ -28,6 +28,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "(docs/model.md, 'Variants'; default ours)")
     p.add_argument("--seed", type=int, default=0, help="seeds the split, the initialization and every draw")
     p.add_argument("--steps", type=int, default=None, help="total optimizer steps (overrides the config)")
+    p.add_argument("--extra-windows", type=Path, action="append", default=None,
+                   help="a file of label windows to add to the training windows (a DAgger round of "
+                        "`autoop data dagger`); repeat for several rounds")
     p.add_argument("--threads", type=int, default=None,
                    help="CPU threads for torch (default: torch's choice; 1 is faster on a busy machine)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -43,6 +46,11 @@ def run_train(args: argparse.Namespace) -> int:
         if args.steps < 1:
             raise ConfigError(f"--steps: expected a positive integer, got {args.steps}")
         config = dataclasses.replace(config, steps=args.steps)
+    if args.extra_windows:
+        for f in args.extra_windows:
+            if not f.is_file():
+                raise ConfigError(f"--extra-windows {f}: no such file")
+        config = dataclasses.replace(config, extra_windows=tuple(str(f) for f in args.extra_windows))
     if args.threads is not None:
         if args.threads < 1:
             raise ConfigError(f"--threads: expected a positive integer, got {args.threads}")

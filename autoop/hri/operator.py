@@ -255,6 +255,21 @@ class ScriptedOperator:
         self.mode = mode
         self._mode_since = t
 
+    def take_over(self, axes: np.ndarray, mode: str, t: float) -> None:
+        """Make the commands the robot executed at time ``t`` (s) this operator's own: its sticks are set to
+        ``axes`` (normalized, less the operator's current stick noise) and its mode to ``mode`` (held
+        since ``t`` if it changes). Used to ask the operator what it would do from a state another driver
+        (a trained model) brought the robot to: :mod:`autoop.hri.dagger`."""
+        axes = np.asarray(axes, dtype=np.float64).reshape(-1)
+        if axes.shape != (len(CHANNEL_NAMES),) or not np.isfinite(axes).all():
+            raise ValueError(f"take_over: expected {len(CHANNEL_NAMES)} finite normalized channels, got {axes!r}")
+        if mode not in ("walk", "stand"):
+            raise UnknownNameError("mode", mode, ("walk", "stand"))
+        self._sticks = axes - self._noise
+        if mode != self.mode:
+            self.mode = mode
+            self._mode_since = t
+
     def _maybe_behavior(self, t: float) -> str | None:
         if t < self._cooldown_until:
             return None

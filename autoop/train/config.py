@@ -55,6 +55,8 @@ class TrainConfig:
         command_aug_prob: fraction of the windows whose past commands are shifted.
         mode_aug_prob: fraction of the windows whose past mode flag is flipped (0 disables).
         stride: frames between window starts.
+        extra_windows: files of label windows added to the training windows (DAgger rounds,
+            :mod:`autoop.hri.dagger`); their bytes' hashes join the data fingerprint.
     """
 
     model_preset: str = "default"
@@ -75,6 +77,7 @@ class TrainConfig:
     command_aug_prob: float = 0.5
     mode_aug_prob: float = 0.0
     stride: int = 1
+    extra_windows: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         for name in ("steps", "batch_size", "val_max_windows", "eval_every", "checkpoint_every", "log_every",
@@ -108,11 +111,15 @@ class TrainConfig:
             raise ConfigError(f"train config model_overrides: unknown model config field(s) {', '.join(unknown)} "
                               f"(known: {', '.join(sorted(allowed))})")
         object.__setattr__(self, "model_overrides", dict(self.model_overrides))
+        if isinstance(self.extra_windows, str) or not all(isinstance(p, str) for p in self.extra_windows):
+            raise ConfigError(f"train config extra_windows: expected a list of file paths, got {self.extra_windows!r}")
+        object.__setattr__(self, "extra_windows", tuple(self.extra_windows))
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict of every field."""
         d = asdict(self)
         d["model_overrides"] = dict(self.model_overrides)
+        d["extra_windows"] = list(self.extra_windows)
         return d
 
     def model_config(self, variant: str) -> ModelConfig:

@@ -50,6 +50,7 @@ from autoop.train.windows import (
     Split,
     WindowSet,
     behavior_weights,
+    concat_windows,
     data_fingerprint,
     dataset_windows,
     mode_weights,
@@ -114,9 +115,16 @@ def prepare_data(data: str | Path, config: TrainConfig, model_cfg: ModelConfig, 
         raise DatasetError(ds.root, f"no training window: every training episode is shorter than "
                                     f"{m + n} frames (M + N)")
     val = dataset_windows(ds, split.val, m, n, stride=config.stride)
+    fingerprint = data_fingerprint(ds)
+    if config.extra_windows:
+        from autoop.hri.dagger import file_fingerprint, load_windows
+
+        extra = [load_windows(p, m, n) for p in config.extra_windows]
+        train = concat_windows([train, *extra])
+        fingerprint = "+".join([fingerprint, *(file_fingerprint(p) for p in config.extra_windows)])
     for w in (train, val):
         _check_behaviors(ds, w)
-    return TrainData(str(ds.root), data_fingerprint(ds), split, train, val)
+    return TrainData(str(ds.root), fingerprint, split, train, val)
 
 
 def _check_behaviors(ds: Dataset, w: WindowSet) -> None:

@@ -90,6 +90,15 @@ class WindowSet:
         return {k: getattr(self, k) for k in ("human", "past", "future", "behavior", "mode", "mood")}
 
 
+def concat_windows(sets: Sequence[WindowSet]) -> WindowSet:
+    """The windows of ``sets`` in order, as one set (all of one M and N)."""
+    if not sets:
+        raise ValueError("concat_windows: no window sets")
+    if len({(w.past_frames, w.future_frames) for w in sets}) != 1:
+        raise ValueError("concat_windows: window sets of different M or N")
+    return WindowSet(**{f.name: np.concatenate([getattr(w, f.name) for w in sets]) for f in fields(WindowSet)})
+
+
 def _empty(m: int, n: int) -> WindowSet:
     z = np.zeros((0,), dtype=np.int64)
     return WindowSet(np.zeros((0, m, 8), np.float32), np.zeros((0, m, 11), np.float32),

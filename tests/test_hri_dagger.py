@@ -1,0 +1,96 @@
+"""DAgger with the scripted operator as the expert: take-over, a labelled round, training on it."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from factories import make_episode
+
+import embodiments
+from autoop.cli.main import main
+from autoop.data.store import DatasetWriter
+from autoop.errors import AutoOpError
+from autoop.hri.dagger import DaggerConfig, collect_round, load_windows
+from autoop.hri.operator import OperatorStyle, ScriptedOperator
+from autoop.model import default_checkpoint
+from autoop.train.config import config_from_dict
+from autoop.train.trainer import train
+from interface import CHANNEL_NAMES, channel_index, mood_index
+
+CK = str(default_checkpoint())
+
+
+def test_an_operator_that_takes_over_continues_from_the_executed_sticks():
+    robot = embodiments.make("bdx")
+    try:
+        caps = robot.capabilities()
+    finally:
+        robot.close()
+    quiet = OperatorStyle(reaction_delay=0.02, noise=0.0, dead_zone=0.0)
+    person = np.array([2.5, 0.0, 1.7, 1.0, 0.0, 0.0, 0.0])  # 2.5 m ahead: the default operator walks to them
+    a, b = (ScriptedOperator("default", caps, np.random.default_rng(0), quiet) for _ in range(2))
+    for k in range(100):
+        fa = a.act(k * 0.02, person, np.zeros(3), a.mode)
+        b.act(k * 0.02, person, np.zeros(3), b.mode)
+    assert fa.mode == "walk" and fa.axes[channel_index("walk.vx")] > 0.2
+    executed = np.zeros(len(CHANNEL_NAMES))
+    b.take_over(executed, "walk", 2.0)
+    fb = b.act(2.02, person, np.zeros(3), "walk")
+    # b starts from the executed (neutral) sticks and moves a step toward its targets; a goes on where it was
+    gain = 1 - np.exp(-0.02 / quiet.smoothing)
+    assert fb.axes[channel_index("walk.vx")] == pytest.approx(gain * fa.axes[channel_index("walk.vx")], rel=0.3)
+    b.take_over(executed, "stand", 2.02)
+    assert b.act(2.04, person, np.zeros(3), "stand").mode == "stand"  # a mode handed over is held at least 1 s
+    with pytest.raises(ValueError, match="finite normalized channels"):
+        b.take_over(np.full(len(CHANNEL_NAMES), np.nan), "walk", 2.04)
+
+
+@pytest.fixture(scope="module")
+def round_file(tmp_path_factory):
+    out = tmp_path_factory.mktemp("dagger") / "r1.npz"
+    cfg = DaggerConfig(CK, {"default": 0.2, "sad": 0.2}, seed=5, episode_seconds=12.0, label_every=10)
+    report = collect_round(cfg, out, workers=1)
+    return out, report
+
+
+def test_a_round_labels_the_states_the_model_visits(round_file):
+    out, report = round_file
+    w = load_windows(out, 15, 25)
+    # 2 episodes of 600 frames: label starts 15, 25, ... with 25 frames after them
+    per_episode = len(range(15, 600 - 25 + 1, 10))
+    assert report.episodes == 2 and report.falls == 0 and len(w) == report.windows == 2 * per_episode
+    assert set(w.mood.tolist()) == {mood_index("default"), mood_index("sad")}
+    # the label starts where the model's commands left the sticks and then goes the operator's way
+    first = np.abs(w.future[:, 0] - w.past[:, -1, :10]).mean()
+    last = np.abs(w.future[:, -1] - w.past[:, -1, :10]).mean()
+    assert first < 0.05 and last > 2 * first
+    meta = json.loads(np.load(out)["meta"].tobytes().decode())
+    assert meta["config"]["checkpoint"] == CK and set(meta["per_mood"]) == {"default", "sad"}
+    with pytest.raises(AutoOpError, match="already exists"):
+        collect_round(DaggerConfig(CK, {"default": 0.1}, seed=5, episode_seconds=6.0), out, workers=1)
+    with pytest.raises(AutoOpError, match="held-out set"):
+        DaggerConfig(CK, {"default": 0.1}, seed=916_001)
+
+
+def test_training_adds_the_round_to_its_windows_and_fingerprint(round_file, tmp_path):
+    out, report = round_file
+    data = tmp_path / "ds"
+    with DatasetWriter(data) as writer:
+        for i in range(4):
+            writer.add(make_episode(i, n=70, mood="happy", extra={"split": "train"}))
+    cfg = config_from_dict({"preset": "tiny", "steps": 2, "batch_size": 8, "eval_every": 2, "checkpoint_every": 2,
+                            "log_every": 1, "val_max_windows": 16})
+    base = train(data, tmp_path / "a", cfg, progress=False)
+    more = train(data, tmp_path / "b", config_from_dict({**cfg.to_dict(), "extra_windows": [str(out)]}),
+                 progress=False)
+    assert more.train_windows == base.train_windows + report.windows
+    saved = json.loads((tmp_path / "b" / "config.json").read_text())
+    assert saved["data_fingerprint"].count("+sha256:") == 1
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"junk")
+    with pytest.raises(AutoOpError, match="not a readable DAgger window file"):
+        load_windows(bad, 15, 25)
+    assert main(["train", "--data", str(data), "--out", str(tmp_path / "c"), "--extra-windows",
+                 str(tmp_path / "none.npz")]) == 2

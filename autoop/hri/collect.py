@@ -230,7 +230,9 @@ def run_job(job: Job, cfg: CollectConfig) -> EpisodeResult:
         source="sim", seed=job.seed,
         extra={"job": job.index, "split": job.split, "fell": fell, "fall_time": fall_time,
                "collection": cfg.fingerprint(), "participant_style": asdict(job.participant),
-               "planned_seconds": job.seconds, "top_up": job.top_up, "scenario": cfg.scenario},
+               "planned_seconds": job.seconds, "top_up": job.top_up,
+               # only for held-out people: a default collection's episodes (and fingerprint) are as before
+               **({} if cfg.scenario == TRAINING else {"scenario": cfg.scenario})},
     )
     episode = Episode(meta, np.array(human_poses[:keep]), np.array(robot_poses[:keep]),
                       np.array(tracked[:keep], dtype=bool), commands)

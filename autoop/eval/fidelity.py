@@ -48,7 +48,7 @@ def code_version() -> str:
 
     h = hashlib.sha256(mujoco.__version__.encode())
     pkg = Path(autoop.__file__).parent
-    files = [pkg / "hri" / "operator.py", pkg / "hri" / "collect.py", pkg / "eval" / "rollout.py"]
+    files = [pkg / "hri" / "operator.py", pkg / "eval" / "rollout.py"]
     for root in (Path(embodiments.__file__).parent, Path(interface.__file__).parent):
         files += [f for f in root.rglob("*") if f.suffix in (".py", ".xml", ".json", ".npz") and f.is_file()]
     for f in sorted(files):

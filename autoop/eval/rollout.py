@@ -75,11 +75,10 @@ class ScriptedPolicy:
     name = "scripted"
 
     def reset(self, mood: str, robot: Any, seed: int) -> None:
-        from autoop.hri.collect import _operator_style
-        from autoop.hri.operator import ScriptedOperator
+        from autoop.hri.operator import ScriptedOperator, sample_style
 
         rng = np.random.default_rng(seed)
-        self.operator = ScriptedOperator(mood, robot.capabilities(), rng, _operator_style(rng))
+        self.operator = ScriptedOperator(mood, robot.capabilities(), rng, sample_style(rng))
 
     def act(self, t: float, robot_pose: np.ndarray, human_pose: np.ndarray | None, obs: Any) -> CommandFrame:
         local = None if human_pose is None else to_heading_frame(human_pose, robot_pose)

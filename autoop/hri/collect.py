@@ -28,7 +28,7 @@ from autoop.data.episode import Episode, EpisodeMeta
 from autoop.data.store import Dataset, DatasetWriter
 from autoop.errors import AutoOpError
 from autoop.hri.human import Participant, SimulatedHuman, sample_participants
-from autoop.hri.operator import OperatorStyle, ScriptedOperator
+from autoop.hri.operator import ScriptedOperator, sample_style
 from autoop.hri.scenarios import TRAINING, scenario
 from autoop.scale import PROCESS, Backend, check, imap_unordered
 from interface import MOODS, CommandBatch, quat_from_yaw, to_heading_frame
@@ -196,7 +196,7 @@ def run_job(job: Job, cfg: CollectConfig) -> EpisodeResult:
         human = SimulatedHuman(job.participant, volume, rng, scenario(cfg.scenario).habits)
         head = human.reset()
         robot.set_human(head)
-        operator = ScriptedOperator(job.mood, robot.capabilities(), rng, _operator_style(rng))
+        operator = ScriptedOperator(job.mood, robot.capabilities(), rng, sample_style(rng))
         n = int(round(job.seconds / DT))
         frames, human_poses, robot_poses, tracked = [], [], [], []
         last_tracked = head.copy()
@@ -237,11 +237,6 @@ def run_job(job: Job, cfg: CollectConfig) -> EpisodeResult:
     episode = Episode(meta, np.array(human_poses[:keep]), np.array(robot_poses[:keep]),
                       np.array(tracked[:keep], dtype=bool), commands)
     return EpisodeResult(job.index, episode, fell, fall_time)
-
-
-def _operator_style(rng: np.random.Generator) -> OperatorStyle:
-    return OperatorStyle(reaction_delay=float(rng.uniform(0.15, 0.3)), smoothing=float(rng.uniform(0.12, 0.25)),
-                         noise=float(rng.uniform(0.02, 0.05)))
 
 
 def _run(args: tuple[Job, CollectConfig]) -> EpisodeResult:

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from autoop.errors import AutoOpError
-from autoop.hri.collect import FALL_MARGIN, CollectConfig, Job, _operator_style, plan_jobs
+from autoop.hri.collect import FALL_MARGIN, CollectConfig, Job, plan_jobs
 from autoop.hri.human import SimulatedHuman
 from autoop.hri.scenarios import TRAINING, scenario
 from autoop.scale import Backend, imap_unordered
@@ -98,7 +98,7 @@ def run_episode(job: Job, cfg: DaggerConfig, model: Any) -> tuple[dict[str, np.n
     """One closed-loop episode driven by ``model``, labelled by the shadow operator; (windows, summary)."""
     import embodiments
     from autoop.eval.metrics import facing_angle_error
-    from autoop.hri.operator import ScriptedOperator
+    from autoop.hri.operator import ScriptedOperator, sample_style
     from autoop.model.inputs import human_rows, past_rows
     from autoop.runtime import RuntimeConfig, StreamingPredictor
 
@@ -112,7 +112,7 @@ def run_episode(job: Job, cfg: DaggerConfig, model: Any) -> tuple[dict[str, np.n
         human = SimulatedHuman(job.participant, volume, rng, scenario(cfg.scenario).habits)
         head = human.reset()
         robot.set_human(head)
-        shadow = ScriptedOperator(job.mood, robot.capabilities(), rng, _operator_style(rng))
+        shadow = ScriptedOperator(job.mood, robot.capabilities(), rng, sample_style(rng))
         predictor = StreamingPredictor(model, job.mood, RuntimeConfig(**{**dict(cfg.runtime), "seed": job.seed}))
         steps = int(round(job.seconds / DT))
         humans, robots, tracked, axes, walk = [], [], [], [], []

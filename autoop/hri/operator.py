@@ -51,6 +51,13 @@ class OperatorStyle:
     behavior_rate: float = 1.0
 
 
+def sample_style(rng: np.random.Generator) -> OperatorStyle:
+    """A random operator's thumb: reaction 0.15-0.3 s, stick lag 0.12-0.25 s, noise 0.02-0.05 (what every
+    collection, evaluation and DAgger round draws per episode)."""
+    return OperatorStyle(reaction_delay=float(rng.uniform(0.15, 0.3)), smoothing=float(rng.uniform(0.12, 0.25)),
+                         noise=float(rng.uniform(0.02, 0.05)))
+
+
 @dataclass(frozen=True)
 class MoodPolicy:
     """Parameters of one mood's policy (physical units).

@@ -30,6 +30,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-scripted", action="store_true", help="skip the scripted-operator reference")
     p.add_argument("--replan-every", type=int, default=None, help="K: frames executed per plan (default: N)")
     p.add_argument("--guidance", type=float, default=None, help="guidance weight (default: the model's)")
+    p.add_argument("--discrete", choices=["argmax", "sample"], default=None,
+                   help="how the runtime reads the mode and behavior heads (default argmax; docs/model.md)")
     p.add_argument("--workers", type=int, default=None, help="processes (default: the available cores; with "
                    "--backend ray: the most rollouts in flight, default as many as the cluster's CPUs)")
     p.add_argument("--batch", type=int, default=None,
@@ -117,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
     def bar(results, total):
         return tqdm(results, total=total, desc="rollouts", unit="rollout", file=sys.stderr, disable=args.json)
 
-    rt = runtime_config(replan_every=args.replan_every, guidance=args.guidance)
+    rt = runtime_config(replan_every=args.replan_every, guidance=args.guidance, discrete=args.discrete)
     report = evaluate(args.data, policies, names, split=args.split, moods=moods, seeds=args.seeds,
                       seconds=args.seconds, runtime=rt, workers=args.workers, progress=bar,
                       keep_rollouts=args.out is not None, backend=backend,

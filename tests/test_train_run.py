@@ -176,6 +176,9 @@ def test_clear_errors_and_nothing_written(data, config_file, tmp_path, capsys):
 def test_config_presets_and_overrides(tmp_path):
     assert train_preset("default").batch_size == 128 and train_preset("default").lr == 5e-4
     assert train_preset("default").ema_decay == 0.999 and train_preset("default").height_aug == 0.3
+    paper = load_train_config("paper")  # the paper's stated lr, no perturbation, CAMDM-style masking
+    assert paper.lr == 1e-4 and paper.command_aug == 0 and paper.model_config("ours").cond_mask_prob == 0.1
+    assert paper.model_config("ours").latent_dim == 128 and paper.batch_size == 128
     tiny = load_train_config("tiny")
     assert tiny.model_config("ours").latent_dim < train_preset("default").model_config("ours").latent_dim
     path = tmp_path / "c.json"

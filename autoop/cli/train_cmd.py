@@ -21,7 +21,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--data", type=Path, required=True, help="dataset directory")
     p.add_argument("--out", type=Path, required=True, help="run directory")
     p.add_argument("--config", default="default",
-                   help="training preset (default, tiny) or a JSON file of TrainConfig fields (key 'preset' "
+                   help="training preset (default, paper, tiny) or a JSON file of TrainConfig fields (key 'preset' "
                         "picks the base preset)")
     p.add_argument("--variant", default="ours",
                    help="model variant: ours, transformer, w_dropout, wo_human, wo_commands, ours50, ours75 "

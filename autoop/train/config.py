@@ -22,7 +22,7 @@ if TYPE_CHECKING:
     from autoop.model.config import ModelConfig
 
 #: Names of the built-in presets.
-TRAIN_PRESETS: tuple[str, ...] = ("default", "tiny")
+TRAIN_PRESETS: tuple[str, ...] = ("default", "paper", "tiny")
 
 
 class ConfigError(AutoOpError):
@@ -133,9 +133,14 @@ class TrainConfig:
 
 
 def train_preset(name: str) -> TrainConfig:
-    """Built-in preset: ``default`` (the shipped checkpoint's recipe) or ``tiny`` (seconds, for tests)."""
+    """Built-in preset: ``default`` (this project's recipe against the copycat problem, docs/model.md),
+    ``paper`` (the paper's stated settings: learning rate 1e-4, batch 128, no past-command perturbation,
+    CAMDM-style condition masking at 0.1; the paper trains 5000 epochs, this counts ``steps`` as every
+    preset does) or ``tiny`` (seconds, for tests)."""
     if name == "default":
         return TrainConfig()
+    if name == "paper":
+        return TrainConfig(lr=1e-4, command_aug=0.0, model_overrides={"cond_mask_prob": 0.1})
     if name == "tiny":
         return TrainConfig(model_preset="tiny", steps=40, batch_size=32, eval_every=20, checkpoint_every=20,
                            log_every=5, val_max_windows=256)

@@ -7,6 +7,10 @@ from pathlib import Path
 from typing import Any
 
 
+TARGET_TEXT = {"fae_deg": "+-5 deg", "te_m": "+-0.1 m", "walk_fraction": "+-0.1", "mode_switches_per_min": "+-30 %",
+               "behaviors_per_min": "+-30 %"}
+
+
 def _f(x: float, d: int = 1) -> str:
     return "nan" if x != x else f"{x:.{d}f}"
 
@@ -63,14 +67,37 @@ def markdown(doc: dict[str, Any]) -> str:
                 lines.append("Per checkpoint: " + "; ".join(
                     f"`{Path(p['checkpoint']).name}` discriminator {100 * p['accuracy']:.1f} %, mood {100 * q['model']:.1f} %"
                     for p, q in zip(dc["per_checkpoint"], mr["per_checkpoint"])) + ".")
+        if len(ck) > 1:
+            lines += ["", "Training seeds (each checkpoint's mean over episodes and evaluation seeds; SD over "
+                          "checkpoints):", "",
+                      "| mood | FAE per checkpoint | FAE SD | walk fraction per checkpoint | mode switches/min per "
+                      "checkpoint |", "|---|---|---|---|---|"]
+            for mood, g in e["moods"].items():
+                m = g["metrics"]
+                per = lambda k, d: ", ".join(f"{p['mean']:.{d}f}" for p in m[k]["per_checkpoint"])
+                lines.append(f"| {mood} | {per('fae_deg', 1)} | {m['fae_deg']['model_sd_over_checkpoints']:.1f} | "
+                             f"{per('walk_fraction', 2)} | {per('mode_switches_per_min', 1)} |")
         t = e["targets"]
-        crit = ["fae_deg", "te_m", "walk_fraction", "mode_switches_per_min", "behaviors_per_min", "falls"]
-        lines += ["", "Targets (pass / FAIL): " + "; ".join(
-            f"{mood}: " + ", ".join(f"{c} {'pass' if t[mood][c]['pass'] else 'FAIL'}" for c in crit)
-            for mood in e["moods"])]
+        crit = [("fae_deg", "FAE", "{:+.1f}"), ("te_m", "TE", "{:+.2f}"), ("walk_fraction", "walk", "{:+.2f}"),
+                ("mode_switches_per_min", "switches", "{:+.0%}"), ("behaviors_per_min", "behaviors", "{:+.0%}")]
+        lines += ["", "Targets, model - operator (switches and behaviors: model / operator - 1); **bold** misses:", "",
+                  "| mood | " + " | ".join(f"{c[1]} (limit {TARGET_TEXT[c[0]]})" for c in crit) + " | falls |",
+                  "|---|" + "---|" * (len(crit) + 1)]
+        for mood in e["moods"]:
+            cells = []
+            for key, _, fmt in crit:
+                v = t[mood][key]
+                text = fmt.format(v["value"])
+                cells.append(text if v["pass"] else f"**{text}**")
+            f = t[mood]["falls"]
+            cells.append(f"{f['value']:.2f} vs {f['limit']:.2f}" + ("" if f["pass"] else " **more**"))
+            lines.append(f"| {mood} | " + " | ".join(cells) + " |")
         if "observers" in t:
-            lines.append("Observers: " + ", ".join(f"{k} {'pass' if v['pass'] else 'FAIL'} ({100 * v['value']:.1f} %)"
-                                                   for k, v in t["observers"].items()))
+            o = t["observers"]
+            lines += ["", f"Observers: mood recognition gap {100 * o['mood_recognition_gap']['value']:+.1f} points "
+                          f"(limit +-5: {'pass' if o['mood_recognition_gap']['pass'] else 'miss'}), discriminator "
+                          f"{100 * o['discriminator']['value']:.1f} % (limit 65 %: "
+                          f"{'pass' if o['discriminator']['pass'] else 'miss'})."]
         lines.append("")
     lines.append("Wall time per set part, s: " + ", ".join(f"{k} {v:g}" for k, v in doc["wall_s"].items()))
     return "\n".join(lines) + "\n"

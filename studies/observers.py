@@ -88,6 +88,16 @@ class TwoSample:
     def accuracy(self) -> float:
         return self.correct / self.n if self.n else float("nan")
 
+    def by_group(self) -> tuple[list, list[int], list[int]]:
+        """The groups (sorted by their text) and, per group, its windows answered right and in all."""
+        per: dict[object, list[int]] = {}
+        for g, p, b in zip(self.groups, self.prob_b, self.is_b):
+            c = per.setdefault(g, [0, 0])
+            c[0] += int((p > 0.5) == b)
+            c[1] += 1
+        groups = sorted(per, key=str)
+        return groups, [per[g][0] for g in groups], [per[g][1] for g in groups]
+
 
 def two_sample(a: Sequence[Motion], b: Sequence[Motion], groups_a: Sequence[object], groups_b: Sequence[object],
                cfg: ObserverConfig = ObserverConfig()) -> TwoSample:

@@ -159,12 +159,7 @@ def answer(protocol: Protocol, assignments: list[Assignment], rollouts: dict, ob
             label = "model" if prob[(a.policy, a.episode, a.seed)] > 0.5 else "operator"
             responses.append(Response(a.trial.participant, block.id, a.trial.trial, a.trial.condition, label,
                                       stamp, "sim:discriminator"))
-        per_group: dict[object, list[int]] = {}
-        for g, p, b in zip(test.groups, test.prob_b, test.is_b):
-            per_group.setdefault(g, [0, 0])
-            per_group[g][0] += int((p > 0.5) == b)
-            per_group[g][1] += 1
-        groups = sorted(per_group, key=str)
+        _, correct, total = test.by_group()
         measured[block.id] = {
             "discriminator": "classifier two-sample test: standardized logistic regression on the "
                              f"'{cfg.observer.features}' features, windows of {cfg.window_seconds:g} s, held out by "
@@ -173,8 +168,7 @@ def answer(protocol: Protocol, assignments: list[Assignment], rollouts: dict, ob
             "top_cues": [list(c) for c in test.cues],
             "accuracy": stats.proportion(test.correct, test.n, 0.5).to_dict(),
             "equivalence": stats.tost_binomial(test.correct, test.n, block.equivalence_margin).to_dict(),
-            "bootstrap_ci_by_episode": list(stats.cluster_bootstrap([per_group[g][0] for g in groups],
-                                                                    [per_group[g][1] for g in groups], cfg.seed)),
+            "bootstrap_ci_by_episode": list(stats.cluster_bootstrap(correct, total, cfg.seed)),
         }
     return responses, measured
 

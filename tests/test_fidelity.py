@@ -62,11 +62,13 @@ def test_paired_differences_intervals_and_worst_seed(tiny):
     _, run = tiny
     rows = [r for r in run.rows if r["part"] == "training" and r["mood"] == "default"]
     g = group_stats(rows, [CK])
+    def per(pol: str, m: str) -> dict:
+        return {i: np.mean([r[m] for r in rows if r["policy"] == pol and r["episode"] == i])
+                for i in {r["episode"] for r in rows}}
+
     for m in ("fae_deg", "walk_fraction"):
         e = g["metrics"][m]
-        per = lambda pol: {i: np.mean([r[m] for r in rows if r["policy"] == pol and r["episode"] == i])
-                           for i in {r["episode"] for r in rows}}
-        model, op = per(CK), per(SCRIPTED)
+        model, op = per(CK, m), per(SCRIPTED, m)
         assert e["diff"] == pytest.approx(np.mean([model[i] - op[i] for i in model]))
         assert e["model"] - e["operator"] == pytest.approx(e["diff"])
         lo, hi = e["diff_ci"]

@@ -62,7 +62,7 @@ def test_outside_ranges_people_are_beyond_every_changed_training_range():
 def test_a_person_who_ignores_the_robot_never_approaches_backs_off_or_glances():
     seen = set()
     for seed in range(3):
-        acts, poses = run("ignores-robot", 90.0, seed)
+        acts, _ = run("ignores-robot", 90.0, seed)
         seen |= set(acts.tolist())
         assert not {"approach", "circle", "back_off"} & set(acts.tolist())
     assert {"wander", "stand"} <= seen

@@ -26,9 +26,9 @@ from typing import Any
 import numpy as np
 
 from autoop.eval.evaluate import SCRIPTED, EvalJob, run_jobs
+from autoop.eval.fidelity_set import FidelitySet, content_hash
 from autoop.eval.metrics import facing_angle_error, tracking_error
 from autoop.eval.rollout import Rollout, start_pose
-from autoop.eval.fidelity_set import FidelitySet, content_hash
 from autoop.runtime import RuntimeConfig
 from autoop.scale import Backend
 

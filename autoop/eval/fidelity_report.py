@@ -3,21 +3,25 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
-
 
 TARGET_TEXT = {"fae_deg": "+-5 deg", "te_m": "+-0.1 m", "walk_fraction": "+-0.1", "mode_switches_per_min": "+-30 %",
                "behaviors_per_min": "+-30 %"}
 
 
 def _f(x: float, d: int = 1) -> str:
-    return "nan" if x != x else f"{x:.{d}f}"
+    return "nan" if math.isnan(x) else f"{x:.{d}f}"
 
 
 def _ci(e: dict, d: int = 1) -> str:
     lo, hi = e["diff_ci"]
     return f"{e['diff']:+.{d}f} [{_f(lo, d)}, {_f(hi, d)}]"
+
+
+def _per(metrics: dict, key: str, digits: int) -> str:
+    return ", ".join(f"{p['mean']:.{digits}f}" for p in metrics[key]["per_checkpoint"])
 
 
 def _row(name: str, g: dict) -> str:
@@ -74,9 +78,8 @@ def markdown(doc: dict[str, Any]) -> str:
                       "checkpoint |", "|---|---|---|---|---|"]
             for mood, g in e["moods"].items():
                 m = g["metrics"]
-                per = lambda k, d: ", ".join(f"{p['mean']:.{d}f}" for p in m[k]["per_checkpoint"])
-                lines.append(f"| {mood} | {per('fae_deg', 1)} | {m['fae_deg']['model_sd_over_checkpoints']:.1f} | "
-                             f"{per('walk_fraction', 2)} | {per('mode_switches_per_min', 1)} |")
+                lines.append(f"| {mood} | {_per(m, 'fae_deg', 1)} | {m['fae_deg']['model_sd_over_checkpoints']:.1f} | "
+                             f"{_per(m, 'walk_fraction', 2)} | {_per(m, 'mode_switches_per_min', 1)} |")
         t = e["targets"]
         crit = [("fae_deg", "FAE", "{:+.1f}"), ("te_m", "TE", "{:+.2f}"), ("walk_fraction", "walk", "{:+.2f}"),
                 ("mode_switches_per_min", "switches", "{:+.0%}"), ("behaviors_per_min", "behaviors", "{:+.0%}")]

@@ -174,16 +174,10 @@ def observers(run: FidelityRun, emb: str, checkpoints: Sequence[str], seed: int 
     for c in checkpoints:
         db, _, dgb = wins(c, DISCRIMINATOR_WINDOW_S)
         test = two_sample(da, db, dga, dgb, cfg)
-        per_group: dict[object, list[int]] = {}
-        for g, p, b in zip(test.groups, test.prob_b, test.is_b):
-            per_group.setdefault(g, [0, 0])
-            per_group[g][0] += int((p > 0.5) == b)
-            per_group[g][1] += 1
-        gs = sorted(per_group, key=str)
+        _, correct, total = test.by_group()
         disc["per_checkpoint"].append({
             "checkpoint": c, "accuracy": test.accuracy, "windows": test.n,
-            "ci_by_episode": list(stats.cluster_bootstrap([per_group[g][0] for g in gs], [per_group[g][1] for g in gs],
-                                                          seed)),
+            "ci_by_episode": list(stats.cluster_bootstrap(correct, total, seed)),
             "equivalent_to_chance": stats.tost_binomial(test.correct, test.n, EQUIVALENCE_MARGIN).to_dict(),
             "top_cues": [list(x) for x in test.cues]})
     disc["accuracy"] = float(np.mean([p["accuracy"] for p in disc["per_checkpoint"]]))

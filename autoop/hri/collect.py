@@ -20,7 +20,7 @@ import math
 import os
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Callable, Iterable, Iterator, Mapping
+from typing import Any, Callable, Iterable, Iterator, Mapping
 
 import numpy as np
 
@@ -183,20 +183,48 @@ class EpisodeResult:
     fall_time: float | None
 
 
-def run_job(job: Job, cfg: CollectConfig) -> EpisodeResult:
-    """One closed-loop episode in MuJoCo."""
+@dataclass
+class EpisodeStart:
+    """An episode's first state: the robot (the caller closes it), its first observation, the capture
+    volume, the person and their first head pose, the operator of the mood, and the episode's generator."""
+
+    robot: Any
+    obs: Any
+    volume: Any
+    human: SimulatedHuman
+    head: np.ndarray
+    operator: ScriptedOperator
+    rng: np.random.Generator
+
+
+def start_episode(job: Job, embodiment: str, scenario_name: str = TRAINING) -> EpisodeStart:
+    """The robot at the origin at a random heading, the person placed, the operator of the job's mood:
+    every draw from the job's seed, in the order every collection has made them (a DAgger round starts
+    its episodes the same way)."""
     import embodiments
 
     rng = np.random.default_rng(job.seed)
-    robot = embodiments.make(cfg.embodiment)
+    robot = embodiments.make(embodiment)
     try:
         start_yaw = float(rng.uniform(-np.pi, np.pi))
         obs = robot.reset(job.seed, root_pose=np.concatenate([[0.0, 0.0, 0.0], quat_from_yaw(start_yaw)]))
         volume = robot.scene_config.capture_volume
-        human = SimulatedHuman(job.participant, volume, rng, scenario(cfg.scenario).habits)
+        human = SimulatedHuman(job.participant, volume, rng, scenario(scenario_name).habits)
         head = human.reset()
         robot.set_human(head)
         operator = ScriptedOperator(job.mood, robot.capabilities(), rng, sample_style(rng))
+    except BaseException:
+        robot.close()
+        raise
+    return EpisodeStart(robot, obs, volume, human, head, operator, rng)
+
+
+def run_job(job: Job, cfg: CollectConfig) -> EpisodeResult:
+    """One closed-loop episode in MuJoCo."""
+    start = start_episode(job, cfg.embodiment, cfg.scenario)
+    robot, obs, volume, human, head, operator = (start.robot, start.obs, start.volume, start.human, start.head,
+                                                 start.operator)
+    try:
         n = int(round(job.seconds / DT))
         frames, human_poses, robot_poses, tracked = [], [], [], []
         last_tracked = head.copy()

@@ -30,11 +30,11 @@ from typing import Any
 import numpy as np
 
 from autoop.errors import AutoOpError
-from autoop.hri.collect import FALL_MARGIN, CollectConfig, Job, plan_jobs
-from autoop.hri.human import SimulatedHuman
-from autoop.hri.scenarios import TRAINING, scenario
+from autoop.hri.collect import FALL_MARGIN, CollectConfig, Job, plan_jobs, start_episode
+from autoop.hri.operator import ScriptedOperator
+from autoop.hri.scenarios import TRAINING
 from autoop.scale import Backend, imap_unordered
-from interface import BEHAVIOR_NAMES, MODES, mood_index, quat_from_yaw, to_heading_frame
+from interface import BEHAVIOR_NAMES, MODES, mood_index, to_heading_frame
 from interface.timing import DT
 
 WINDOW_FIELDS = ("human", "past", "future", "behavior", "mode", "mood", "episode", "start")
@@ -96,25 +96,17 @@ def _chunk_label(frames: list) -> dict:
 
 def run_episode(job: Job, cfg: DaggerConfig, model: Any) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """One closed-loop episode driven by ``model``, labelled by the shadow operator; (windows, summary)."""
-    import embodiments
     from autoop.eval.metrics import facing_angle_error
-    from autoop.hri.operator import ScriptedOperator, sample_style
     from autoop.model.inputs import human_rows, past_rows
     from autoop.runtime import RuntimeConfig, StreamingPredictor
 
-    rng = np.random.default_rng(job.seed)
     m, n = model.config.past_frames, model.config.future_frames
-    robot = embodiments.make(cfg.embodiment)
+    start = start_episode(job, cfg.embodiment, cfg.scenario)
+    robot, obs, volume, human, head, shadow = (start.robot, start.obs, start.volume, start.human, start.head,
+                                               start.operator)
     try:
-        start_yaw = float(rng.uniform(-np.pi, np.pi))
-        obs = robot.reset(job.seed, root_pose=np.concatenate([[0.0, 0.0, 0.0], quat_from_yaw(start_yaw)]))
-        volume = robot.scene_config.capture_volume
-        human = SimulatedHuman(job.participant, volume, rng, scenario(cfg.scenario).habits)
-        head = human.reset()
-        robot.set_human(head)
-        shadow = ScriptedOperator(job.mood, robot.capabilities(), rng, sample_style(rng))
         predictor = StreamingPredictor(model, job.mood, RuntimeConfig(**{**dict(cfg.runtime), "seed": job.seed}))
-        steps = int(round(job.seconds / DT))
+        steps = round(job.seconds / DT)
         humans, robots, tracked, axes, walk = [], [], [], [], []
         last_tracked = head.copy()
         pending: list[tuple[int, ScriptedOperator, list]] = []
@@ -151,7 +143,7 @@ def run_episode(job: Job, cfg: DaggerConfig, model: Any) -> tuple[dict[str, np.n
     finally:
         robot.close()
     if fell_at is not None:  # the seconds before a fall are ordinary driving; the tipping over is not
-        keep = fell_at - int(round(FALL_MARGIN / DT))
+        keep = fell_at - round(FALL_MARGIN / DT)
         done = [(s, lab) for s, lab in done if s + n <= keep]
     h = human_rows(np.array(humans), np.array(robots), np.array(tracked, dtype=bool))
     p = past_rows(np.array(axes), np.array(walk, dtype=bool))

@@ -28,7 +28,7 @@ class Scenario:
     name: str
     description: str
     ranges: dict[str, tuple[float, float]] = field(default_factory=lambda: dict(PARTICIPANT_RANGES))
-    habits: Habits = Habits()
+    habits: Habits = field(default_factory=Habits)
 
 
 def _ranges(**changes: tuple[float, float]) -> dict[str, tuple[float, float]]:

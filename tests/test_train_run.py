@@ -179,6 +179,11 @@ def test_config_presets_and_overrides(tmp_path):
     paper = load_train_config("paper")  # the paper's stated lr, no perturbation, CAMDM-style masking
     assert paper.lr == 1e-4 and paper.command_aug == 0 and paper.model_config("ours").cond_mask_prob == 0.1
     assert paper.model_config("ours").latent_dim == 128 and paper.batch_size == 128
+    cos = config_from_dict({"lr": 1e-3, "lr_schedule": "cosine", "steps": 100})
+    assert cos.lr_at(1) == pytest.approx(1e-3) and cos.lr_at(51) == pytest.approx(5e-4) and cos.lr_at(100) < 1e-6
+    assert train_preset("default").lr_at(5999) == 5e-4
+    with pytest.raises(ConfigError, match="lr_schedule"):
+        config_from_dict({"lr_schedule": "linear"})
     tiny = load_train_config("tiny")
     assert tiny.model_config("ours").latent_dim < train_preset("default").model_config("ours").latent_dim
     path = tmp_path / "c.json"

@@ -11,6 +11,7 @@ the paper's model follows.
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
@@ -23,6 +24,8 @@ if TYPE_CHECKING:
 
 #: Names of the built-in presets.
 TRAIN_PRESETS: tuple[str, ...] = ("default", "paper", "tiny")
+#: Learning-rate schedules (``TrainConfig.lr_schedule``).
+LR_SCHEDULES: tuple[str, ...] = ("constant", "cosine")
 
 
 class ConfigError(AutoOpError):
@@ -55,6 +58,8 @@ class TrainConfig:
         command_aug_prob: fraction of the windows whose past commands are shifted.
         mode_aug_prob: fraction of the windows whose past mode flag is flipped (0 disables).
         stride: frames between window starts.
+        lr_schedule: ``"constant"`` (``lr`` throughout) or ``"cosine"`` (``lr`` decayed to 0 over ``steps``
+            by half a cosine; more steps into the same run continue on the longer schedule).
         extra_windows: files of label windows added to the training windows (DAgger rounds,
             :mod:`autoop.hri.dagger`); their bytes' hashes join the data fingerprint.
     """
@@ -77,6 +82,7 @@ class TrainConfig:
     command_aug_prob: float = 0.5
     mode_aug_prob: float = 0.0
     stride: int = 1
+    lr_schedule: str = "constant"
     extra_windows: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
@@ -111,6 +117,9 @@ class TrainConfig:
             raise ConfigError(f"train config model_overrides: unknown model config field(s) {', '.join(unknown)} "
                               f"(known: {', '.join(sorted(allowed))})")
         object.__setattr__(self, "model_overrides", dict(self.model_overrides))
+        if self.lr_schedule not in LR_SCHEDULES:
+            raise ConfigError(f"train config lr_schedule: expected one of {', '.join(LR_SCHEDULES)}, got "
+                              f"{self.lr_schedule!r}")
         if isinstance(self.extra_windows, str) or not all(isinstance(p, str) for p in self.extra_windows):
             raise ConfigError(f"train config extra_windows: expected a list of file paths, got {self.extra_windows!r}")
         object.__setattr__(self, "extra_windows", tuple(self.extra_windows))
@@ -121,6 +130,12 @@ class TrainConfig:
         d["model_overrides"] = dict(self.model_overrides)
         d["extra_windows"] = list(self.extra_windows)
         return d
+
+    def lr_at(self, step: int) -> float:
+        """The learning rate of optimizer step ``step`` (1-based)."""
+        if self.lr_schedule == "cosine":
+            return 0.5 * self.lr * (1.0 + math.cos(math.pi * min(step - 1, self.steps) / self.steps))
+        return self.lr
 
     def model_config(self, variant: str) -> ModelConfig:
         """The network's config: preset, then variant, then ``model_overrides``."""

@@ -369,6 +369,8 @@ def _train(data: str | Path, run_dir: str | Path, config: TrainConfig, variant: 
                     losses = loss_fn(b, generator=torch.Generator().manual_seed(
                         stream_seed(seed, _MODEL, s, *rank_tags)))
                     optimizer.zero_grad(set_to_none=True)
+                    for group in optimizer.param_groups:
+                        group["lr"] = config.lr_at(s)
                     losses["total"].backward()
                     if config.grad_clip > 0:
                         torch.nn.utils.clip_grad_norm_(params, config.grad_clip)

@@ -94,3 +94,19 @@ def test_training_adds_the_round_to_its_windows_and_fingerprint(round_file, tmp_
         load_windows(bad, 15, 25)
     assert main(["train", "--data", str(data), "--out", str(tmp_path / "c"), "--extra-windows",
                  str(tmp_path / "none.npz")]) == 2
+
+
+def test_the_commands_collect_a_round_and_train_on_it(tmp_path, capsys):
+    out = tmp_path / "round1.npz"
+    assert main(["data", "dagger", "--checkpoint", CK, "--out", str(out), "--minutes", "default=0.1",
+                 "--episode-seconds", "6", "--seed", "7", "--label-every", "20", "--workers", "1"]) == 0
+    assert "label windows from 1 episodes" in capsys.readouterr().out
+    assert len(load_windows(out, 15, 25)) == len(range(15, 300 - 25 + 1, 20))
+    data = tmp_path / "ds"
+    with DatasetWriter(data) as writer:
+        for i in range(3):
+            writer.add(make_episode(i, n=70, mood="happy", extra={"split": "train"}))
+    assert main(["train", "--data", str(data), "--extra-windows", str(out), "--out", str(tmp_path / "run"),
+                 "--config", "tiny", "--steps", "2", "--seed", "0", "--quiet"]) == 0
+    assert "+sha256:" in json.loads((tmp_path / "run" / "config.json").read_text())["data_fingerprint"]
+    assert main(["data", "dagger", "--checkpoint", CK, "--out", str(out)]) == 2  # never overwritten

@@ -118,6 +118,16 @@ COMMANDS: dict[str, Run | By] = {
     "autoop demo --checkpoint runs/tiny --out demo_tiny": By((QUICK_DEMO,), varies=("--quick",)),
     "python benchmarks/copycat_probe.py --checkpoint autoop/checkpoints/default --data sim_data "
     "--windows 600": Run(set={"--windows": "40"}),
+    "autoop fidelity --set fidelity-v1 --out fid_shipped --embodiment all --seeds 2":
+        By(("tests/test_fidelity.py::test_the_command_writes_its_table_figure_and_json_and_refuses_a_used_folder",),
+           varies=("--set", "--embodiment", "--seeds")),
+    "autoop data dagger --checkpoint autoop/checkpoints/default --out round1.npz --minutes "
+    "default=8,angry=6,sad=8,shy=7,happy=8 --seed 101":
+        By(("tests/test_hri_dagger.py::test_the_commands_collect_a_round_and_train_on_it",),
+           varies=("--minutes", "--seed", "--episode-seconds", "--label-every")),
+    "autoop train --data ds37 --extra-windows round1.npz --out runs/dagger1 --seed 0":
+        By(("tests/test_hri_dagger.py::test_the_commands_collect_a_round_and_train_on_it",),
+           varies=("--config", "--steps")),
     # add a robot
     "autoop embodiment list": Run(),
     "autoop embodiment check bdx --probe forward_50 --probe turn_left": Run(),
@@ -150,8 +160,11 @@ OUTPUTS = ("my_dataset/meta/info.json", "sim_data/meta/info.json", "sim_plots/tr
 
 #: Numbers README.md quotes, and the file it names as their source (each must hold the number).
 QUOTED = {
-    "89.8": "docs/model.md", "60.1": "docs/model.md", "1.7/min": "docs/model.md",
-    "8-10": "docs/model.md", "0.08": "docs/model.md", "0.62": "docs/model.md", "2000-step": "docs/model.md",
+    "79.8": "docs/model.md", "56.3": "docs/model.md", "91.0": "docs/model.md", "94.3": "docs/model.md",
+    "155.7": "docs/model.md", "90.9": "docs/model.md", "91.3": "docs/model.md", "143.3": "docs/model.md",
+    "94.0": "docs/model.md", "0.38": "docs/model.md", "0.62": "docs/model.md",
+    "79.9 %": "docs/model.md", "94.1 %": "docs/model.md", "0.89-0.95": "docs/model.md",
+    "70 minutes": "docs/fidelity.md", "14.4 minutes": "docs/fidelity.md",
     "1739 s": "autoop/checkpoints/default/README.md", "37-minute": "autoop/checkpoints/default/README.md",
     "20 times": "docs/robustness.md", "25 episodes": "docs/robustness.md", "12 episodes": "docs/robustness.md",
     "0.23 x": "docs/bdx.md", "97-131 s": "docs/hri-data.md", "about 5 min": "docs/studies.md",

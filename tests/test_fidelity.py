@@ -73,8 +73,8 @@ def test_paired_differences_intervals_and_worst_seed(tiny):
         assert e["model"] - e["operator"] == pytest.approx(e["diff"])
         lo, hi = e["diff_ci"]
         assert lo <= e["diff"] <= hi
-    worst = g["worst_seed"]["model"]["fae_deg"]
-    assert worst >= g["metrics"]["fae_deg"]["model"] - 1e-9
+    worst, op = g["worst_seed"]["model"]["fae_deg"], g["metrics"]["fae_deg"]["operator"]
+    assert abs(worst - op) >= abs(g["metrics"]["fae_deg"]["model"] - op) - 1e-9  # the seed farthest off
     ws = g["worse_than_stand_still"]["model"]
     assert ws["of"] == 4 and 0 <= ws["rollouts"] <= 4
 

@@ -41,7 +41,7 @@ def _row(name: str, g: dict) -> str:
 
 
 HEAD = ("| mood or people | episodes | FAE model | FAE operator | FAE stand-still | FAE model - operator [95% CI] | "
-        "FAE worst model seed | TE model - operator, m [95% CI] | walk fraction model / operator | "
+        "FAE of the model seed farthest from the operator | TE model - operator, m [95% CI] | walk fraction model / operator | "
         "mode switches/min model / operator | behaviors/min model / operator | MSD model / operator | "
         "falls model / operator | FAE worse than stand-still model / operator |")
 

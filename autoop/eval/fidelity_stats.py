@@ -88,7 +88,10 @@ def group_stats(rows: Sequence[dict], checkpoints: Sequence[str], seed: int = 0)
             entry["model_minus_stand_still"] = float(np.mean(ds))
             entry["model_minus_stand_still_ci"] = list(mean_ci(ds, seed))
         out["metrics"][m] = entry
-    # The worst evaluation seed (of any checkpoint): its mean FAE over the group's episodes.
+    # The worst evaluation seed (of any checkpoint): the one whose mean FAE over the group's episodes is
+    # farthest from the operator's (for the operator: from its own mean over seeds). Farthest, not highest:
+    # in the moods that turn away from the person a high FAE is the operator's.
+    op_fae = out["metrics"]["fae_deg"]["operator"]
     worst: dict[str, Any] = {}
     for name, pols in (("model", list(checkpoints)), ("operator", [SCRIPTED])):
         per = {}
@@ -97,8 +100,8 @@ def group_stats(rows: Sequence[dict], checkpoints: Sequence[str], seed: int = 0)
                 v = [r["fae_deg"] for r in rows if r["policy"] == p and r["seed"] == s]
                 per[(p, s)] = float(np.mean(v))
         if per:
-            (p, s), v = max(per.items(), key=lambda kv: kv[1])
-            worst[name] = {"fae_deg": v, "checkpoint": p, "seed": s}
+            (p, s), v = max(per.items(), key=lambda kv: abs(kv[1] - op_fae))
+            worst[name] = {"fae_deg": v, "checkpoint": p, "seed": s, "off_operator": v - op_fae}
     out["worst_seed"] = worst
     stand = {(r["episode"]): r["fae_deg"] for r in rows if r["policy"] == STAND_STILL}
     out["worse_than_stand_still"] = {

@@ -34,7 +34,7 @@ from autoop.hri.collect import FALL_MARGIN, CollectConfig, Job, plan_jobs, start
 from autoop.hri.operator import ScriptedOperator
 from autoop.hri.scenarios import TRAINING
 from autoop.scale import Backend, imap_unordered
-from interface import BEHAVIOR_NAMES, MODES, mood_index, to_heading_frame
+from interface import MODES, behavior_id, mood_index, to_heading_frame
 from interface.timing import DT
 
 WINDOW_FIELDS = ("human", "past", "future", "behavior", "mode", "mood", "episode", "start")
@@ -70,28 +70,24 @@ class DaggerConfig:
                              scenario=self.scenario)
 
 
-def _label_windows(human: np.ndarray, past: np.ndarray, starts: list[int], labels: list[dict],
+def _label_windows(human: np.ndarray, past: np.ndarray, starts: list[int], chunks: list[list],
                    m: int, mood: int, episode: int) -> dict[str, np.ndarray]:
+    """Windows starting at ``starts``: inputs from the per-frame rows, labels from the shadow copies' N
+    frames each (commands; first behavior and majority mode by the training windows' own rule)."""
+    from autoop.train.windows import window_labels
+
     k = np.asarray(starts, dtype=np.int64)
     idx = k[:, None] + np.arange(-m, 0)[None, :]
+    behavior, mode = window_labels(
+        np.array([[behavior_id(f.behavior) if f.behavior else 0 for f in c] for c in chunks]),
+        np.array([[MODES.index(f.mode) for f in c] for c in chunks]))
     return {
         "human": human[idx], "past": past[idx],
-        "future": np.stack([lab["axes"] for lab in labels]).astype(np.float32),
-        "behavior": np.array([lab["behavior"] for lab in labels], dtype=np.int64),
-        "mode": np.array([lab["mode"] for lab in labels], dtype=np.int64),
+        "future": np.stack([np.stack([f.axes for f in c]) for c in chunks]).astype(np.float32),
+        "behavior": behavior, "mode": mode,
         "mood": np.full(len(k), mood, dtype=np.int64), "episode": np.full(len(k), episode, dtype=np.int64),
         "start": k,
     }
-
-
-def _chunk_label(frames: list) -> dict:
-    """A window's label from the shadow copy's N frames: its commands, first behavior, majority mode."""
-    axes = np.stack([f.axes for f in frames])
-    beh = next((BEHAVIOR_NAMES.index(f.behavior) for f in frames if f.behavior), 0)
-    modes = np.array([MODES.index(f.mode) for f in frames])
-    counts = np.bincount(modes, minlength=len(MODES))
-    mode = int(modes[-1]) if counts[modes[-1]] == counts.max() else int(np.argmax(counts))
-    return {"axes": axes, "behavior": beh, "mode": mode}
 
 
 def run_episode(job: Job, cfg: DaggerConfig, model: Any) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
@@ -124,7 +120,7 @@ def run_episode(job: Job, cfg: DaggerConfig, model: Any) -> tuple[dict[str, np.n
                 frames.append(op.act(t, local, obs.velocity, obs.mode))
             for item in [p for p in pending if len(p[2]) == n]:
                 pending.remove(item)
-                done.append((item[0], _chunk_label(item[2])))
+                done.append((item[0], item[2]))
             frame = predictor.step(t, obs.root_pose, head if inside else None)
             shadow.act(t, local, obs.velocity, obs.mode)  # perceives and keeps its timers; its output is unused
             shadow.take_over(frame.axes, frame.mode, t)
@@ -144,15 +140,15 @@ def run_episode(job: Job, cfg: DaggerConfig, model: Any) -> tuple[dict[str, np.n
         robot.close()
     if fell_at is not None:  # the seconds before a fall are ordinary driving; the tipping over is not
         keep = fell_at - round(FALL_MARGIN / DT)
-        done = [(s, lab) for s, lab in done if s + n <= keep]
+        done = [(s, chunk) for s, chunk in done if s + n <= keep]
     h = human_rows(np.array(humans), np.array(robots), np.array(tracked, dtype=bool))
     p = past_rows(np.array(axes), np.array(walk, dtype=bool))
-    windows = (_label_windows(h, p, [s for s, _ in done], [lab for _, lab in done], m, mood_index(job.mood), job.index)
+    windows = (_label_windows(h, p, [s for s, _ in done], [c for _, c in done], m, mood_index(job.mood), job.index)
                if done else None)
     summary = {"job": job.index, "mood": job.mood, "seconds": len(axes) * DT, "fell": fell_at is not None,
                "windows": len(done), "fae_deg": facing_angle_error(np.array(robots), np.array(humans)),
-               "walk_fraction": float(np.mean(walk)), "label_walk_fraction": float(np.mean(
-                   [lab["mode"] == MODES.index("walk") for _, lab in done])) if done else float("nan")}
+               "walk_fraction": float(np.mean(walk)),
+               "label_walk_fraction": float(np.mean(windows["mode"] == MODES.index("walk"))) if done else float("nan")}
     return windows, summary
 
 

@@ -99,6 +99,21 @@ def concat_windows(sets: Sequence[WindowSet]) -> WindowSet:
     return WindowSet(**{f.name: np.concatenate([getattr(w, f.name) for w in sets]) for f in fields(WindowSet)})
 
 
+def window_labels(future_behavior: np.ndarray, future_mode: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The discrete labels of windows from their N future frames' ``(S, N)`` behavior ids and mode indices:
+    the first behavior event (0 = none) and the majority mode, ties broken by the last frame's mode."""
+    beh = np.asarray(future_behavior, dtype=np.int64)
+    modes = np.asarray(future_mode, dtype=np.int64)
+    has = beh != 0
+    first = np.argmax(has, axis=1)
+    behavior = np.where(has.any(axis=1), beh[np.arange(len(first)), first], 0)
+    counts = np.stack([(modes == c).sum(axis=1) for c in range(len(MODES))], axis=1)  # (S, C)
+    last = modes[:, -1]
+    last_is_max = counts[np.arange(len(last)), last] == counts.max(axis=1)
+    mode = np.where(last_is_max, last, np.argmax(counts, axis=1))
+    return behavior.astype(np.int64), mode.astype(np.int64)
+
+
 def _empty(m: int, n: int) -> WindowSet:
     z = np.zeros((0,), dtype=np.int64)
     return WindowSet(np.zeros((0, m, 8), np.float32), np.zeros((0, m, 11), np.float32),
@@ -157,16 +172,7 @@ def make_windows(episodes: Sequence[Episode], past: int, future: int, *, stride:
     past_idx = k_global[:, None] + np.arange(-past, 0, dtype=np.int64)[None, :]
     fut_idx = k_global[:, None] + np.arange(future, dtype=np.int64)[None, :]
 
-    fut_beh = beh_all[fut_idx]  # (S, N)
-    has = fut_beh != 0
-    first = np.argmax(has, axis=1)
-    behavior = np.where(has.any(axis=1), fut_beh[np.arange(len(first)), first], 0)
-
-    fut_mode = mode_all[fut_idx]  # (S, N)
-    counts = np.stack([(fut_mode == c).sum(axis=1) for c in range(len(MODES))], axis=1)  # (S, C)
-    last = fut_mode[:, -1]
-    last_is_max = counts[np.arange(len(last)), last] == counts.max(axis=1)
-    mode = np.where(last_is_max, last, np.argmax(counts, axis=1)).astype(np.int64)
+    behavior, mode = window_labels(beh_all[fut_idx], mode_all[fut_idx])
 
     return WindowSet(
         human=human_all[past_idx],

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from autoop.eval.evaluate import SCRIPTED, EvalJob, run_jobs
-from autoop.eval.fidelity_set import FidelitySet, content_hash
+from autoop.eval.fidelity_set import FidelitySet
 from autoop.eval.metrics import facing_angle_error, tracking_error
 from autoop.eval.rollout import Rollout, start_pose
 from autoop.runtime import RuntimeConfig
@@ -147,7 +147,7 @@ def run_fidelity(fset: FidelitySet, checkpoints: Sequence[str], embodiments: Seq
     version = code_version()
     for part, ds in fset.parts.items():
         # keyed by the code and by this part's recorded motion: a rebuilt part never reads stale rollouts
-        cache = fset.root / "operator-rollouts" / f"{version}-{content_hash({part: ds})}"
+        cache = fset.root / "operator-rollouts" / f"{version}-{fset.part_hashes[part]}"
         jobs: list[EvalJob] = []
         for emb in embodiments:
             for i in range(len(ds)):

@@ -93,29 +93,36 @@ def reserved_seed(seed: int) -> str | None:
 
 @dataclass(frozen=True)
 class FidelitySet:
-    """A built set: its folder, spec, the dataset of each part and the content hash of its human motion."""
+    """A built set: its folder, spec, the dataset of each part, the content hash of its human motion and
+    each part's own (:func:`content_hashes`)."""
 
     root: Path
     spec: SetSpec
     parts: dict[str, Dataset]
     set_hash: str
+    part_hashes: dict[str, str]
 
     def episodes(self, part: str) -> list[int]:
         return list(range(len(self.parts[part])))
 
 
-def content_hash(parts: dict[str, Dataset]) -> str:
-    """sha256 (16 hex) over every part's episodes: mood, human head poses, tracked flags, robot start pose."""
-    h = hashlib.sha256()
+def content_hashes(parts: dict[str, Dataset]) -> tuple[str, dict[str, str]]:
+    """sha256 (16 hex) over every part's episodes (mood, human head poses, tracked flags, robot start pose),
+    and the same over each part alone; every episode is read once."""
+    whole = hashlib.sha256()
+    each = {}
     for name in sorted(parts):
-        ds = parts[name]
+        ds, h = parts[name], hashlib.sha256()
         for i in range(len(ds)):
             e = ds.episode(i)
-            h.update(f"{name}/{i}/{e.meta.mood}/{len(e)}".encode())
-            h.update(np.ascontiguousarray(e.human_pose, dtype=np.float32).tobytes())
-            h.update(np.ascontiguousarray(e.human_tracked, dtype=np.uint8).tobytes())
-            h.update(np.ascontiguousarray(e.robot_pose[0], dtype=np.float32).tobytes())
-    return h.hexdigest()[:16]
+            for chunk in (f"{name}/{i}/{e.meta.mood}/{len(e)}".encode(),
+                          np.ascontiguousarray(e.human_pose, dtype=np.float32).tobytes(),
+                          np.ascontiguousarray(e.human_tracked, dtype=np.uint8).tobytes(),
+                          np.ascontiguousarray(e.robot_pose[0], dtype=np.float32).tobytes()):
+                whole.update(chunk)
+                h.update(chunk)
+        each[name] = h.hexdigest()[:16]
+    return whole.hexdigest()[:16], each
 
 
 def build_set(root: str | Path, spec: SetSpec = FIDELITY_V1, workers: int | None = None,
@@ -137,9 +144,10 @@ def build_set(root: str | Path, spec: SetSpec = FIDELITY_V1, workers: int | None
             raise AutoOpError(f"{root / part.scenario}: falls left {report.short_seconds} s unrecorded after the "
                               "top-up rounds; the set is incomplete")
     parts = {p.scenario: Dataset.open(root / p.scenario) for p in spec.parts}
-    write_text(meta, json.dumps({"spec": spec.to_dict(), "set_hash": content_hash(parts),
+    set_hash, part_hashes = content_hashes(parts)
+    write_text(meta, json.dumps({"spec": spec.to_dict(), "set_hash": set_hash, "part_hashes": part_hashes,
                                  "episodes": {k: len(v) for k, v in parts.items()}}, indent=2))
-    return FidelitySet(root, spec, parts, content_hash(parts))
+    return FidelitySet(root, spec, parts, set_hash, part_hashes)
 
 
 def _read_meta(path: Path) -> dict:
@@ -165,4 +173,7 @@ def open_set(root: str | Path, spec: SetSpec | None = None) -> FidelitySet:
     for name, n in doc.get("episodes", {}).items():
         if name in parts and len(parts[name]) != n:
             raise AutoOpError(f"{root / name}: {len(parts[name])} episodes, the set was built with {n}")
-    return FidelitySet(root, loaded, parts, str(doc["set_hash"]))
+    part_hashes = doc.get("part_hashes")
+    if part_hashes is None or set(part_hashes) != set(parts):  # a set built before part hashes were kept
+        part_hashes = content_hashes(parts)[1]
+    return FidelitySet(root, loaded, parts, str(doc["set_hash"]), dict(part_hashes))

@@ -66,6 +66,18 @@ from interface.errors import InterfaceError
 from interface.timing import DT
 
 
+def _probabilities(logits: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray | None:
+    """Class probabilities of a head's logits (non-finite ones count as -inf), corrected for its training
+    class weights when given (``p_c ~ q_c / w_c``); None when no logit is finite."""
+    finite = np.where(np.isfinite(logits), logits, -np.inf)
+    if not np.isfinite(finite).any():
+        return None
+    p = np.exp(finite - finite.max())
+    if weights is not None:
+        p = p / weights
+    return p / p.sum()
+
+
 #: How the discrete heads are read (:attr:`RuntimeConfig.discrete`).
 DISCRETE: tuple[str, ...] = ("argmax", "sample")
 
@@ -293,16 +305,8 @@ class StreamingPredictor:
             self._plan_mode = MODES[int(np.argmax(plan.mode_logits))]
         self._plan_behavior = self._pick_behavior(plan.behavior_logits, t)
 
-    def _calibrated(self, logits: np.ndarray, weights: np.ndarray) -> np.ndarray | None:
-        """Class probabilities of a head, corrected for its training class weights (None: no finite logit)."""
-        finite = np.where(np.isfinite(logits), logits, -np.inf)
-        if not np.isfinite(finite).any():
-            return None
-        p = np.exp(finite - finite.max()) / weights
-        return p / p.sum()
-
     def _draw(self, logits: np.ndarray, weights: np.ndarray) -> int:
-        p = self._calibrated(logits, weights)
+        p = _probabilities(logits, weights)
         return 0 if p is None else int(self._rng.choice(len(p), p=p))
 
     def _new_plan(self, t: float) -> None:
@@ -342,11 +346,9 @@ class StreamingPredictor:
             if best == 0:
                 return None
         else:
-            finite = np.where(np.isfinite(logits), logits, -np.inf)
-            if not np.isfinite(finite).any():
+            p = _probabilities(logits)
+            if p is None:
                 return None
-            p = np.exp(finite - finite.max())
-            p /= p.sum()
             best = int(np.argmax(p))
             if best == 0 or p[best] < self.config.behavior_threshold:
                 return None

@@ -175,7 +175,7 @@ def observers(run: FidelityRun, emb: str, checkpoints: Sequence[str], seed: int 
     da, _, dga = wins(SCRIPTED, discriminator_window_s)
     disc: dict[str, Any] = {"window_s": discriminator_window_s, "per_checkpoint": []}
     for c in checkpoints:
-        db, _, dgb = wins(c, DISCRIMINATOR_WINDOW_S)
+        db, _, dgb = wins(c, discriminator_window_s)
         test = two_sample(da, db, dga, dgb, cfg)
         _, correct, total = test.by_group()
         disc["per_checkpoint"].append({

@@ -12,6 +12,7 @@ import embodiments
 from autoop.cli.main import main
 from autoop.data.store import DatasetWriter
 from autoop.errors import AutoOpError
+from autoop.hri.collect import CollectConfig
 from autoop.hri.dagger import DaggerConfig, collect_round, load_windows
 from autoop.hri.operator import OperatorStyle, ScriptedOperator
 from autoop.model import default_checkpoint
@@ -50,7 +51,7 @@ def test_an_operator_that_takes_over_continues_from_the_executed_sticks():
 @pytest.fixture(scope="module")
 def round_file(tmp_path_factory):
     out = tmp_path_factory.mktemp("dagger") / "r1.npz"
-    cfg = DaggerConfig(CK, {"default": 0.2, "sad": 0.2}, seed=5, episode_seconds=12.0, label_every=10)
+    cfg = DaggerConfig(CK, CollectConfig({"default": 0.2, "sad": 0.2}, seed=5, episode_seconds=12.0), label_every=10)
     report = collect_round(cfg, out, workers=1)
     return out, report
 
@@ -69,9 +70,9 @@ def test_a_round_labels_the_states_the_model_visits(round_file):
     meta = json.loads(np.load(out)["meta"].tobytes().decode())
     assert meta["config"]["checkpoint"] == CK and set(meta["per_mood"]) == {"default", "sad"}
     with pytest.raises(AutoOpError, match="already exists"):
-        collect_round(DaggerConfig(CK, {"default": 0.1}, seed=5, episode_seconds=6.0), out, workers=1)
+        collect_round(DaggerConfig(CK, CollectConfig({"default": 0.1}, seed=5, episode_seconds=6.0)), out, workers=1)
     with pytest.raises(AutoOpError, match="held-out set"):
-        DaggerConfig(CK, {"default": 0.1}, seed=916_001)
+        DaggerConfig(CK, CollectConfig({"default": 0.1}, seed=916_001))
 
 
 def test_training_adds_the_round_to_its_windows_and_fingerprint(round_file, tmp_path):

@@ -160,15 +160,15 @@ def run_collect(args: argparse.Namespace) -> int:
 def run_dagger(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from autoop.hri.collect import parse_minutes
+    from autoop.hri.collect import CollectConfig, parse_minutes
     from autoop.hri.dagger import DaggerConfig, collect_round
     from autoop.model import load_checkpoint
 
     load_checkpoint(args.checkpoint)  # a bad checkpoint is refused before any episode
     runtime = {} if args.discrete is None else {"discrete": args.discrete}
-    cfg = DaggerConfig(str(args.checkpoint), parse_minutes(args.minutes), seed=args.seed,
-                       episode_seconds=args.episode_seconds, embodiment=args.embodiment,
-                       label_every=args.label_every, runtime=runtime)
+    episodes = CollectConfig(parse_minutes(args.minutes), seed=args.seed, episode_seconds=args.episode_seconds,
+                             embodiment=args.embodiment, test_fraction=0.0)
+    cfg = DaggerConfig(str(args.checkpoint), episodes, label_every=args.label_every, runtime=runtime)
 
     def bar(results, total):
         import sys

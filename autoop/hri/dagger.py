@@ -32,7 +32,6 @@ import numpy as np
 from autoop.errors import AutoOpError
 from autoop.hri.collect import FALL_MARGIN, CollectConfig, Job, plan_jobs, start_episode
 from autoop.hri.operator import ScriptedOperator
-from autoop.hri.scenarios import TRAINING
 from autoop.scale import Backend, imap_unordered
 from interface import MODES, behavior_id, mood_index, to_heading_frame
 from interface.timing import DT
@@ -42,17 +41,13 @@ WINDOW_FIELDS = ("human", "past", "future", "behavior", "mode", "mood", "episode
 
 @dataclass(frozen=True)
 class DaggerConfig:
-    """One round: ``checkpoint`` drives ``minutes`` per mood of episodes planned from ``seed``; a label
-    window every ``label_every`` frames; ``runtime`` options of the model's predictor (``discrete`` etc.)."""
+    """One round: ``checkpoint`` drives the episodes that ``episodes`` plans (a collection's plan: moods,
+    minutes, seed, episode length, robot, people; its split is ignored); a label window every
+    ``label_every`` frames; ``runtime``: options of the model's predictor (``discrete`` etc.)."""
 
     checkpoint: str
-    minutes: Mapping[str, float]
-    seed: int = 1
-    episode_seconds: float = 60.0
-    embodiment: str = "bdx"
-    participants: int = 6
+    episodes: CollectConfig
     label_every: int = 5
-    scenario: str = TRAINING
     runtime: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -60,14 +55,9 @@ class DaggerConfig:
             raise AutoOpError(f"label_every: expected a positive number of frames, got {self.label_every!r}")
         from autoop.eval.fidelity_set import reserved_seed
 
-        if (owner := reserved_seed(self.seed)) is not None:
-            raise AutoOpError(f"seed {self.seed} is the fidelity benchmark's held-out set {owner}; choose another")
-        self.collect_config()  # moods, minutes, scenario checked there
-
-    def collect_config(self) -> CollectConfig:
-        return CollectConfig(dict(self.minutes), seed=self.seed, episode_seconds=self.episode_seconds,
-                             embodiment=self.embodiment, participants=self.participants, test_fraction=0.0,
-                             scenario=self.scenario)
+        if (owner := reserved_seed(self.episodes.seed)) is not None:
+            raise AutoOpError(f"seed {self.episodes.seed} is the fidelity benchmark's held-out set {owner}; "
+                              "choose another")
 
 
 def _label_windows(human: np.ndarray, past: np.ndarray, starts: list[int], chunks: list[list],
@@ -97,7 +87,7 @@ def run_episode(job: Job, cfg: DaggerConfig, model: Any) -> tuple[dict[str, np.n
     from autoop.runtime import RuntimeConfig, StreamingPredictor
 
     m, n = model.config.past_frames, model.config.future_frames
-    start = start_episode(job, cfg.embodiment, cfg.scenario)
+    start = start_episode(job, cfg.episodes.embodiment, cfg.episodes.scenario)
     robot, obs, volume, human, head, shadow = (start.robot, start.obs, start.volume, start.human, start.head,
                                                start.operator)
     try:
@@ -186,7 +176,7 @@ def collect_round(cfg: DaggerConfig, out: str | Path, workers: int | None = None
     out = Path(out)
     if out.exists():
         raise AutoOpError(f"{out}: already exists; a DAgger round is written once (choose a new file)")
-    jobs = plan_jobs(cfg.collect_config())
+    jobs = plan_jobs(cfg.episodes)
     items = [(j, cfg) for j in jobs]
     if (workers or os.cpu_count() or 1) == 1 and (backend is None or backend.kind == "process"):
         _init(cfg.checkpoint, 1)
@@ -207,7 +197,8 @@ def collect_round(cfg: DaggerConfig, out: str | Path, workers: int | None = None
         per_mood[mood] = {k: float(np.mean([s[k] for s in mine])) for k in
                           ("fae_deg", "walk_fraction", "label_walk_fraction")}
         per_mood[mood]["falls"] = float(sum(s["fell"] for s in mine))
-    meta = {"config": {**asdict(cfg), "minutes": dict(cfg.minutes), "runtime": dict(cfg.runtime)},
+    meta = {"config": {"checkpoint": cfg.checkpoint, "label_every": cfg.label_every, "runtime": dict(cfg.runtime),
+                       "episodes": {**asdict(cfg.episodes), "minutes": dict(cfg.episodes.minutes)}},
             "episodes": summaries, "per_mood": per_mood}
     save_windows(out, arrays, meta)
     return DaggerReport(str(out), len(summaries), len(arrays["human"]), sum(s["fell"] for s in summaries), per_mood)

@@ -77,6 +77,19 @@ def effort_limits(robot: UrdfRobot) -> dict[str, float]:
     return dict(_joints(str(urdf_path(robot))))
 
 
+def gains_from_effort(urdf: str, saturation: float, damping_ratio: float,
+                      soft: Mapping[str, tuple[float, float]] | None = None) -> dict[str, tuple[float, float]]:
+    """PD gains from the URDF's effort limits: each joint saturates its torque at ``saturation`` rad of
+    error (kp = effort / saturation, Nm/rad) with kd = ``damping_ratio`` x kp (Nm s/rad); joints in ``soft``
+    take the gains given there instead (arms that only carry themselves)."""
+    path = data_root() / urdf
+    if not path.is_file():
+        raise RobotDataMissing(f"example-robot-data has no {urdf} (looked in {data_root()})")
+    out = {name: (effort / saturation, damping_ratio * effort / saturation) for name, effort in _joints(str(path))}
+    out.update(soft or {})
+    return out
+
+
 def build_urdf_robot(robot: UrdfRobot) -> mujoco.MjSpec:
     """The robot's MjSpec (see the module docstring)."""
     root = data_root()

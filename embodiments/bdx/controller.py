@@ -19,7 +19,9 @@ from embodiments.bdx.clips import ClipFrame, player
 from embodiments.bdx.model import (
     ANKLE_HEIGHT, HIP_DROP, HIP_Y, LEG_JOINTS, SHANK, SIDES, THIGH, joint_names, joint_range,
 )
-from embodiments.locomotion.gait import OTHER, GaitConfig, GaitPlanner, StepCommand, wrap
+from embodiments.locomotion.anchor import move_plan
+from embodiments.locomotion.frames import mean_yaw, quat_of, rot, se2_mid, yaw_of_matrix
+from embodiments.locomotion.gait import OTHER, GaitConfig, GaitPlanner, StepCommand
 from embodiments.locomotion.leg_ik import solve_leg
 from embodiments.locomotion.preview import GRAVITY, PreviewController, preview_gains
 
@@ -92,16 +94,6 @@ class ControllerConfig:
     gait: GaitConfig = field(default_factory=GaitConfig)
 
 
-def _rot(yaw: float, pitch: float = 0.0, roll: float = 0.0) -> np.ndarray:
-    cy, sy = np.cos(yaw), np.sin(yaw)
-    cp, sp = np.cos(pitch), np.sin(pitch)
-    cr, sr = np.cos(roll), np.sin(roll)
-    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
-    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
-    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
-    return rz @ ry @ rx
-
-
 class BipedController:
     """Walk/stand controller of the BDX-like biped (see the module docstring)."""
 
@@ -154,7 +146,7 @@ class BipedController:
         x, y, yaw = center
         q[self._root_q:self._root_q + 3] = [x, y, self.pelvis_height]
         q[self._root_q + 3:self._root_q + 7] = [np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]
-        R = _rot(yaw)
+        R = rot(yaw)
         for side, sign in (("left", 1.0), ("right", -1.0)):
             hip = np.array([x, y, self.pelvis_height]) + R @ np.array([0, sign * HIP_Y, -HIP_DROP])
             ankle = np.array([x, y, ANKLE_HEIGHT]) + R @ np.array([0, sign * 0.5 * self.cfg.gait.spacing, 0])
@@ -275,8 +267,8 @@ class BipedController:
         self._posture += np.clip(self._posture_want - self._posture, -step, step)
         pitch, roll, height = self._posture
 
-        yaw = self._pelvis_yaw(feet.left[3], feet.right[3])
-        R = _rot(yaw, pitch, roll)
+        yaw = mean_yaw(feet.left[3], feet.right[3])
+        R = rot(yaw, pitch, roll)
         z = self.pelvis_height + height
         q = np.zeros(len(self.joint_names))
         q[12:] = self._neck(cmd, clip, standing)
@@ -288,7 +280,7 @@ class BipedController:
         q[:12] = self._legs(pelvis, R, feet)
         qfull = self._kin.qpos
         qfull[self._root_q:self._root_q + 3] = pelvis
-        qfull[self._root_q + 3:self._root_q + 7] = _quat_of(R)
+        qfull[self._root_q + 3:self._root_q + 7] = quat_of(R)
         qfull[self._qadr] = q
         self._com_offset = self._com_of(qfull)[:2] - pelvis[:2]
 
@@ -356,37 +348,19 @@ class BipedController:
         measured ones (both feet carry the robot: neither is the better anchor)."""
         g = self.gait
         measured = self._measured_feet(data)
-        self._move_plan(_se2_mid(g.feet["left"], g.feet["right"]), _se2_mid(measured["left"], measured["right"]))
+        self._move_plan(se2_mid(g.feet["left"], g.feet["right"]), se2_mid(measured["left"], measured["right"]))
 
     def _move_plan(self, planned: np.ndarray, measured: np.ndarray) -> None:
-        """Move gait plan and CoM preview rigidly so the ground-plane pose ``planned`` (x, y, yaw) goes toward
-        ``measured``: all the way when they are within ``reanchor_max`` metres and ``reanchor_max_yaw``
-        radians, else by those amounts: a large drift is taken up over several anchors, never dropped (when
-        such corrections were skipped, a plan left behind once stayed lost: every later one was larger)."""
-        cfg = self.cfg
-        dyaw = float(np.clip(wrap(measured[2] - planned[2]), -cfg.reanchor_max_yaw, cfg.reanchor_max_yaw))
-        d = measured[:2] - planned[:2]
-        dist = float(np.hypot(d[0], d[1]))
-        if dist > cfg.reanchor_max:
-            d = d * (cfg.reanchor_max / dist)
-        target = planned[:2] + d
-        c, s = np.cos(dyaw), np.sin(dyaw)
-        rotated = np.array([c * planned[0] - s * planned[1], s * planned[0] + c * planned[1]])
-        T = np.array([target[0] - rotated[0], target[1] - rotated[1], dyaw])
-        self.gait.transform(T)
-        self.preview.transform(T)
+        """Move gait plan and CoM preview rigidly toward the measured pose (:func:`move_plan`)."""
+        move_plan(self.gait, self.preview, planned, measured, self.cfg.reanchor_max, self.cfg.reanchor_max_yaw)
 
     def _measured_feet(self, data: mujoco.MjData) -> dict[str, np.ndarray]:
         out = {}
         for side, body in self._foot_bodies.items():
             R = data.xmat[body].reshape(3, 3)
             p = data.xpos[body]
-            out[side] = np.array([p[0], p[1], np.arctan2(R[1, 0], R[0, 0])])
+            out[side] = np.array([p[0], p[1], yaw_of_matrix(R)])
         return out
-
-    @staticmethod
-    def _pelvis_yaw(left: float, right: float) -> float:
-        return float(np.arctan2(np.sin(left) + np.sin(right), np.cos(left) + np.cos(right)))
 
     def _legs(self, pelvis: np.ndarray, R: np.ndarray, feet) -> np.ndarray:
         """Leg joint angles (left then right) for the pelvis pose and the feet targets."""
@@ -395,7 +369,7 @@ class BipedController:
             f = feet.left if side == "left" else feet.right
             hip = pelvis + R @ np.array([0.0, sign * HIP_Y, -HIP_DROP])
             ankle = np.array([f[0], f[1], f[2] + ANKLE_HEIGHT])
-            sol = solve_leg(hip, R, ankle, _rot(f[3]), THIGH, SHANK, self.cfg.min_knee)
+            sol = solve_leg(hip, R, ankle, rot(f[3]), THIGH, SHANK, self.cfg.min_knee)
             out[6 * k:6 * k + 6] = sol.q
         return out
 
@@ -435,15 +409,3 @@ class BipedController:
         z = data.qpos[self._root_q + 2]
         up = data.xmat[self._torso].reshape(3, 3)[2, 2]
         return bool(z < 0.22 or up < np.cos(0.8))
-
-
-def _se2_mid(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Midpoint of two ground-plane poses (x, y, yaw): mean position, circular mean yaw."""
-    yaw = np.arctan2(np.sin(a[2]) + np.sin(b[2]), np.cos(a[2]) + np.cos(b[2]))
-    return np.array([0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), yaw])
-
-
-def _quat_of(R: np.ndarray) -> np.ndarray:
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, R.reshape(-1))
-    return q

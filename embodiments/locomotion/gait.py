@@ -44,6 +44,9 @@ class GaitConfig:
         zmp_inset: ZMP target this far from the sole centre toward the other foot (m).
         zmp_forward: ZMP target this far ahead of the ankle (m).
         start_time, stop_time: double-support time to shift the ZMP when starting and after stopping (s).
+        start_delay: time the ZMP stays where it is after a start before it shifts (s). The preview controller
+            sees the shift this much earlier; a tall robot (slow pendulum) needs it: with none, G1's CoM
+            jerked toward the first stance foot and overshot it.
     """
 
     step_time_calm: float = 0.36
@@ -66,6 +69,7 @@ class GaitConfig:
     zmp_forward: float = 0.01
     start_time: float = 0.35
     stop_time: float = 0.5
+    start_delay: float = 0.0
 
 
 def se2_compose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -258,7 +262,7 @@ class GaitPlanner:
         self.step = self._new_step(stance, cmd, square_up=False)
         # a longer first double support shifts the ZMP onto the stance foot
         self.t_step = 0.0
-        self._transition = self._transition_total = self.cfg.start_time
+        self._transition = self._transition_total = self.cfg.start_delay + self.cfg.start_time
         self._version += 1
 
     # ------------------------------------------------------------------ timing
@@ -414,7 +418,10 @@ class GaitPlanner:
         if self._transition > 0:
             done = self._transition_total - self._transition
             p1 = self._sole_zmp(step.stance, feet[step.stance])
-            segs.append((-done, self._transition, zmp_from, p1))
+            hold = self.cfg.start_delay
+            if hold > 0:
+                segs.append((-done, -done + hold, zmp_from, zmp_from))
+            segs.append((-done + hold, self._transition, zmp_from, p1))
             t = floor = self._transition
             zmp_from = p1
             t_into = self._ds_time(step)  # the start shift replaces this step's double support

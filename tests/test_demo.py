@@ -57,15 +57,14 @@ def _check_report_matches_json(out: Path) -> dict:
 
 
 def test_quick_demo_writes_a_report_that_matches_its_json(tmp_path, tiny_checkpoint, monkeypatch, capsys):
-    monkeypatch.setenv("AUTOOP_G1_POLICY", str(tmp_path / "no_g1_policy_here"))  # g1 must be skipped, not crash
+    monkeypatch.delenv("AUTOOP_G1_CONTROLLER", raising=False)  # g1 on the generic walker: no files needed
     t0 = time.perf_counter()
     assert main(["demo", "--quick", "--checkpoint", str(tiny_checkpoint), "--out", str(tmp_path / "demo")]) == 0
     wall = time.perf_counter() - t0
     out = tmp_path / "demo"
     assert f"report: {out / 'report.html'}" in capsys.readouterr().out
     doc = _check_report_matches_json(out)
-    assert doc["embodiments"] == ["bdx"] and "g1" in doc["skipped_embodiments"]
-    assert "g1: SKIPPED" in (out / "report.md").read_text()
+    assert doc["embodiments"] == ["bdx", "g1"] and not doc["skipped_embodiments"]
     assert doc["collection"]["seed"] != doc["collection"]["training_seed"]
     assert set(doc["stage_seconds"]) == {"collect", "evaluate", "study", "video"}
     assert (out / "study" / "bdx" / "report.md").is_file() and (out / "videos" / "video_bdx.mp4").stat().st_size > 0

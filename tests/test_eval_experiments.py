@@ -70,7 +70,8 @@ def test_eval_cli_refuses_bad_names(trained, capsys):
 
 def test_eval_all_skips_a_robot_that_cannot_be_built_and_refuses_it_by_name(trained, tmp_path, monkeypatch, capsys):
     data, _ = trained
-    monkeypatch.setenv("AUTOOP_G1_POLICY", str(tmp_path / "no_policy_here"))  # g1 without its walking policy
+    monkeypatch.setenv("AUTOOP_G1_CONTROLLER", "unitree")  # g1 on Unitree's policy, whose files are not here
+    monkeypatch.setenv("AUTOOP_G1_POLICY", str(tmp_path / "no_policy_here"))
     assert main(["eval", "--data", str(data), "--embodiment", "all", "--seeds", "1", "--seconds", "1",
                  "--workers", "1", "--json"]) == 0
     captured = capsys.readouterr()

@@ -300,13 +300,6 @@ def find_test(test_id: str) -> tuple[str, str]:
     pytest.fail(f"{test_id}: {path} has no test function {name!r}")
 
 
-def g1_policy_available() -> bool:
-    from embodiments.g1.policy import default_policy_dir
-
-    d = default_policy_dir()
-    return d is not None and (d / "policy.npz").is_file() and (d / "policy.json").is_file()
-
-
 # ---- the table against the README ------------------------------------------------------------------------
 
 def test_setup_commands_are_the_two_documented_ones():
@@ -441,8 +434,6 @@ def tiny_argv(cmd: str, entry: Run) -> list[str]:
         out.append(str(ROOT / t) if t.startswith(REPO_PATHS) and not script else t)
         i += 1
     out += list(entry.add)
-    if not g1_policy_available() and "--embodiment" in out and out[out.index("--embodiment") + 1] == "all":
-        out[out.index("--embodiment") + 1] = "bdx"  # g1 needs Unitree's policy files; tests skip g1 without
     return out
 
 

@@ -47,7 +47,7 @@ def g1_walker_config() -> WalkerConfig:
         lock=WAIST_JOINTS + ARM_JOINTS,
         gait=GaitConfig(step_time_calm=0.45, step_time_energetic=0.4, min_step_time=0.4, min_step_time_energetic=0.38,
                         spacing=0.22, max_forward=0.25, max_forward_energetic=0.27, max_backward=0.15,
-                        max_lateral=0.12, max_turn=0.5, max_accel=(0.15, 0.1, 0.4), swing_height_calm=0.06,
+                        max_lateral=0.16, max_turn=0.65, max_accel=(0.15, 0.1, 0.4), swing_height_calm=0.06,
                         swing_height_energetic=0.07, zmp_inset=0.02, zmp_forward=0.0, start_delay=0.5),
         balance=BalanceConfig(attitude_gain=1.0, dcm_gain=1.0, com_kp=0.2, com_kd=0.05),
         sole_condim=4,

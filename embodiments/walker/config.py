@@ -108,7 +108,7 @@ class WalkerConfig:
     dt: float = 0.01
     gait: GaitConfig = field(default_factory=GaitConfig)
     balance: BalanceConfig = field(default_factory=BalanceConfig)
-    ik_iterations: int = 2
+    ik_iterations: int = 1
     sole_condim: int = 3
     sole_friction: float = 1.0
     fall_height: float = 0.4

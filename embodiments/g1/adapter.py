@@ -20,65 +20,32 @@ from pathlib import Path
 import mujoco
 
 from embodiments.capabilities import Capabilities, ChannelMap, unsupported
-from embodiments.g1.clips import CLIPS, UNSUPPORTED, player
+from embodiments.g1.clips import CLIPS, UNSUPPORTED
 from embodiments.g1.controller import G1Controller, G1ControllerConfig
 from embodiments.g1.model import G1Gains, build_g1
 from embodiments.g1.policy import G1Policy
 from embodiments.g1.walker import g1_walker_config
-from embodiments.mujoco_adapter import MujocoEmbodiment
 from embodiments.motion import MotionController
 from embodiments.registry import register
-from embodiments.robot_data import build_urdf_robot
-from embodiments.scene import SceneConfig, look_at_xyaxes
-from embodiments.walker import WalkerConfig, WalkerController, add_soles
-from interface import CATALOG, SafetyConfig, UnknownNameError
+from embodiments.scene import SceneConfig
+from embodiments.walker import WalkerConfig
+from embodiments.walker.embodiment import WalkerEmbodiment, WalkRanges, catalog_split, walker_capabilities
+from interface import SafetyConfig, UnknownNameError
 
 CONTROLLER_ENV = "AUTOOP_G1_CONTROLLER"
 CONTROLLERS = ("walker", "unitree")
 
 _C = G1ControllerConfig()
-_W = g1_walker_config()
+_BEHAVIORS, _UNSUPPORTED_BEHAVIORS = catalog_split(CLIPS, UNSUPPORTED)
 
+#: G1 on the generic walker: the walking ranges are what it delivers (docs/embodiments.md, "G1's two controllers").
+WALKER_CAPABILITIES = walker_capabilities(
+    "g1", "Unitree G1 (29 DoF, example-robot-data) on the generic walker (ZMP preview, Pinocchio, mink IK)",
+    g1_walker_config(), WalkRanges(vx=(-0.3, 0.5), vy=(-0.2, 0.2), yaw_rate=(-0.8, 0.8)), _BEHAVIORS,
+    _UNSUPPORTED_BEHAVIORS, mass=33.3, height=1.32,
+    head="no neck: head.yaw/pitch/roll turn the waist; stand mode stands still on both feet")
 
-def _gaze_limit(channel: str) -> tuple[float, float]:
-    return next(g.limit for g in _W.gaze if g.channel == channel)
-
-
-_BEHAVIORS = tuple(b.name for b in CATALOG if b.name in CLIPS)
-_UNSUPPORTED_BEHAVIORS = {**{b.name: "no clip" for b in CATALOG if b.name not in CLIPS and b.name not in UNSUPPORTED},
-                          **UNSUPPORTED}
-
-#: G1 on the generic walker: ranges are what the walker delivers (benchmarks/embodiment_targets.py).
-WALKER_CAPABILITIES = Capabilities(
-    name="g1",
-    description="Unitree G1 (29 DoF, example-robot-data) on the generic walker (ZMP preview, Pinocchio, mink IK)",
-    channels=(
-        ChannelMap("walk.vx", True, -0.3, 0.5, "m/s", "footstep planner forward velocity"),
-        ChannelMap("walk.vy", True, -0.2, 0.2, "m/s", "footstep planner lateral velocity"),
-        ChannelMap("walk.yaw_rate", True, -0.8, 0.8, "rad/s", "footstep planner yaw rate"),
-        ChannelMap("head.pitch", True, *_gaze_limit("head.pitch"), "rad", "waist_pitch_joint",
-                   note="G1 has no neck: the waist pitches the whole upper body"),
-        ChannelMap("head.yaw", True, *_gaze_limit("head.yaw"), "rad", "waist_yaw_joint",
-                   note="G1 has no neck: the waist turns the upper body"),
-        ChannelMap("head.roll", True, *_gaze_limit("head.roll"), "rad", "waist_roll_joint"),
-        ChannelMap("head.height", True, *_W.height_range, "m", "pelvis height in stand (knee bend)",
-                   note="stand mode only: the walker keeps its walking height while stepping"),
-        ChannelMap("torso.pitch", True, *_gaze_limit("torso.pitch"), "rad",
-                   "waist_pitch_joint in stand mode (added to head.pitch, clipped to the waist's range)"),
-        ChannelMap("torso.roll", True, *_gaze_limit("torso.roll"), "rad",
-                   "waist_roll_joint in stand mode (added to head.roll, clipped)"),
-        ChannelMap("gait.energy", True, 0.0, 1.0, "1", "step period and swing height"),
-    ),
-    behaviors=_BEHAVIORS,
-    unsupported_behaviors=_UNSUPPORTED_BEHAVIORS,
-    head="no neck: head.yaw/pitch/roll turn the waist; stand mode stands still on both feet",
-    control_hz=100,
-    physics_hz=500,
-    mass=33.3,
-    height=1.32,
-)
-
-#: G1 on Unitree's policy: ranges are the policy's trained command ranges.
+#: G1 on Unitree's policy: the ranges are the policy's trained command ranges.
 UNITREE_CAPABILITIES = Capabilities(
     name="g1",
     description="Unitree G1 (29 DoF, example-robot-data), legs by Unitree's released walking policy",
@@ -118,44 +85,34 @@ def controller_choice(controller: str | None) -> str:
     return name
 
 
-def _add_camera(spec: mujoco.MjSpec) -> None:
-    spec.body("pelvis").add_camera(name="track", mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM, pos=[-2.4, -3.0, 1.2],
-                                   xyaxes=look_at_xyaxes([-2.4, -3.0, 1.2], [0.8, 0.0, -0.3]), fovy=55)
-
-
 @register
-class G1(MujocoEmbodiment):
+class G1(WalkerEmbodiment):
     """Unitree G1 in MuJoCo (see the module docstring and ``docs/adding-a-robot.md``)."""
 
     name = "g1"
-    root_body = "pelvis"
     head_body = "torso_link"
-    foot_bodies = ("left_ankle_roll_link", "right_ankle_roll_link")
+    config = g1_walker_config()
+    clips = CLIPS
 
     def __init__(self, scene: SceneConfig | None = None, safety: SafetyConfig | None = None, assist: bool = False,
                  controller: str | None = None, walker: WalkerConfig | None = None,
                  policy_dir: str | Path | None = None, gains: G1Gains = G1Gains(),
                  policy_controller: G1ControllerConfig = G1ControllerConfig()) -> None:
         self.controller_name = controller_choice(controller)
-        self.walker_config = walker or _W
         self.policy = G1Policy(policy_dir) if self.controller_name == "unitree" else None  # raises G1PolicyMissing
         self.gains = gains
         self.policy_controller_config = policy_controller
-        super().__init__(scene, safety, assist)
+        super().__init__(scene, safety, assist, walker)
 
     def build_spec(self) -> mujoco.MjSpec:
-        if self.controller_name == "unitree":
+        if self.policy is not None:
             return build_g1(self.gains)
-        spec = build_urdf_robot(self.walker_config.robot)
-        spec.modelname = "g1"
-        add_soles(spec, self.walker_config)
-        _add_camera(spec)
-        return spec
+        return super().build_spec()
 
     def make_controller(self, model: mujoco.MjModel) -> MotionController:
         if self.policy is not None:
             return G1Controller(model, self.policy, self.policy_controller_config)
-        return WalkerController(model, self.walker_config, player)
+        return super().make_controller(model)
 
     def capabilities(self) -> Capabilities:
         # `autoop embodiment list` asks an unbuilt instance: then the controller the settings choose

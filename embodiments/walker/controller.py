@@ -238,7 +238,7 @@ class WalkerController:
         pelvis[2] = cfg.pelvis_height + self._height
         q[self._root_q:self._root_q + 3] = pelvis
         q[self._root_q + 3:self._root_q + 7] = quat_of(R)
-        q[self._qadr[self._locked]] = self._upper_targets(offsets)[self._locked]
+        q[self._qadr[self._locked]] = self._upper_targets(offsets, standing)[self._locked]
         targets = [self._sole_transform(*feet.left), self._sole_transform(*feet.right)]
         q = self._plan = self.ik.solve(q, targets)
         self._com_offset = self.kin.com(q)[:2] - pelvis[:2]
@@ -252,13 +252,16 @@ class WalkerController:
         lead = cfg.balance.velocity_lead if not standing else 0.0
         data.ctrl[self._act] = np.clip(joints + lead * qdot, self._lo, self._hi)
 
-    def _upper_targets(self, offsets: Mapping[str, float]) -> np.ndarray:
-        """Locked joints: rest + head channels + clip offsets, within each gaze joint's limit, slewed."""
+    def _upper_targets(self, offsets: Mapping[str, float], standing: bool) -> np.ndarray:
+        """Locked joints: rest + head channels (the torso ones only in stand) + clip offsets, within each gaze
+        joint's limit, slewed."""
         want = self.rest.copy()
         for n, v in offsets.items():
             if n in self._index:
                 want[self._index[n]] += v
         for g in self.cfg.gaze:
+            if g.channel.startswith("torso.") and not standing:
+                continue
             i = self._index[g.joint]
             want[i] = np.clip(want[i] + g.sign * self._p(g.channel), *g.limit)
         step = 1.5 * self.cfg.dt  # rad per tick: a 50 Hz command does not hammer the upper body

@@ -1,0 +1,110 @@
+"""A robot on the generic walker, as an embodiment: its spec, controller and capabilities from its
+:class:`~embodiments.walker.config.WalkerConfig`, its behavior clips and its declared walking ranges.
+
+A subclass sets ``name``, ``config``, ``walk`` and ``clips`` (and the catalog behaviors it cannot play, with
+reasons) and registers itself; that is all the code a configured robot has (``embodiments/talos/``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, ClassVar, Mapping
+
+import mujoco
+
+from embodiments.behavior_player import ClipPlayer
+from embodiments.capabilities import Capabilities, ChannelMap, unsupported
+from embodiments.mujoco_adapter import MujocoEmbodiment
+from embodiments.robot_data import build_urdf_robot
+from embodiments.scene import SceneConfig, look_at_xyaxes
+from embodiments.walker.config import WalkerConfig
+from embodiments.walker.controller import WalkerController, add_soles
+from interface import CATALOG, CHANNEL_NAMES, SafetyConfig
+
+#: Blend time (s) of behavior clips at both ends.
+CLIP_BLEND = 0.25
+_GAZE_CHANNELS = ("head.pitch", "head.yaw", "head.roll", "torso.pitch", "torso.roll")
+
+
+@dataclass(frozen=True)
+class WalkRanges:
+    """The walking command ranges a robot declares: what the walker delivers on it (m/s, m/s, rad/s; the
+    measured speeds are in ``benchmarks/embodiment_targets.py``'s table)."""
+
+    vx: tuple[float, float]
+    vy: tuple[float, float]
+    yaw_rate: tuple[float, float]
+
+
+def walker_capabilities(name: str, description: str, config: WalkerConfig, walk: WalkRanges,
+                        behaviors: tuple[str, ...], unsupported_behaviors: Mapping[str, str], mass: float,
+                        height: float, head: str) -> Capabilities:
+    """Capabilities of a walker robot: the walk channels from ``walk``, the head and torso channels from its
+    gaze joints (unsupported where it has none), head.height from its stand height range."""
+    gaze = {g.channel: g for g in config.gaze}
+
+    def head_channel(ch: str) -> ChannelMap:
+        g = gaze.get(ch)
+        if g is None:
+            return unsupported(ch, f"no joint for {ch} in {name}'s walker config")
+        extra = " in stand mode (added to the head channel's joint, clipped)" if ch.startswith("torso") else ""
+        return ChannelMap(ch, True, g.limit[0], g.limit[1], "rad", f"{g.joint}{extra}")
+
+    lo, hi = config.height_range
+    height_channel = (ChannelMap("head.height", True, lo, hi, "m", "pelvis height in stand (knee bend)",
+                                 note="stand mode only: the walker keeps its walking height while stepping")
+                      if hi > lo else unsupported("head.height", f"no height range in {name}'s walker config"))
+    channels = {
+        "walk.vx": ChannelMap("walk.vx", True, *walk.vx, "m/s", "footstep planner forward velocity"),
+        "walk.vy": ChannelMap("walk.vy", True, *walk.vy, "m/s", "footstep planner lateral velocity"),
+        "walk.yaw_rate": ChannelMap("walk.yaw_rate", True, *walk.yaw_rate, "rad/s", "footstep planner yaw rate"),
+        **{ch: head_channel(ch) for ch in _GAZE_CHANNELS},
+        "head.height": height_channel,
+        "gait.energy": ChannelMap("gait.energy", True, 0.0, 1.0, "1", "step period and swing height"),
+    }
+    return Capabilities(
+        name=name, description=description, channels=tuple(channels[c] for c in CHANNEL_NAMES),
+        behaviors=behaviors, unsupported_behaviors=dict(unsupported_behaviors), head=head, control_hz=50,
+        physics_hz=500, mass=mass, height=height)
+
+
+def catalog_split(clips: Mapping[str, object], unsupported: Mapping[str, str]) -> tuple[tuple[str, ...], dict[str, str]]:
+    """The catalog's behaviors a robot plays (those it has a clip for) and the others with their reason."""
+    plays = tuple(b.name for b in CATALOG if b.name in clips)
+    rest = {b.name: unsupported.get(b.name, "no clip") for b in CATALOG if b.name not in clips}
+    return plays, rest
+
+
+def add_track_camera(spec: mujoco.MjSpec, body: str, height: float) -> None:
+    """The stage camera ``track`` every embodiment renders from: behind-left of ``body``, scaled to the
+    robot's ``height`` (m), following its centre of mass."""
+    k = height / 1.32
+    pos = [-2.4 * k, -3.0 * k, 1.2 * k]
+    spec.body(body).add_camera(name="track", mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM, pos=pos,
+                               xyaxes=look_at_xyaxes(pos, [0.8 * k, 0.0, -0.3 * k]), fovy=55)
+
+
+class WalkerEmbodiment(MujocoEmbodiment):
+    """A URDF robot on the generic walker (see the module docstring)."""
+
+    config: ClassVar[WalkerConfig]
+    clips: ClassVar[Mapping[str, Callable[[float], dict[str, float]]]] = {}
+    head_body: str = ""
+
+    def __init__(self, scene: SceneConfig | None = None, safety: SafetyConfig | None = None, assist: bool = False,
+                 walker: WalkerConfig | None = None) -> None:
+        self.walker_config = walker or type(self).config
+        self.root_body = self.walker_config.pelvis
+        self.foot_bodies = tuple(s.body for s in self.walker_config.soles)
+        super().__init__(scene, safety, assist)
+
+    def build_spec(self) -> mujoco.MjSpec:
+        spec = build_urdf_robot(self.walker_config.robot)
+        spec.modelname = self.name
+        add_soles(spec, self.walker_config)
+        add_track_camera(spec, self.walker_config.pelvis, self.capabilities().height)
+        return spec
+
+    def make_controller(self, model: mujoco.MjModel) -> WalkerController:
+        clips = type(self).clips
+        return WalkerController(model, self.walker_config, lambda: ClipPlayer(clips, CLIP_BLEND))

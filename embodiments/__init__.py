@@ -17,8 +17,9 @@ from embodiments.registry import REGISTRY, get, make, names, register
 # Built-in robots register on import.
 from embodiments.bdx.adapter import Bdx  # noqa: E402
 from embodiments.g1.adapter import G1  # noqa: E402
+from embodiments.talos.adapter import Talos  # noqa: E402
 
 __all__ = [
     "AppliedCommand", "Bdx", "G1", "Capabilities", "ChannelMap", "Embodiment", "EpisodeMetrics", "Observation",
-    "REGISTRY", "get", "make", "names", "register",
+    "REGISTRY", "Talos", "get", "make", "names", "register",
 ]

@@ -1,0 +1,28 @@
+"""The ``talos`` embodiment: PAL Robotics' TALOS (example-robot-data, ``talos_reduced.urdf``) on the
+generic walker. Everything robot-specific is its config, this capability table and its clips."""
+
+from __future__ import annotations
+
+from embodiments.registry import register
+from embodiments.talos.clips import CLIPS, UNSUPPORTED
+from embodiments.talos.config import talos_walker_config
+from embodiments.walker.embodiment import WalkerEmbodiment, WalkRanges, catalog_split, walker_capabilities
+
+_BEHAVIORS, _UNSUPPORTED_BEHAVIORS = catalog_split(CLIPS, UNSUPPORTED)
+CAPABILITIES = walker_capabilities(
+    "talos", "PAL Robotics TALOS (32 DoF, example-robot-data) on the generic walker", talos_walker_config(),
+    WalkRanges(vx=(-0.2, 0.4), vy=(-0.15, 0.15), yaw_rate=(-0.4, 0.4)), _BEHAVIORS, _UNSUPPORTED_BEHAVIORS,
+    mass=90.3, height=1.75, head="a real neck: head.yaw/pitch turn it (no neck roll: head.roll unsupported)")
+
+
+@register
+class Talos(WalkerEmbodiment):
+    """TALOS in MuJoCo (see ``docs/adding-a-robot.md``)."""
+
+    name = "talos"
+    head_body = "head_2_link"
+    config = talos_walker_config()
+    clips = CLIPS
+
+    def capabilities(self):
+        return CAPABILITIES

@@ -1,0 +1,40 @@
+"""TALOS behavior clips: neck, torso and arm offsets (rad) over the walker, blended in and out."""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+
+def _sin(p: float, cycles: float) -> float:
+    return float(np.sin(2 * np.pi * cycles * p))
+
+
+def _bump(p: float) -> float:
+    return float(np.sin(np.pi * np.clip(p, 0.0, 1.0)))
+
+
+def _arms(i: int, value: float, mirror: float = 1.0) -> dict[str, float]:
+    return {f"arm_left_{i}_joint": value, f"arm_right_{i}_joint": mirror * value}
+
+
+CLIPS: dict[str, Callable[[float], dict[str, float]]] = {
+    "nod": lambda p: {"head_1_joint": 0.3 * max(0.0, _sin(p, 2))},
+    "head_shake": lambda p: {"head_2_joint": 0.4 * _sin(p, 2.5)},
+    "look_away": lambda p: {"head_2_joint": 0.7 * _bump(p)},
+    "look_around": lambda p: {"head_2_joint": 0.7 * np.sin(2 * np.pi * p) * _bump(p)},
+    "peek": lambda p: {"head_2_joint": 0.4 * _bump(p), "head_1_joint": 0.2 * _bump(p)},
+    "sigh": lambda p: {"torso_2_joint": 0.15 * _bump(p), "head_1_joint": 0.3 * _bump(p)},
+    "bow": lambda p: {"torso_2_joint": 0.25 * _bump(p), "head_1_joint": 0.2 * _bump(p)},
+    "cower": lambda p: {"torso_2_joint": 0.2 * _bump(p), "head_1_joint": 0.4 * _bump(p), **_arms(4, -1.0 * _bump(p))},
+    "dance": lambda p: {"torso_1_joint": 0.25 * _sin(p, 2), **_arms(2, 0.5 * (1 + _sin(p, 4)) / 2, -1.0),
+                        **_arms(4, -0.6 * _bump(p))},
+    "wiggle": lambda p: {"torso_1_joint": 0.15 * _sin(p, 6), **_arms(2, 0.3 * _bump(p), -1.0)},
+    "huff": lambda p: {"head_1_joint": -0.15 * _bump(p / 0.4), **_arms(4, -0.8 * _bump(p / 0.4))},
+    "jump": lambda p: {**_arms(2, 0.6 * _bump(p), -1.0), "head_1_joint": -0.15 * _bump(p)},
+    "hop": lambda p: {**_arms(2, 0.4 * _bump(p), -1.0)},
+    "stomp": lambda p: {**_arms(4, -0.6 * _bump(p)), "torso_2_joint": 0.1 * _bump(p)},
+}
+#: Behaviors TALOS does not play, and why.
+UNSUPPORTED = {"spin": "turning in place is a walking command on the walker; a clip cannot ask for it"}

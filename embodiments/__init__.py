@@ -11,7 +11,7 @@ through the ``autoop.embodiments`` entry-point group (see :mod:`embodiments.regi
 """
 
 from embodiments.capabilities import Capabilities, ChannelMap
-from embodiments.contract import AppliedCommand, Embodiment, EpisodeMetrics, Observation
+from embodiments.contract import AppliedCommand, Embodiment, EmbodimentUnavailable, EpisodeMetrics, Observation
 from embodiments.registry import REGISTRY, get, make, names, register
 
 # Built-in robots register on import.
@@ -20,6 +20,6 @@ from embodiments.g1.adapter import G1  # noqa: E402
 from embodiments.talos.adapter import Talos  # noqa: E402
 
 __all__ = [
-    "AppliedCommand", "Bdx", "G1", "Capabilities", "ChannelMap", "Embodiment", "EpisodeMetrics", "Observation",
+    "AppliedCommand", "Bdx", "EmbodimentUnavailable", "G1", "Capabilities", "ChannelMap", "Embodiment", "EpisodeMetrics", "Observation",
     "REGISTRY", "Talos", "get", "make", "names", "register",
 ]

@@ -25,6 +25,12 @@ from embodiments.capabilities import Capabilities
 from interface import ClampReport, CommandFrame, SafetyStatus
 
 
+class EmbodimentUnavailable(FileNotFoundError):
+    """A robot that cannot be built on this machine because files it needs are not here (a plug-in's
+    assets, an optional controller's weights). Its message says what is missing and where to get it; the
+    CLI skips such a robot under ``--embodiment all`` and the contract suite skips it with that reason."""
+
+
 @dataclass(frozen=True, eq=False)
 class Observation:
     """The robot and the human after a control step.

@@ -19,8 +19,10 @@ from typing import Mapping
 
 import mujoco
 
+from embodiments.contract import EmbodimentUnavailable
 
-class RobotDataMissing(FileNotFoundError):
+
+class RobotDataMissing(EmbodimentUnavailable):
     """example-robot-data is not installed, or lacks the robot asked for."""
 
 

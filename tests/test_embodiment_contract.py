@@ -2,27 +2,45 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 import embodiments
+from embodiments.capabilities import Capabilities, unsupported
 from embodiments.contract import Embodiment
-from embodiments.g1.policy import G1PolicyMissing
+from embodiments.contract_thresholds import THRESHOLDS as T
 from interface import UnknownNameError, ValidationError, quat_from_yaw, yaw_of
 from interface.timing import CONTROL_HZ
 
 NAMES = embodiments.names()
 
 
+class StandOnly(embodiments.Bdx):
+    """A stand-only adapter (not registered): bdx declaring every walk channel unsupported. Such adapters
+    are legitimate (a robot on a fixed base, a torso on a stand); the contract must let them pass."""
+
+    name = "stand-only"
+
+    def capabilities(self) -> Capabilities:
+        caps = super().capabilities()
+        channels = tuple(unsupported(c.channel, "stand-only adapter") if c.channel.startswith("walk.") else c
+                         for c in caps.channels)
+        return dataclasses.replace(caps, name=self.name, channels=channels)
+
+
 def make(name: str, **kw) -> Embodiment:
-    """An embodiment, or a skip that says why it cannot be built here (e.g. G1 without its policy)."""
+    """An embodiment, or a skip that says why it cannot be built here (a plug-in without its assets)."""
+    if name == StandOnly.name:
+        return StandOnly(**kw)
     try:
         return embodiments.make(name, **kw)
-    except G1PolicyMissing as e:
-        pytest.skip(str(e))
+    except embodiments.EmbodimentUnavailable as e:
+        pytest.skip(f"{name}: {e}")
 
 
-@pytest.fixture(scope="module", params=NAMES)
+@pytest.fixture(scope="module", params=NAMES + [StandOnly.name])
 def robot(request) -> Embodiment:
     r = make(request.param)
     yield r
@@ -65,23 +83,29 @@ def test_capabilities_cover_every_channel_and_behavior(robot):
     ("walk.vx", 1.0, 0), ("walk.vx", -1.0, 0), ("walk.vy", 1.0, 1), ("walk.vy", -1.0, 1),
 ])
 def test_walk_command_signs(robot, channel, sign, index):
-    if not robot.capabilities().channel(channel).supported:
-        pytest.skip(f"{robot.name} does not support {channel}")
     start = robot.reset(1).root_pose
     drive(robot, {}, "stand", 0.5)
-    end = drive(robot, {channel: 0.8 * sign}, "walk", 3.0)
+    end = drive(robot, {channel: T.command_fraction * sign}, "walk", T.seconds)
     assert not end.fallen
     disp = heading_displacement(start, end.root_pose)
-    assert sign * disp[index] > 0.1, f"{channel}={sign}: moved {disp}"
+    if not robot.capabilities().channel(channel).supported:  # an unsupported channel moves nothing
+        assert np.linalg.norm(disp) < T.unsupported_drift, f"{channel} is unsupported but the robot moved {disp}"
+        return
+    declared = abs(robot.capabilities().channel(channel).to_physical(T.command_fraction * sign)) * T.seconds
+    assert sign * disp[index] > T.min_progress * declared, f"{channel}={sign}: moved {disp}, declared {declared:.2f} m"
     assert abs(disp[1 - index]) < abs(disp[index])
 
 
 @pytest.mark.parametrize("sign", [1.0, -1.0])
 def test_turn_sign(robot, sign):
     start = robot.reset(2).root_pose
-    end = drive(robot, {"walk.yaw_rate": 0.8 * sign}, "walk", 3.0)
+    end = drive(robot, {"walk.yaw_rate": T.command_fraction * sign}, "walk", T.seconds)
     turned = (float(yaw_of(end.root_pose[3:])) - float(yaw_of(start[3:])) + np.pi) % (2 * np.pi) - np.pi
-    assert sign * turned > 0.5 and not end.fallen
+    if not robot.capabilities().channel("walk.yaw_rate").supported:  # an unsupported channel turns nothing
+        assert abs(turned) < T.unsupported_turn and not end.fallen, f"turned {turned:.2f} rad"
+        return
+    declared = abs(robot.capabilities().channel("walk.yaw_rate").to_physical(T.command_fraction)) * T.seconds
+    assert sign * turned > T.min_progress * declared and not end.fallen, f"turned {turned:.2f}, declared {declared:.2f}"
 
 
 @pytest.mark.parametrize("channel,which", [("head.yaw", 0), ("head.pitch", 1)])
@@ -95,7 +119,7 @@ def test_head_signs_in_stand(robot, channel, which):
         measured = robot.controller.head_angles(robot.data)[which]
         expected = caps.channel(channel).to_physical(0.7 * sign)
         assert sign * measured > 0
-        assert abs(measured - expected) < 0.1
+        assert abs(measured - expected) < T.head_tolerance
 
 
 def test_no_nan_through_a_random_sequence(robot):
@@ -143,28 +167,35 @@ def test_bad_commands_are_refused_with_clear_errors(robot):
         robot.apply({"axes": {}, "mood": "happy"})
 
 
-def test_same_seed_same_rollout():
-    a, b = make(NAMES[0]), make(NAMES[0])
-    for r in (a, b):
+def test_same_seed_same_rollout(robot):
+    """Determinism on every robot: a second instance, the same seed and commands, the same state."""
+    other = make(robot.name)
+    for r in (robot, other):
         r.reset(7)
         drive(r, {"walk.vx": 0.6, "walk.yaw_rate": 0.3, "head.yaw": 0.4}, "walk", 1.5)
-    np.testing.assert_array_equal(a.data.qpos, b.data.qpos)
-    np.testing.assert_array_equal(a.data.qvel, b.data.qvel)
+    np.testing.assert_array_equal(robot.data.qpos, other.data.qpos)
+    np.testing.assert_array_equal(robot.data.qvel, other.data.qvel)
+    other.close()
+
+
+def walks(robot: Embodiment) -> bool:
+    return any(robot.capabilities().channel(c).supported for c in ("walk.vx", "walk.vy", "walk.yaw_rate"))
 
 
 def test_deadman_brings_the_robot_to_a_stand(robot):
     robot.reset(8)
     drive(robot, {"walk.vx": 0.8}, "walk", 1.5)
-    assert robot.observe().mode == "walk"
+    if walks(robot):
+        assert robot.observe().mode == "walk"
     statuses, positions = [], []
-    for _ in range(int(2.5 * CONTROL_HZ)):  # commands stop arriving: step() without apply()
+    for _ in range(int(T.deadman_seconds * CONTROL_HZ)):  # commands stop arriving: step() without apply()
         obs = robot.step()
         statuses.append(robot._last_applied.safety.deadman)
         positions.append(obs.root_pose[:2])
     assert statuses[-1] and robot._last_applied.frame.mode == "stand"
     assert obs.mode == "stand" and not obs.fallen
     drift = np.linalg.norm(positions[-1] - positions[-CONTROL_HZ])  # over the last second
-    assert drift < 0.08, f"still moving {drift:.3f} m/s after the dead man engaged"
+    assert drift < T.deadman_drift, f"still moving {drift:.3f} m/s after the dead man engaged"
     assert robot.metrics().deadman_steps > 0
 
 
@@ -209,13 +240,14 @@ def test_reset_pose_and_observation_frames(robot):
     assert len(obs.joint_names) == len(obs.joint_pos) == len(obs.joint_vel)
 
 
-def test_assist_is_off_by_default_and_measured_when_on():
-    off = make(NAMES[0])
+def test_assist_is_off_by_default_and_measured_when_on(robot):
+    off = robot
     off.reset(12)
     drive(off, {"walk.vx": 0.6}, "walk", 1.0)
     assert off.metrics().assist_peak == 0.0
-    on = make(NAMES[0], assist=True)
+    on = make(robot.name, assist=True)
     on.reset(12)
     drive(on, {"walk.vx": 0.6}, "walk", 1.0)
     m = on.metrics()
+    on.close()
     assert 0.0 < m.assist_mean <= m.assist_peak < 1.0  # a fraction of body weight, recorded every step

@@ -12,7 +12,6 @@ import embodiments
 from autoop.cli.embodiment_cmd import print_push
 from autoop.cli.main import main
 from embodiments.check import PUSH_DIRECTIONS, push_trial, run_check
-from embodiments.g1.policy import G1PolicyMissing
 from interface import ValidationError
 from interface.timing import DT
 
@@ -23,8 +22,8 @@ SECTION_KEYS = {"directions_deg", "force_n", "fraction_of_weight", "impulse_ns",
 def make(name: str, **kw):
     try:
         return embodiments.make(name, **kw)
-    except G1PolicyMissing as e:
-        pytest.skip(str(e))
+    except embodiments.EmbodimentUnavailable as e:
+        pytest.skip(f"{name}: {e}")
 
 
 def check_shape(push: dict, directions: tuple[float, ...], weight: float, steps: int, max_fraction: float) -> None:

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from embodiments.contract import EmbodimentUnavailable
+
 ENV_VAR = "AUTOOP_G1_POLICY"
 WHERE_TO_GET = (
     "Unitree's G1 walking policy (unitreerobotics/unitree_rl_gym, deploy/pre_train/g1/motion.pt, BSD-3-Clause) "
@@ -23,7 +25,7 @@ WHERE_TO_GET = (
 )
 
 
-class G1PolicyMissing(FileNotFoundError):
+class G1PolicyMissing(EmbodimentUnavailable):
     """The policy's weights or facts file is not where the settings point."""
 
 

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from typing import Callable, Generic, Mapping, TypeVar
 
+import numpy as np
+
 from interface import behavior
 
 T = TypeVar("T")
@@ -46,3 +48,14 @@ class ClipPlayer(Generic[T]):
             return None, 0.0
         w = min(1.0, self.t / self.blend, (self.duration - self.t) / self.blend)
         return self.clips[self.name](self.t / self.duration), w * w * (3 - 2 * w)
+
+
+# ---- shapes the clips are written with (phase p in 0..1) ----------------------------------------------------
+def wave(p: float, cycles: float) -> float:
+    """sin(2 pi cycles p): ``cycles`` full oscillations over the clip."""
+    return float(np.sin(2 * np.pi * cycles * p))
+
+
+def bump(p: float) -> float:
+    """One half sine over 0..1, zero outside: a smooth out-and-back."""
+    return float(np.sin(np.pi * np.clip(p, 0.0, 1.0)))

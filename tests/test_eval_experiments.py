@@ -76,7 +76,7 @@ def test_eval_all_skips_a_robot_that_cannot_be_built_and_refuses_it_by_name(trai
                  "--workers", "1", "--json"]) == 0
     captured = capsys.readouterr()
     assert "skipping embodiment 'g1'" in captured.err and "AUTOOP_G1_POLICY" in captured.err
-    assert set(json.loads(captured.out)["summary"][SCRIPTED]) == {"bdx"}
+    assert set(json.loads(captured.out)["summary"][SCRIPTED]) == {"bdx", "talos"}
     assert main(["eval", "--data", str(data), "--embodiment", "g1", "--workers", "1"]) == 2
     assert "embodiment 'g1' cannot be built here" in capsys.readouterr().err
 

@@ -166,7 +166,7 @@ QUOTED = {
     "57.1": "autoop/checkpoints/default/README.md", "146.5": "autoop/checkpoints/default/README.md",
     "113.6": "autoop/checkpoints/default/README.md", "84.5": "autoop/checkpoints/default/README.md",
     "96.0 %": "autoop/checkpoints/default/README.md", "84.7 %": "autoop/checkpoints/default/README.md",
-    "94.6 %": "autoop/checkpoints/default/README.md", "0.41": "autoop/checkpoints/default/README.md",
+    "94.3 %": "docs/evaluation.md", "89.2 %": "docs/evaluation.md", "0.41": "autoop/checkpoints/default/README.md",
     "1086 s": "autoop/checkpoints/default/README.md",
     "70 minutes": "docs/fidelity.md", "14.4 minutes": "docs/fidelity.md",
     "37-minute": "autoop/checkpoints/default/README.md",

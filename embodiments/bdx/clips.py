@@ -14,9 +14,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
-import numpy as np
 
 from embodiments.behavior_player import ClipPlayer
+from embodiments.behavior_player import bump as _bump
+from embodiments.behavior_player import wave as _sin
+from embodiments.task_space import TASK_CLIPS, TaskFrame
 
 BLEND = 0.2  # s
 
@@ -40,12 +42,6 @@ class ClipFrame:
                          self.head_pitch * w, self.head_yaw * w, self.head_roll * w, self.step, self.swing_height)
 
 
-def _sin(p: float, cycles: float) -> float:
-    return float(np.sin(2 * np.pi * cycles * p))
-
-
-def _bump(p: float) -> float:
-    return float(np.sin(np.pi * np.clip(p, 0, 1)))
 
 
 CLIPS: dict[str, Callable[[float], ClipFrame]] = {
@@ -62,19 +58,16 @@ CLIPS: dict[str, Callable[[float], ClipFrame]] = {
                                 neck_pitch=0.2 * _bump(p)),
     "peek": lambda p: ClipFrame(torso_roll=0.08 * _bump(p), head_pitch=-0.3 * _bump(p / 0.5),
                                 head_yaw=0.5 * _bump((p - 0.4) / 0.6), head_roll=0.2 * _bump(p)),
-    "look_away": lambda p: ClipFrame(head_yaw=0.9 * _bump(p), head_pitch=0.2 * _bump(p)),
     "wiggle": lambda p: ClipFrame(torso_roll=0.03 * _sin(p, 6), head_roll=0.3 * _sin(p, 6), head_yaw=0.2 * _sin(p, 3)),
     "hop": lambda p: ClipFrame(height=-0.04 * _bump(p / 0.6) + 0.006 * _bump((p - 0.6) / 0.35),
                                torso_pitch=0.08 * _bump(p / 0.6)),
     "huff": lambda p: ClipFrame(torso_pitch=-0.08 * _bump(p / 0.4), head_pitch=-0.45 * _bump(p / 0.4),
                                 neck_pitch=-0.15 * _bump(p / 0.4)),
     "bow": lambda p: ClipFrame(torso_pitch=0.3 * _bump(p), head_pitch=0.4 * _bump(p), height=-0.02 * _bump(p)),
-    "look_around": lambda p: ClipFrame(head_yaw=0.9 * np.sin(2 * np.pi * p) * _bump(p), head_pitch=-0.1 * _bump(p)),
-    "cower": lambda p: ClipFrame(height=-0.06 * _bump(p), torso_pitch=0.15 * _bump(p), head_pitch=0.6 * _bump(p),
-                                 neck_pitch=0.3 * _bump(p)),
 }
 
 
-def player() -> ClipPlayer[ClipFrame]:
-    """The biped's behavior player."""
-    return ClipPlayer(CLIPS, BLEND)
+def player() -> ClipPlayer[ClipFrame | TaskFrame]:
+    """The biped's behavior player: its clips and the task-space behaviors (``look_around``, ``look_away``,
+    ``cower``: :mod:`embodiments.task_space`, retargeted onto the neck; their lean and crouch through the legs)."""
+    return ClipPlayer({**CLIPS, **TASK_CLIPS}, BLEND)

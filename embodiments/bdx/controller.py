@@ -17,13 +17,15 @@ import numpy as np
 
 from embodiments.bdx.clips import ClipFrame, player
 from embodiments.bdx.model import (
-    ANKLE_HEIGHT, HIP_DROP, HIP_Y, LEG_JOINTS, SHANK, SIDES, THIGH, joint_names, joint_range,
+    ANKLE_HEIGHT, HIP_DROP, HIP_Y, LEG_JOINTS, NECK_JOINTS, SHANK, SIDES, THIGH, joint_names, joint_range,
 )
 from embodiments.locomotion.anchor import move_plan
 from embodiments.locomotion.frames import mean_yaw, quat_of, rot, se2_mid, yaw_of_matrix
 from embodiments.locomotion.gait import OTHER, GaitConfig, GaitPlanner, StepCommand
 from embodiments.locomotion.leg_ik import solve_leg
 from embodiments.locomotion.preview import GRAVITY, PreviewController, preview_gains
+from embodiments.retarget import TaskRetargeter
+from embodiments.task_space import TaskFrame
 
 
 @dataclass(frozen=True)
@@ -120,6 +122,9 @@ class BipedController:
         self.gains = preview_gains(config.dt, self.com_height)
         self.gait = GaitPlanner(config.gait, config.dt, self.gains.horizon)
         self.clips = player()
+        # task-space behaviors (embodiments.task_space) turn the head through the four neck joints; bdx has no hands
+        self.retarget = TaskRetargeter(model, "head", {}, NECK_JOINTS, dt=config.dt)
+        self.task_frame: TaskFrame | None = None
         self.cmd = PhysicalCommand()
         self._posture = np.zeros(3)  # torso pitch, roll and height offset in stand: smoothed, then slewed
         self._posture_want = np.zeros(3)  # the same after the low-pass, before the slew limit
@@ -218,7 +223,12 @@ class BipedController:
         cfg = self.cfg
         cmd = self.cmd
         raw, weight = self.clips.frame(cfg.dt)
-        clip = raw.scaled(weight) if raw is not None else ClipFrame()
+        task = raw.scaled(weight) if isinstance(raw, TaskFrame) else None
+        self.task_frame = task
+        if task is not None:  # a task-space behavior: lean and crouch through the legs, the gaze by the retargeter
+            clip = ClipFrame(torso_pitch=task.lean, height=-task.crouch)
+        else:
+            clip = raw.scaled(weight) if raw is not None else ClipFrame()
         walk = cmd.walk
         step_cmd = StepCommand(cmd.vx, cmd.vy, cmd.yaw_rate, cmd.energy)
         if clip.step is not None:
@@ -282,6 +292,9 @@ class BipedController:
         qfull[self._root_q:self._root_q + 3] = pelvis
         qfull[self._root_q + 3:self._root_q + 7] = quat_of(R)
         qfull[self._qadr] = q
+        if task is not None:
+            qfull[:] = self.retarget.solve(qfull, task, yaw)
+            q[12:] = qfull[self._qadr[12:]]
         self._com_offset = self._com_of(qfull)[:2] - pelvis[:2]
 
         q[:12] += self._balance(data, R, feet)

@@ -27,6 +27,7 @@ from embodiments.g1.policy import G1Policy
 from embodiments.g1.walker import g1_walker_config
 from embodiments.motion import MotionController
 from embodiments.registry import register
+from embodiments.task_space import TASK_CLIPS
 from embodiments.scene import SceneConfig
 from embodiments.walker import WalkerConfig
 from embodiments.walker.embodiment import WalkerEmbodiment, WalkRanges, catalog_split, walker_capabilities
@@ -36,13 +37,15 @@ CONTROLLER_ENV = "AUTOOP_G1_CONTROLLER"
 CONTROLLERS = ("walker", "unitree")
 
 _C = G1ControllerConfig()
-_BEHAVIORS, _UNSUPPORTED_BEHAVIORS = catalog_split(CLIPS, UNSUPPORTED)
+_BEHAVIORS, _UNSUPPORTED_BEHAVIORS = catalog_split({**CLIPS, **TASK_CLIPS}, UNSUPPORTED)
+_WALKER_UNSUPPORTED = {b: "turning in place is a walking command on the walker; its clips do not step" if b == "spin"
+                       else why for b, why in _UNSUPPORTED_BEHAVIORS.items()}
 
 #: G1 on the generic walker: the walking ranges are what it delivers (docs/embodiments.md, "G1's two controllers").
 WALKER_CAPABILITIES = walker_capabilities(
     "g1", "Unitree G1 (29 DoF, example-robot-data) on the generic walker (ZMP preview, Pinocchio, mink IK)",
     g1_walker_config(), WalkRanges(vx=(-0.3, 0.5), vy=(-0.2, 0.2), yaw_rate=(-0.8, 0.8)), _BEHAVIORS,
-    _UNSUPPORTED_BEHAVIORS, mass=33.3, height=1.32,
+    _WALKER_UNSUPPORTED, mass=33.3, height=1.32,
     head="no neck: head.yaw/pitch/roll turn the waist; stand mode stands still on both feet")
 
 #: G1 on Unitree's policy: the ranges are the policy's trained command ranges.

@@ -11,16 +11,12 @@ from typing import Callable
 import numpy as np
 
 from embodiments.behavior_player import ClipPlayer
+from embodiments.behavior_player import bump as _bump
+from embodiments.behavior_player import wave as _sin
 
 BLEND = 0.25  # s
 
 
-def _sin(p: float, cycles: float) -> float:
-    return float(np.sin(2 * np.pi * cycles * p))
-
-
-def _bump(p: float) -> float:
-    return float(np.sin(np.pi * np.clip(p, 0.0, 1.0)))
 
 
 def _both(joint: str, value: float, mirror: float = 1.0) -> dict[str, float]:

@@ -45,6 +45,10 @@ def g1_walker_config() -> WalkerConfig:
         ),
         rest=rest,
         lock=WAIST_JOINTS + ARM_JOINTS,
+        # no neck: the torso is the gaze, the waist turns it
+        gaze_body="torso_link",
+        hands={"left": "left_rubber_hand", "right": "right_rubber_hand"},
+        task_joints=WAIST_JOINTS + ARM_JOINTS,
         gait=GaitConfig(step_time_calm=0.45, step_time_energetic=0.4, min_step_time=0.4, min_step_time_energetic=0.38,
                         spacing=0.22, max_forward=0.25, max_forward_energetic=0.27, max_backward=0.15,
                         max_lateral=0.16, max_turn=0.65, max_accel=(0.15, 0.1, 0.4), swing_height_calm=0.06,

@@ -4,11 +4,12 @@ generic walker. Everything robot-specific is its config, this capability table a
 from __future__ import annotations
 
 from embodiments.registry import register
+from embodiments.task_space import TASK_CLIPS
 from embodiments.talos.clips import CLIPS, UNSUPPORTED
 from embodiments.talos.config import talos_walker_config
 from embodiments.walker.embodiment import WalkerEmbodiment, WalkRanges, catalog_split, walker_capabilities
 
-_BEHAVIORS, _UNSUPPORTED_BEHAVIORS = catalog_split(CLIPS, UNSUPPORTED)
+_BEHAVIORS, _UNSUPPORTED_BEHAVIORS = catalog_split({**CLIPS, **TASK_CLIPS}, UNSUPPORTED)
 CAPABILITIES = walker_capabilities(
     "talos", "PAL Robotics TALOS (32 DoF, example-robot-data) on the generic walker", talos_walker_config(),
     WalkRanges(vx=(-0.2, 0.4), vy=(-0.15, 0.15), yaw_rate=(-0.4, 0.4)), _BEHAVIORS, _UNSUPPORTED_BEHAVIORS,

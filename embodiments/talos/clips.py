@@ -1,18 +1,17 @@
-"""TALOS behavior clips: neck, torso and arm offsets (rad) over the walker, blended in and out."""
+"""TALOS behavior clips: neck, torso and arm offsets (rad) over the walker, blended in and out.
+
+``look_around``, ``look_away`` and ``cower`` are not here: TALOS plays the task-space definitions of
+:mod:`embodiments.task_space`, retargeted onto its neck and arms."""
 
 from __future__ import annotations
 
 from typing import Callable
 
-import numpy as np
+
+from embodiments.behavior_player import bump as _bump
+from embodiments.behavior_player import wave as _sin
 
 
-def _sin(p: float, cycles: float) -> float:
-    return float(np.sin(2 * np.pi * cycles * p))
-
-
-def _bump(p: float) -> float:
-    return float(np.sin(np.pi * np.clip(p, 0.0, 1.0)))
 
 
 def _arms(i: int, value: float, mirror: float = 1.0) -> dict[str, float]:
@@ -22,12 +21,9 @@ def _arms(i: int, value: float, mirror: float = 1.0) -> dict[str, float]:
 CLIPS: dict[str, Callable[[float], dict[str, float]]] = {
     "nod": lambda p: {"head_1_joint": 0.3 * max(0.0, _sin(p, 2))},
     "head_shake": lambda p: {"head_2_joint": 0.4 * _sin(p, 2.5)},
-    "look_away": lambda p: {"head_2_joint": 0.7 * _bump(p)},
-    "look_around": lambda p: {"head_2_joint": 0.7 * np.sin(2 * np.pi * p) * _bump(p)},
     "peek": lambda p: {"head_2_joint": 0.4 * _bump(p), "head_1_joint": 0.2 * _bump(p)},
     "sigh": lambda p: {"torso_2_joint": 0.15 * _bump(p), "head_1_joint": 0.3 * _bump(p)},
     "bow": lambda p: {"torso_2_joint": 0.25 * _bump(p), "head_1_joint": 0.2 * _bump(p)},
-    "cower": lambda p: {"torso_2_joint": 0.2 * _bump(p), "head_1_joint": 0.4 * _bump(p), **_arms(4, -1.0 * _bump(p))},
     "dance": lambda p: {"torso_1_joint": 0.25 * _sin(p, 2), **_arms(2, 0.5 * (1 + _sin(p, 4)) / 2, -1.0),
                         **_arms(4, -0.6 * _bump(p))},
     "wiggle": lambda p: {"torso_1_joint": 0.15 * _sin(p, 6), **_arms(2, 0.3 * _bump(p), -1.0)},
@@ -37,4 +33,4 @@ CLIPS: dict[str, Callable[[float], dict[str, float]]] = {
     "stomp": lambda p: {**_arms(4, -0.6 * _bump(p)), "torso_2_joint": 0.1 * _bump(p)},
 }
 #: Behaviors TALOS does not play, and why.
-UNSUPPORTED = {"spin": "turning in place is a walking command on the walker; a clip cannot ask for it"}
+UNSUPPORTED = {"spin": "turning in place is a walking command on the walker; its clips do not step"}

@@ -86,6 +86,9 @@ class WalkerConfig:
         gaze: the head channels' joints (a robot without a neck turns its waist).
         rest: joint angles (rad) of the joints the legs' IK does not set (arms, waist), by name.
         lock: joints held at ``rest`` plus gaze and clip offsets, never moved by the IK (the upper body).
+        gaze_body, hands, task_joints: how task-space behaviors (:mod:`embodiments.task_space`) play: the
+            body whose orientation is the gaze, the hand bodies by side, and the joints the retargeter may
+            move (a subset of ``lock``). Empty ``gaze_body``: the robot plays no task-space behavior.
         dt: controller period (s).
         gait: footsteps and timing.
         balance: feedback gains.
@@ -105,6 +108,9 @@ class WalkerConfig:
     gaze: tuple[GazeJoint, ...] = ()
     rest: Mapping[str, float] = field(default_factory=dict)
     lock: tuple[str, ...] = ()
+    gaze_body: str = ""
+    hands: Mapping[str, str] = field(default_factory=dict)
+    task_joints: tuple[str, ...] = ()
     dt: float = 0.01
     gait: GaitConfig = field(default_factory=GaitConfig)
     balance: BalanceConfig = field(default_factory=BalanceConfig)

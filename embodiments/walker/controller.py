@@ -23,6 +23,8 @@ from embodiments.locomotion.anchor import move_plan
 from embodiments.locomotion.frames import mean_yaw, quat_of, rot, se2_mid, yaw_of_matrix
 from embodiments.locomotion.gait import OTHER, GaitPlanner, StepCommand
 from embodiments.locomotion.preview import PreviewController, preview_gains
+from embodiments.retarget import TaskRetargeter
+from embodiments.task_space import TaskFrame
 from embodiments.walker.config import WalkerConfig
 from embodiments.walker.kinematics import Kinematics
 from embodiments.walker.whole_body_ik import SoleIK
@@ -106,6 +108,9 @@ class WalkerController:
         self.gait = GaitPlanner(config.gait, config.dt, self.gains.horizon)
         self.preview = PreviewController(self.gains, np.zeros(2))
         self.clips = clips() if clips is not None else ClipPlayer({})
+        self.retarget = (TaskRetargeter(model, config.gaze_body, config.hands, config.task_joints, dt=config.dt)
+                         if config.gaze_body else None)
+        self.task_frame: TaskFrame | None = None  # the task-space frame played this tick (for tests, traces)
         self._physical: dict[str, float] = {}
         self._walk = False
         self._upper = np.zeros(len(names))  # slewed gaze + clip offsets of the locked joints
@@ -206,7 +211,9 @@ class WalkerController:
     def update(self, data: mujoco.MjData) -> None:
         cfg = self.cfg
         raw, weight = self.clips.frame(cfg.dt)
-        offsets = {k: weight * v for k, v in raw.items()} if raw is not None else {}
+        task = raw.scaled(weight) if isinstance(raw, TaskFrame) else None
+        offsets = {k: weight * v for k, v in raw.items()} if raw is not None and task is None else {}
+        self.task_frame = task
         self.gait.set_command(StepCommand(self._p("walk.vx"), self._p("walk.vy"), self._p("walk.yaw_rate"),
                                           self._p("gait.energy")), self._walk)
         steps_before = self.gait.steps_taken
@@ -226,7 +233,8 @@ class WalkerController:
 
         standing = not self.gait.walking and self.gait.step is None
         lo, hi = cfg.height_range
-        self._height_want += ((np.clip(self._p("head.height"), lo, hi) if standing else 0.0)
+        crouch = task.crouch if task is not None else 0.0
+        self._height_want += ((np.clip(self._p("head.height") - crouch, lo, hi) if standing else 0.0)
                               - self._height_want) * min(1.0, cfg.dt / 0.05)
         self._height += float(np.clip(self._height_want - self._height, -0.08 * cfg.dt, 0.08 * cfg.dt))
 
@@ -238,7 +246,15 @@ class WalkerController:
         pelvis[2] = cfg.pelvis_height + self._height
         q[self._root_q:self._root_q + 3] = pelvis
         q[self._root_q + 3:self._root_q + 7] = quat_of(R)
-        q[self._qadr[self._locked]] = self._upper_targets(offsets, standing)[self._locked]
+        upper = self._qadr[self._locked]
+        before = q[upper].copy()
+        q[upper] = self._upper_targets(offsets, standing, task.lean if task else 0.0)[self._locked]
+        if task is not None and self.retarget is not None:
+            q = self.retarget.solve(q, task, yaw)
+            # the retargeted upper body moves no faster than 2.5 rad/s a joint (followed directly, G1's cower
+            # threw its arms up and its trunk forward at once and tipped it over backward)
+            step = 2.5 * cfg.dt
+            q[upper] = before + np.clip(q[upper] - before, -step, step)
         targets = [self._sole_transform(*feet.left), self._sole_transform(*feet.right)]
         q = self._plan = self.ik.solve(q, targets)
         self._com_offset = self.kin.com(q)[:2] - pelvis[:2]
@@ -252,9 +268,9 @@ class WalkerController:
         lead = cfg.balance.velocity_lead if not standing else 0.0
         data.ctrl[self._act] = np.clip(joints + lead * qdot, self._lo, self._hi)
 
-    def _upper_targets(self, offsets: Mapping[str, float], standing: bool) -> np.ndarray:
-        """Locked joints: rest + head channels (the torso ones only in stand) + clip offsets, within each gaze
-        joint's limit, slewed."""
+    def _upper_targets(self, offsets: Mapping[str, float], standing: bool, lean: float = 0.0) -> np.ndarray:
+        """Locked joints: rest + head channels (the torso ones only in stand, plus a task-space ``lean``) +
+        clip offsets, within each gaze joint's limit, slewed."""
         want = self.rest.copy()
         for n, v in offsets.items():
             if n in self._index:
@@ -263,7 +279,8 @@ class WalkerController:
             if g.channel.startswith("torso.") and not standing:
                 continue
             i = self._index[g.joint]
-            want[i] = np.clip(want[i] + g.sign * self._p(g.channel), *g.limit)
+            extra = lean if g.channel == "torso.pitch" else 0.0
+            want[i] = np.clip(want[i] + g.sign * (self._p(g.channel) + extra), *g.limit)
         step = 1.5 * self.cfg.dt  # rad per tick: a 50 Hz command does not hammer the upper body
         self._upper += np.clip(want - self.rest - self._upper, -step, step)
         return self.rest + self._upper

@@ -17,6 +17,7 @@ from embodiments.capabilities import Capabilities, ChannelMap, unsupported
 from embodiments.mujoco_adapter import MujocoEmbodiment
 from embodiments.robot_data import build_urdf_robot
 from embodiments.scene import SceneConfig, look_at_xyaxes
+from embodiments.task_space import TASK_CLIPS
 from embodiments.walker.config import WalkerConfig
 from embodiments.walker.controller import WalkerController, add_soles
 from interface import CATALOG, CHANNEL_NAMES, SafetyConfig
@@ -106,5 +107,12 @@ class WalkerEmbodiment(MujocoEmbodiment):
         return spec
 
     def make_controller(self, model: mujoco.MjModel) -> WalkerController:
-        clips = type(self).clips
+        clips = all_clips(type(self).clips, self.walker_config)
         return WalkerController(model, self.walker_config, lambda: ClipPlayer(clips, CLIP_BLEND))
+
+
+def all_clips(clips: Mapping[str, Callable], config: WalkerConfig) -> dict[str, Callable]:
+    """A walker robot's behaviors: its joint-space clips, and the task-space behaviors
+    (:data:`embodiments.task_space.TASK_CLIPS`) where it can play them (a ``gaze_body`` in its config); the
+    task-space definition replaces a joint-space clip of the same name."""
+    return {**clips, **(TASK_CLIPS if config.gaze_body else {})}

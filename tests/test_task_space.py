@@ -1,0 +1,77 @@
+"""Task-space behaviors (embodiments/task_space.py): defined once, retargeted by mink onto every robot."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import embodiments
+from embodiments.retarget import look_error
+from embodiments.task_space import TASK_CLIPS, TaskFrame
+from interface import behavior
+from interface.timing import CONTROL_HZ
+
+NAMES = embodiments.names()
+
+
+@pytest.fixture(scope="module", params=NAMES)
+def robot(request):
+    try:
+        r = embodiments.make(request.param)
+    except embodiments.EmbodimentUnavailable as e:
+        pytest.skip(f"{request.param}: {e}")
+    yield r
+    r.close()
+
+
+def play(robot, name: str):
+    """Play ``name`` in stand mode; per tick while it plays: the IK's own errors, the simulated gaze error
+    against the target, and the simulated look direction."""
+    robot.reset(0)
+    for _ in range(25):
+        robot.apply({"axes": {}, "mode": "stand"})
+        robot.step()
+    c = robot.controller
+    body = robot.model.body(c.retarget.gaze_body).id
+    start = robot.data.xmat[body].reshape(3, 3)[:, 0].copy()
+    assert robot.apply({"axes": {}, "mode": "stand", "behavior": name}).behavior_started == name
+    robot.step()
+    kinematic, simulated, turned = [], [], []
+    for _ in range(int((behavior(name).duration + 0.5) * CONTROL_HZ)):
+        robot.apply({"axes": {}, "mode": "stand"})
+        obs = robot.step()
+        if c.task_frame is None:
+            continue
+        R = robot.data.xmat[body].reshape(3, 3)
+        kinematic.append(c.retarget.errors())
+        simulated.append(look_error(R, c.retarget.targets()["gaze"]))
+        turned.append(float(np.arccos(np.clip(R[:, 0] @ start, -1, 1))))
+    return kinematic, simulated, turned, obs
+
+
+def test_every_robot_plays_the_task_space_behaviors(robot):
+    plays = set(robot.capabilities().behaviors)
+    assert set(TASK_CLIPS) <= plays, f"{robot.name} does not play {set(TASK_CLIPS) - plays}"
+
+
+@pytest.mark.parametrize("name", ["look_away", "cower"])
+def test_gaze_and_hand_targets_are_reached(robot, name):
+    kinematic, simulated, turned, obs = play(robot, name)
+    assert kinematic, f"{name} never played a task-space frame on {robot.name}"
+    # the IK reaches what it is asked (within joint limits chosen so that it can on every robot)
+    assert max(e["gaze"] for e in kinematic) < 0.01
+    for side in robot.controller.retarget.hands:
+        assert max(e[side] for e in kinematic) < 0.04, f"{robot.name} {side} hand"
+    # the simulated robot follows: within 0.2 rad of the gaze target, 0.1 rad on average
+    assert max(simulated) < 0.2 and np.mean(simulated) < 0.1, (max(simulated), np.mean(simulated))
+    # and the gaze really turned (look_away: 0.8 rad of yaw at its peak; cower: 0.35 rad of pitch + lean)
+    assert max(turned) > 0.3
+    assert not obs.fallen
+
+
+def test_a_frame_scales_with_the_blend_weight():
+    f = TASK_CLIPS["cower"](0.5)
+    half = f.scaled(0.5)
+    assert isinstance(half, TaskFrame)
+    assert half.gaze[1] == pytest.approx(0.5 * f.gaze[1]) and half.lean == pytest.approx(0.5 * f.lean)
+    assert half.hands["left"][2] == pytest.approx(0.5 * f.hands["left"][2])

@@ -20,6 +20,7 @@ from embodiments.bdx.model import (
     ANKLE_HEIGHT, HIP_DROP, HIP_Y, LEG_JOINTS, NECK_JOINTS, SHANK, SIDES, THIGH, joint_names, joint_range,
 )
 from embodiments.locomotion.anchor import move_plan
+from embodiments.locomotion.com_feedback import CoMFeedback
 from embodiments.locomotion.frames import mean_yaw, quat_of, rot, se2_mid, yaw_of_matrix
 from embodiments.locomotion.gait import OTHER, GaitConfig, GaitPlanner, StepCommand
 from embodiments.locomotion.leg_ik import solve_leg
@@ -130,8 +131,7 @@ class BipedController:
         self._posture_want = np.zeros(3)  # the same after the low-pass, before the slew limit
         self._q_prev: np.ndarray | None = None
         self._com_offset = np.zeros(2)
-        self._com_m_prev: np.ndarray | None = None
-        self._com_v = np.zeros(2)
+        self.com_feedback = CoMFeedback(config.dt, config.com_kp, config.com_kd)
         self._stand_ticks = 0
         self.preview = PreviewController(self.gains, np.zeros(2))
         self.q_target = np.zeros(len(names))
@@ -179,8 +179,7 @@ class BipedController:
         self._posture_want[:] = 0
         self.q_target = q[self._qadr].copy()
         self._q_prev = self.q_target.copy()
-        self._com_m_prev = None
-        self._com_v = np.zeros(2)
+        self.com_feedback.reset()
         self._stand_ticks = 0
         data.ctrl[self._act] = self.q_target
 
@@ -309,15 +308,7 @@ class BipedController:
 
     def _com_feedback(self, data: mujoco.MjData, com_ref: np.ndarray) -> np.ndarray:
         """Pelvis shift (m) from the measured CoM's position and velocity error against the plan."""
-        com_m = data.subtree_com[self._torso][:2].copy()
-        if self._com_m_prev is None:
-            self._com_m_prev = com_m
-        v = (com_m - self._com_m_prev) / self.cfg.dt
-        self._com_m_prev = com_m
-        self._com_v = 0.6 * self._com_v + 0.4 * v
-        err = com_m - com_ref
-        err_v = self._com_v - self.preview.state[1]
-        return -(self.cfg.com_kp * err + self.cfg.com_kd * err_v)
+        return self.com_feedback(data.subtree_com[self._torso], com_ref, self.preview.state[1])
 
     def _adjust_landing(self, data: mujoco.MjData, feet) -> None:
         """Capture-point stepping: move the swing foot's landing by the error of the measured divergent
@@ -328,7 +319,7 @@ class BipedController:
             return
         omega = np.sqrt(GRAVITY / self.com_height)
         com_m = data.subtree_com[self._torso][:2]
-        xi_m = com_m + self._com_v / omega
+        xi_m = com_m + self.com_feedback.velocity / omega
         xi_p = self.preview.state[0] + self.preview.state[1] / omega
         err = np.clip(k * (xi_m - xi_p), -self.cfg.step_adjust_max, self.cfg.step_adjust_max)
         nominal = g.step.nominal_to

@@ -20,6 +20,7 @@ import numpy as np
 
 from embodiments.behavior_player import ClipPlayer
 from embodiments.locomotion.anchor import move_plan
+from embodiments.locomotion.com_feedback import CoMFeedback
 from embodiments.locomotion.frames import mean_yaw, quat_of, rot, se2_mid, yaw_of_matrix
 from embodiments.locomotion.gait import OTHER, GaitPlanner, StepCommand
 from embodiments.locomotion.preview import PreviewController, preview_gains
@@ -119,8 +120,7 @@ class WalkerController:
         self._plan = self._stand.copy()
         self._q_prev: np.ndarray | None = None
         self._com_offset = np.zeros(2)
-        self._com_m_prev: np.ndarray | None = None
-        self._com_v = np.zeros(2)
+        self.com_feedback = CoMFeedback(config.dt, config.balance.com_kp, config.balance.com_kd)
         self._stand_ticks = 0
         self.q_target = self._stand[self._qadr].copy()
 
@@ -183,8 +183,7 @@ class WalkerController:
         self._height = self._height_want = 0.0
         self.q_target = q[self._qadr].copy()
         self._q_prev = self.q_target.copy()
-        self._com_m_prev = None
-        self._com_v = np.zeros(2)
+        self.com_feedback.reset()
         self._stand_ticks = 0
         data.ctrl[self._act] = self.q_target
 
@@ -287,14 +286,7 @@ class WalkerController:
 
     def _com_feedback(self, data: mujoco.MjData, com_ref: np.ndarray) -> np.ndarray:
         """Pelvis shift (m) from the measured CoM's position and velocity error against the plan."""
-        b = self.cfg.balance
-        com_m = data.subtree_com[self._pelvis][:2].copy()
-        if self._com_m_prev is None:
-            self._com_m_prev = com_m
-        v = (com_m - self._com_m_prev) / self.cfg.dt
-        self._com_m_prev = com_m
-        self._com_v = 0.6 * self._com_v + 0.4 * v
-        return -(b.com_kp * (com_m - com_ref) + b.com_kd * (self._com_v - self.preview.state[1]))
+        return self.com_feedback(data.subtree_com[self._pelvis], com_ref, self.preview.state[1])
 
     def foot_loads(self, data: mujoco.MjData) -> dict[str, float]:
         """Normal force (N) the floor puts on each sole now."""
@@ -318,7 +310,7 @@ class WalkerController:
         err_roll = float(np.arctan2(-E[1, 2], E[2, 2]))
         # DCM error in the heading frame: the ZMP should move toward it by dcm_gain times it
         omega = np.sqrt(9.81 / self.com_height)
-        xi = data.subtree_com[self._pelvis][:2] + self._com_v / omega
+        xi = data.subtree_com[self._pelvis][:2] + self.com_feedback.velocity / omega
         xi_ref = self.preview.state[0] + self.preview.state[1] / omega
         dx, dy = R_ref[:2, :2].T @ (xi - xi_ref)
         loads = self.foot_loads(data)

@@ -16,6 +16,7 @@ from typing import Callable, Mapping
 import numpy as np
 
 from embodiments.behavior_player import bump as _bump
+from embodiments.behavior_player import wave as _sin
 
 
 @dataclass(frozen=True)
@@ -43,6 +44,16 @@ class TaskFrame:
 
 #: The task-space behaviors, by catalog name: phase (0..1) -> TaskFrame.
 TASK_CLIPS: dict[str, Callable[[float], TaskFrame]] = {
+    # two dips of the gaze
+    "nod": lambda p: TaskFrame(gaze=(0.0, 0.25 * max(0.0, _sin(p, 2)))),
+    # two and a half shakes of the gaze, left and right
+    "head_shake": lambda p: TaskFrame(gaze=(0.3 * _sin(p, 2.5), 0.0)),
+    # a glance up, then a look to the side
+    "peek": lambda p: TaskFrame(gaze=(0.5 * _bump((p - 0.4) / 0.6), -0.25 * _bump(p / 0.5))),
+    # the trunk forward and the gaze down with it
+    "bow": lambda p: TaskFrame(gaze=(0.0, 0.2 * _bump(p)), lean=0.25 * _bump(p)),
+    # sinking a little, trunk and gaze dropping
+    "sigh": lambda p: TaskFrame(gaze=(0.0, 0.3 * _bump(p)), lean=0.1 * _bump(p), crouch=0.03 * _bump(p)),
     # a slow look to the left and the right and back, eyes a little up
     "look_around": lambda p: TaskFrame(gaze=(0.7 * float(np.sin(2 * np.pi * p)) * _bump(p), -0.1 * _bump(p))),
     # head turned well away and down, as if ignoring someone

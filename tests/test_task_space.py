@@ -54,7 +54,7 @@ def test_every_robot_plays_the_task_space_behaviors(robot):
     assert set(TASK_CLIPS) <= plays, f"{robot.name} does not play {set(TASK_CLIPS) - plays}"
 
 
-@pytest.mark.parametrize("name", ["look_away", "cower"])
+@pytest.mark.parametrize("name", ["look_away", "cower", "bow", "sigh"])
 def test_gaze_and_hand_targets_are_reached(robot, name):
     kinematic, simulated, turned, obs = play(robot, name)
     assert kinematic, f"{name} never played a task-space frame on {robot.name}"

@@ -50,24 +50,18 @@ CLIPS: dict[str, Callable[[float], ClipFrame]] = {
     "jump": lambda p: ClipFrame(height=-0.05 * _bump(p / 0.6) + 0.008 * _bump((p - 0.6) / 0.3),
                                 torso_pitch=0.12 * _bump(p / 0.6), head_pitch=-0.3 * _bump((p - 0.5) / 0.4)),
     "spin": lambda p: ClipFrame(head_yaw=0.3 * _bump(p), step=(0.0, 0.0, 1.1, 0.5)),
-    "nod": lambda p: ClipFrame(head_pitch=0.35 * max(0.0, _sin(p, 2))),
-    "head_shake": lambda p: ClipFrame(head_yaw=0.5 * _sin(p, 2.5)),
     "stomp": lambda p: ClipFrame(torso_pitch=0.08 * _bump(p), head_pitch=0.25 * _bump(p),
                                  step=(0.0, 0.0, 0.0, 1.0), swing_height=0.07),
-    "sigh": lambda p: ClipFrame(height=-0.03 * _bump(p), torso_pitch=0.1 * _bump(p), head_pitch=0.45 * _bump(p),
-                                neck_pitch=0.2 * _bump(p)),
-    "peek": lambda p: ClipFrame(torso_roll=0.08 * _bump(p), head_pitch=-0.3 * _bump(p / 0.5),
-                                head_yaw=0.5 * _bump((p - 0.4) / 0.6), head_roll=0.2 * _bump(p)),
     "wiggle": lambda p: ClipFrame(torso_roll=0.03 * _sin(p, 6), head_roll=0.3 * _sin(p, 6), head_yaw=0.2 * _sin(p, 3)),
     "hop": lambda p: ClipFrame(height=-0.04 * _bump(p / 0.6) + 0.006 * _bump((p - 0.6) / 0.35),
                                torso_pitch=0.08 * _bump(p / 0.6)),
     "huff": lambda p: ClipFrame(torso_pitch=-0.08 * _bump(p / 0.4), head_pitch=-0.45 * _bump(p / 0.4),
                                 neck_pitch=-0.15 * _bump(p / 0.4)),
-    "bow": lambda p: ClipFrame(torso_pitch=0.3 * _bump(p), head_pitch=0.4 * _bump(p), height=-0.02 * _bump(p)),
 }
 
 
 def player() -> ClipPlayer[ClipFrame | TaskFrame]:
-    """The biped's behavior player: its clips and the task-space behaviors (``look_around``, ``look_away``,
-    ``cower``: :mod:`embodiments.task_space`, retargeted onto the neck; their lean and crouch through the legs)."""
+    """The biped's behavior player: its clips and the task-space behaviors (:mod:`embodiments.task_space`:
+    ``nod``, ``head_shake``, ``peek``, ``look_away``, ``look_around``, ``bow``, ``sigh``, ``cower``), retargeted
+    onto the neck, their lean and crouch through the legs."""
     return ClipPlayer({**CLIPS, **TASK_CLIPS}, BLEND)

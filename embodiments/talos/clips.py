@@ -1,7 +1,8 @@
 """TALOS behavior clips: neck, torso and arm offsets (rad) over the walker, blended in and out.
 
-``look_around``, ``look_away`` and ``cower`` are not here: TALOS plays the task-space definitions of
-:mod:`embodiments.task_space`, retargeted onto its neck and arms."""
+The gaze and lean behaviors (``nod``, ``head_shake``, ``peek``, ``look_away``, ``look_around``, ``bow``, ``sigh``,
+``cower``) are not here: TALOS plays the task-space definitions of :mod:`embodiments.task_space`,
+retargeted onto its neck and arms."""
 
 from __future__ import annotations
 
@@ -19,11 +20,6 @@ def _arms(i: int, value: float, mirror: float = 1.0) -> dict[str, float]:
 
 
 CLIPS: dict[str, Callable[[float], dict[str, float]]] = {
-    "nod": lambda p: {"head_1_joint": 0.3 * max(0.0, _sin(p, 2))},
-    "head_shake": lambda p: {"head_2_joint": 0.4 * _sin(p, 2.5)},
-    "peek": lambda p: {"head_2_joint": 0.4 * _bump(p), "head_1_joint": 0.2 * _bump(p)},
-    "sigh": lambda p: {"torso_2_joint": 0.15 * _bump(p), "head_1_joint": 0.3 * _bump(p)},
-    "bow": lambda p: {"torso_2_joint": 0.25 * _bump(p), "head_1_joint": 0.2 * _bump(p)},
     "dance": lambda p: {"torso_1_joint": 0.25 * _sin(p, 2), **_arms(2, 0.5 * (1 + _sin(p, 4)) / 2, -1.0),
                         **_arms(4, -0.6 * _bump(p))},
     "wiggle": lambda p: {"torso_1_joint": 0.15 * _sin(p, 6), **_arms(2, 0.3 * _bump(p), -1.0)},

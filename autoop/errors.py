@@ -4,9 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from interface.errors import CrossProcessError
 
-class AutoOpError(Exception):
-    """Base class of errors that the CLI reports as one clear line (exit code 2)."""
+
+class AutoOpError(CrossProcessError):
+    """Base class of errors that the CLI reports as one clear line (exit code 2). They cross process
+    boundaries intact (:class:`interface.errors.CrossProcessError`)."""
 
 
 class DatasetError(AutoOpError):

@@ -10,7 +10,25 @@ import difflib
 from typing import Any, Iterable
 
 
-class InterfaceError(Exception):
+def rebuild_error(cls: type, args: tuple, state: dict) -> BaseException:
+    """Unpickle an error without calling its ``__init__`` (see :class:`CrossProcessError`)."""
+    err = cls.__new__(cls)
+    BaseException.__init__(err, *args)
+    err.__dict__.update(state)
+    return err
+
+
+class CrossProcessError(Exception):
+    """Mixin for errors whose ``__init__`` takes other arguments than their message: they pickle by
+    message and attributes, so an error raised in a worker process (``multiprocessing``, Ray) reaches the
+    parent as the same error. (By default Python re-calls ``__init__`` with the message alone, which fails,
+    and a process pool then waits for ever.)"""
+
+    def __reduce__(self):
+        return rebuild_error, (type(self), self.args, dict(self.__dict__))
+
+
+class InterfaceError(CrossProcessError):
     """Base class of every error raised by :mod:`interface`."""
 
 

@@ -43,7 +43,7 @@ def main() -> None:
     if ha != hb:
         raise SystemExit(f"different sets: {ha} against {hb}")
     keys = sorted(set(a) & set(b))
-    print(f"| embodiment | mood | " + " | ".join(f"{m} B - A [95% CI]" for m in METRICS) + " |")
+    print("| embodiment | mood | " + " | ".join(f"{m} B - A [95% CI]" for m in METRICS) + " |")
     print("|---|---|" + "---|" * len(METRICS))
     for emb in sorted({k[0] for k in keys}):
         if args.embodiment and emb != args.embodiment:

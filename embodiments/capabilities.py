@@ -162,3 +162,10 @@ class Capabilities:
             "height": self.height,
         }
 
+
+def catalog_split(clips: Mapping[str, object], unsupported: Mapping[str, str]) -> tuple[tuple[str, ...], dict[str, str]]:
+    """The catalog's behaviors a robot plays (those it has a clip for) and the others with their reason
+    (``unsupported``, else ``"no clip"``)."""
+    plays = tuple(b.name for b in CATALOG if b.name in clips)
+    rest = {b.name: unsupported.get(b.name, "no clip") for b in CATALOG if b.name not in clips}
+    return plays, rest

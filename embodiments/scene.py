@@ -145,3 +145,12 @@ class HumanMocap:
         data.mocap_quat[self._head] = pose[3:]
         data.mocap_pos[self._body] = [pose[0], pose[1], 0.0]
         data.mocap_quat[self._body] = quat_from_yaw(yaw_of(pose[3:]))
+
+
+def add_track_camera(spec: mujoco.MjSpec, body: str, height: float) -> None:
+    """The stage camera ``track`` that ``render()`` uses: behind-left of ``body``, following its centre of
+    mass, placed for a robot ``height`` m tall (at 1.32 m, G1's: 3.8 m out, 1.2 m up)."""
+    k = height / 1.32
+    pos = [-2.4 * k, -3.0 * k, 1.2 * k]
+    spec.body(body).add_camera(name="track", mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM, pos=pos,
+                               xyaxes=look_at_xyaxes(pos, [0.8 * k, 0.0, -0.3 * k]), fovy=55)

@@ -63,7 +63,3 @@ TASK_CLIPS: dict[str, Callable[[float], TaskFrame]] = {
                                  hands={"left": (0.12 * _bump(p), 0.0, 0.22 * _bump(p)),
                                         "right": (0.12 * _bump(p), 0.0, 0.22 * _bump(p))}),
 }
-
-
-def is_task_clip(frame: object) -> bool:
-    return isinstance(frame, TaskFrame)

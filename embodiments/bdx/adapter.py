@@ -7,14 +7,16 @@ from typing import Mapping
 import mujoco
 
 from embodiments.bdx.clips import CLIPS
-from embodiments.task_space import TASK_CLIPS
 from embodiments.bdx.controller import BipedController, ControllerConfig
 from embodiments.bdx.model import BipedGains, build_biped
-from embodiments.capabilities import Capabilities, ChannelMap
+from embodiments.capabilities import Capabilities, ChannelMap, catalog_split
 from embodiments.mujoco_adapter import MujocoEmbodiment
 from embodiments.registry import register
 from embodiments.scene import SceneConfig
-from interface import CATALOG, SafetyConfig
+from embodiments.task_space import TASK_CLIPS
+from interface import SafetyConfig
+
+_BEHAVIORS, _UNSUPPORTED_BEHAVIORS = catalog_split({**CLIPS, **TASK_CLIPS}, {})
 
 CAPABILITIES = Capabilities(
     name="bdx",
@@ -36,8 +38,8 @@ CAPABILITIES = Capabilities(
         ChannelMap("gait.energy", True, 0.0, 1.0, "1", "step period 0.36 -> 0.33 s (shortest 0.33 -> 0.32 s), "
                    "longest straight step 0.15 -> 0.17 m, swing height 5 -> 5.5 cm"),
     ),
-    behaviors=tuple(b.name for b in CATALOG if b.name in CLIPS or b.name in TASK_CLIPS),
-    unsupported_behaviors={b.name: "no clip" for b in CATALOG if b.name not in CLIPS and b.name not in TASK_CLIPS},
+    behaviors=_BEHAVIORS,
+    unsupported_behaviors=_UNSUPPORTED_BEHAVIORS,
     head="4-DoF neck: head.pitch on neck_pitch + head_pitch, head.yaw on head_yaw, head.roll on head_roll, "
          "head.height on the legs (stand) or the neck lean (walk)",
     control_hz=50,

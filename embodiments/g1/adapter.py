@@ -19,7 +19,7 @@ from pathlib import Path
 
 import mujoco
 
-from embodiments.capabilities import Capabilities, ChannelMap, unsupported
+from embodiments.capabilities import Capabilities, ChannelMap, catalog_split, unsupported
 from embodiments.g1.clips import CLIPS, UNSUPPORTED
 from embodiments.g1.controller import G1Controller, G1ControllerConfig
 from embodiments.g1.model import G1Gains, build_g1
@@ -30,13 +30,15 @@ from embodiments.registry import register
 from embodiments.task_space import TASK_CLIPS
 from embodiments.scene import SceneConfig
 from embodiments.walker import WalkerConfig
-from embodiments.walker.embodiment import WalkerEmbodiment, WalkRanges, catalog_split, walker_capabilities
+from embodiments.walker.embodiment import WalkerEmbodiment, WalkRanges, walker_capabilities
 from interface import SafetyConfig, UnknownNameError
 
 CONTROLLER_ENV = "AUTOOP_G1_CONTROLLER"
 CONTROLLERS = ("walker", "unitree")
 
 _C = G1ControllerConfig()
+#: The walker config (one instance: the capability table and the class share it).
+CONFIG = g1_walker_config()
 _BEHAVIORS, _UNSUPPORTED_BEHAVIORS = catalog_split({**CLIPS, **TASK_CLIPS}, UNSUPPORTED)
 _WALKER_UNSUPPORTED = {b: "turning in place is a walking command on the walker; its clips do not step" if b == "spin"
                        else why for b, why in _UNSUPPORTED_BEHAVIORS.items()}
@@ -44,7 +46,7 @@ _WALKER_UNSUPPORTED = {b: "turning in place is a walking command on the walker; 
 #: G1 on the generic walker: the walking ranges are what it delivers (docs/embodiments.md, "G1's two controllers").
 WALKER_CAPABILITIES = walker_capabilities(
     "g1", "Unitree G1 (29 DoF, example-robot-data) on the generic walker (ZMP preview, Pinocchio, mink IK)",
-    g1_walker_config(), WalkRanges(vx=(-0.3, 0.5), vy=(-0.2, 0.2), yaw_rate=(-0.8, 0.8)), _BEHAVIORS,
+    CONFIG, WalkRanges(vx=(-0.3, 0.5), vy=(-0.2, 0.2), yaw_rate=(-0.8, 0.8)), _BEHAVIORS,
     _WALKER_UNSUPPORTED, mass=33.3, height=1.32,
     head="no neck: head.yaw/pitch/roll turn the waist; stand mode stands still on both feet")
 
@@ -94,7 +96,7 @@ class G1(WalkerEmbodiment):
 
     name = "g1"
     head_body = "torso_link"
-    config = g1_walker_config()
+    config = CONFIG
     clips = CLIPS
 
     def __init__(self, scene: SceneConfig | None = None, safety: SafetyConfig | None = None, assist: bool = False,

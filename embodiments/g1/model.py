@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import mujoco
 
 from embodiments.robot_data import UrdfRobot, build_urdf_robot
-from embodiments.scene import look_at_xyaxes
+from embodiments.scene import add_track_camera
 
 LEG_JOINTS = (
     "left_hip_pitch_joint", "left_hip_roll_joint", "left_hip_yaw_joint", "left_knee_joint",
@@ -54,6 +54,5 @@ def build_g1(gains: G1Gains = G1Gains()) -> mujoco.MjSpec:
     names = [a.name for a in spec.actuators]
     if tuple(names) != ALL_JOINTS:
         raise ValueError(f"the G1 URDF's joints changed: {names}")
-    spec.body("pelvis").add_camera(name="track", mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM, pos=[-2.4, -3.0, 1.2],
-                                   xyaxes=look_at_xyaxes([-2.4, -3.0, 1.2], [0.8, 0.0, -0.3]), fovy=55)
+    add_track_camera(spec, "pelvis", 1.32)
     return spec

@@ -33,7 +33,6 @@ def g1_walker_config() -> WalkerConfig:
         robot=robot,
         soles=(_sole("left"), _sole("right")),
         pelvis="pelvis",
-        trunk="torso_link",
         pelvis_height=0.72,
         height_range=(-0.08, 0.0),
         gaze=(
@@ -44,6 +43,7 @@ def g1_walker_config() -> WalkerConfig:
             GazeJoint("torso.roll", "waist_roll_joint", (-0.15, 0.15)),
         ),
         rest=rest,
+        stand_seed={"left_knee_joint": 0.3, "right_knee_joint": 0.3},
         lock=WAIST_JOINTS + ARM_JOINTS,
         # no neck: the torso is the gaze, the waist turns it
         gaze_body="torso_link",

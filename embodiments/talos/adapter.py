@@ -7,11 +7,14 @@ from embodiments.registry import register
 from embodiments.task_space import TASK_CLIPS
 from embodiments.talos.clips import CLIPS, UNSUPPORTED
 from embodiments.talos.config import talos_walker_config
-from embodiments.walker.embodiment import WalkerEmbodiment, WalkRanges, catalog_split, walker_capabilities
+from embodiments.capabilities import catalog_split
+from embodiments.walker.embodiment import WalkerEmbodiment, WalkRanges, walker_capabilities
 
+#: The walker config (one instance: the capability table and the class share it).
+CONFIG = talos_walker_config()
 _BEHAVIORS, _UNSUPPORTED_BEHAVIORS = catalog_split({**CLIPS, **TASK_CLIPS}, UNSUPPORTED)
 CAPABILITIES = walker_capabilities(
-    "talos", "PAL Robotics TALOS (32 DoF, example-robot-data) on the generic walker", talos_walker_config(),
+    "talos", "PAL Robotics TALOS (32 DoF, example-robot-data) on the generic walker", CONFIG,
     WalkRanges(vx=(-0.2, 0.4), vy=(-0.15, 0.15), yaw_rate=(-0.4, 0.4)), _BEHAVIORS, _UNSUPPORTED_BEHAVIORS,
     mass=90.3, height=1.75, head="a real neck: head.yaw/pitch turn it (no neck roll: head.roll unsupported)")
 
@@ -22,7 +25,7 @@ class Talos(WalkerEmbodiment):
 
     name = "talos"
     head_body = "head_2_link"
-    config = talos_walker_config()
+    config = CONFIG
     clips = CLIPS
 
     def capabilities(self):

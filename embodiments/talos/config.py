@@ -30,7 +30,6 @@ def talos_walker_config() -> WalkerConfig:
         robot=robot,
         soles=(_sole("left"), _sole("right")),
         pelvis="base_link",
-        trunk="torso_2_link",
         pelvis_height=1.0,
         height_range=(-0.1, 0.0),
         gaze=(

@@ -78,13 +78,15 @@ class WalkerConfig:
     Attributes:
         robot: the URDF and its PD gains (``embodiments.robot_data``).
         soles: left then right sole.
-        pelvis: the floating base body (the IK places it; its height is ``pelvis_height``).
-        trunk: the body whose attitude the balance feedback measures (the torso).
+        pelvis: the floating base body (the IK places it; its height is ``pelvis_height``). The balance
+            feedback measures its attitude.
         pelvis_height: height of the pelvis frame above the floor while walking and standing (m): sets the
             knee bend.
         height_range: stand-mode offsets of the pelvis height ``head.height`` may ask for (m).
         gaze: the head channels' joints (a robot without a neck turns its waist).
         rest: joint angles (rad) of the joints the legs' IK does not set (arms, waist), by name.
+        stand_seed: joint angles (rad) the standing pose's IK starts from, by name: bent knees keep it off the
+            straight-leg singularity where a robot's zero pose has straight legs (G1's does).
         lock: joints held at ``rest`` plus gaze and clip offsets, never moved by the IK (the upper body).
         gaze_body, hands, task_joints: how task-space behaviors (:mod:`embodiments.task_space`) play: the
             body whose orientation is the gaze, the hand bodies by side, and the joints the retargeter may
@@ -102,11 +104,11 @@ class WalkerConfig:
     robot: UrdfRobot
     soles: tuple[Sole, Sole]
     pelvis: str
-    trunk: str
     pelvis_height: float
     height_range: tuple[float, float] = (0.0, 0.0)
     gaze: tuple[GazeJoint, ...] = ()
     rest: Mapping[str, float] = field(default_factory=dict)
+    stand_seed: Mapping[str, float] = field(default_factory=dict)
     lock: tuple[str, ...] = ()
     gaze_body: str = ""
     hands: Mapping[str, str] = field(default_factory=dict)

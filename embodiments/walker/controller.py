@@ -32,8 +32,6 @@ from embodiments.walker.whole_body_ik import SoleIK
 from embodiments.robot_data import urdf_path
 
 SIDES = ("left", "right")
-#: Channels the walker reads from the physical command (the others are the gaze joints' channels).
-_WALK_CHANNELS = ("walk.vx", "walk.vy", "walk.yaw_rate", "gait.energy", "head.height")
 
 
 def sole_site(side: str) -> str:
@@ -64,7 +62,7 @@ class WalkerController:
     """Walk/stand controller of a configured biped (see the module docstring)."""
 
     def __init__(self, model: mujoco.MjModel, config: WalkerConfig,
-                 clips: Callable[[], ClipPlayer[dict[str, float]]] | None = None) -> None:
+                 clips: Callable[[], ClipPlayer[dict[str, float] | TaskFrame]] | None = None) -> None:
         self.m = model
         self.cfg = config
         self.dt = config.dt
@@ -79,7 +77,6 @@ class WalkerController:
         self._root_q = int(model.jnt_qposadr[root_joint])
         self._root_v = int(model.jnt_dofadr[root_joint])
         self._pelvis = model.body(config.pelvis).id
-        self._trunk = model.body(config.trunk).id
         self._sites = {s: model.site(sole_site(s)).id for s in SIDES}
         self._sole_geoms = {model.geom(f"{s}_sole").id: s for s in SIDES}
         self._weight = float(model.body_subtreemass[self._pelvis]) * 9.81
@@ -87,9 +84,11 @@ class WalkerController:
         for g in config.gaze:
             if g.joint not in self._index:
                 raise ValueError(f"gaze joint {g.joint!r} of {g.channel} is not an actuated joint")
-        unknown = [n for n in (*config.rest, *config.lock) if n not in self._index]
+        unknown = [n for n in (*config.rest, *config.lock, *config.stand_seed) if n not in self._index]
         if unknown:
-            raise ValueError(f"rest/lock joints {unknown} are not actuated joints of the model")
+            raise ValueError(f"rest/lock/stand_seed joints {unknown} are not actuated joints of the model")
+        # the head channels' joints, for head_angles (every control step)
+        self._gaze_qadr = {g.channel: (int(self._qadr[self._index[g.joint]]), g.sign) for g in config.gaze}
         self._locked = np.array([self._index[n] for n in config.lock], dtype=int)
         self._ankles = {side: (self._index[s.ankle_pitch], self._index[s.ankle_roll])
                         for side, s in zip(SIDES, config.soles)}
@@ -133,15 +132,13 @@ class WalkerController:
 
     def _solve_stand(self) -> np.ndarray:
         """qpos of the robot standing at the origin facing +x: pelvis at ``pelvis_height``, soles flat on the
-        floor ``gait.spacing`` apart (solved from the URDF's zero pose with knees bent by the IK)."""
+        floor ``gait.spacing`` apart (solved by the IK from the URDF's zero pose, ``rest`` and ``stand_seed``)."""
         q = self.m.qpos0.copy()
         q[self._root_q:self._root_q + 3] = [0.0, 0.0, self.cfg.pelvis_height]
         q[self._root_q + 3:self._root_q + 7] = [1.0, 0.0, 0.0, 0.0]
         q[self._qadr] = np.clip(self.rest, self._lo, self._hi)
-        for side, sole in zip(SIDES, self.cfg.soles):  # bend the knees a little: off the straight-leg singularity
-            for n in self.joint_names:
-                if n.startswith(side) and "knee" in n:
-                    q[self.m.joint(n).qposadr[0]] = 0.3
+        for n, v in self.cfg.stand_seed.items():
+            q[self._qadr[self._index[n]]] = v
         half = 0.5 * self.cfg.gait.spacing
         targets = [self._sole_transform(0.0, half, 0.0, 0.0), self._sole_transform(0.0, -half, 0.0, 0.0)]
         self.ik.set_posture(q)
@@ -350,11 +347,11 @@ class WalkerController:
     # ------------------------------------------------------------------ measurements
     def head_angles(self, data: mujoco.MjData) -> tuple[float, float]:
         """Measured (yaw, pitch) of the head channels' joints (rad; + left, + down)."""
-        out = {"head.yaw": 0.0, "head.pitch": 0.0}
-        for g in self.cfg.gaze:
-            if g.channel in out:
-                out[g.channel] += g.sign * float(data.qpos[self.m.joint(g.joint).qposadr[0]])
-        return out["head.yaw"], out["head.pitch"]
+        out = []
+        for channel in ("head.yaw", "head.pitch"):
+            adr, sign = self._gaze_qadr.get(channel, (None, 0.0))
+            out.append(sign * float(data.qpos[adr]) if adr is not None else 0.0)
+        return out[0], out[1]
 
     def fallen(self, data: mujoco.MjData) -> bool:
         z = data.qpos[self._root_q + 2]

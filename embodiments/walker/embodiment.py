@@ -16,11 +16,11 @@ from embodiments.behavior_player import ClipPlayer
 from embodiments.capabilities import Capabilities, ChannelMap, unsupported
 from embodiments.mujoco_adapter import MujocoEmbodiment
 from embodiments.robot_data import build_urdf_robot
-from embodiments.scene import SceneConfig, look_at_xyaxes
+from embodiments.scene import SceneConfig, add_track_camera
 from embodiments.task_space import TASK_CLIPS
 from embodiments.walker.config import WalkerConfig
 from embodiments.walker.controller import WalkerController, add_soles
-from interface import CATALOG, CHANNEL_NAMES, SafetyConfig
+from interface import CHANNEL_NAMES, SafetyConfig
 
 #: Blend time (s) of behavior clips at both ends.
 CLIP_BLEND = 0.25
@@ -67,22 +67,6 @@ def walker_capabilities(name: str, description: str, config: WalkerConfig, walk:
         name=name, description=description, channels=tuple(channels[c] for c in CHANNEL_NAMES),
         behaviors=behaviors, unsupported_behaviors=dict(unsupported_behaviors), head=head, control_hz=50,
         physics_hz=500, mass=mass, height=height)
-
-
-def catalog_split(clips: Mapping[str, object], unsupported: Mapping[str, str]) -> tuple[tuple[str, ...], dict[str, str]]:
-    """The catalog's behaviors a robot plays (those it has a clip for) and the others with their reason."""
-    plays = tuple(b.name for b in CATALOG if b.name in clips)
-    rest = {b.name: unsupported.get(b.name, "no clip") for b in CATALOG if b.name not in clips}
-    return plays, rest
-
-
-def add_track_camera(spec: mujoco.MjSpec, body: str, height: float) -> None:
-    """The stage camera ``track`` every embodiment renders from: behind-left of ``body``, scaled to the
-    robot's ``height`` (m), following its centre of mass."""
-    k = height / 1.32
-    pos = [-2.4 * k, -3.0 * k, 1.2 * k]
-    spec.body(body).add_camera(name="track", mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM, pos=pos,
-                               xyaxes=look_at_xyaxes(pos, [0.8 * k, 0.0, -0.3 * k]), fovy=55)
 
 
 class WalkerEmbodiment(MujocoEmbodiment):

@@ -1,8 +1,7 @@
 """Whole-body kinematics with Pinocchio on the URDF the MuJoCo model is built from.
 
 MuJoCo simulates the robot; Pinocchio answers the walker's kinematic questions about a *configuration*
-(the planned one, not the simulated state): where its centre of mass is, where a body is, the robot's
-mass. Both read the same URDF file, and :class:`Kinematics` maps MuJoCo's ``qpos`` layout (free joint
+(the planned one, not the simulated state): where its centre of mass is, and the robot's mass. Both read the same URDF file, and :class:`Kinematics` maps MuJoCo's ``qpos`` layout (free joint
 ``[x y z qw qx qy qz]`` then joints by name) onto Pinocchio's (``[x y z qx qy qz qw]``, joints in URDF tree
 order).
 """
@@ -46,8 +45,3 @@ class Kinematics:
     def com(self, qpos: np.ndarray) -> np.ndarray:
         """Centre of mass of the whole robot at ``qpos`` (world, m)."""
         return np.array(pin.centerOfMass(self.model, self.data, self.to_pin(qpos)))
-
-    def body_position(self, qpos: np.ndarray, body: str) -> np.ndarray:
-        """Origin of the URDF link ``body`` at ``qpos`` (world, m)."""
-        pin.framesForwardKinematics(self.model, self.data, self.to_pin(qpos))
-        return np.array(self.data.oMf[self.model.getFrameId(body)].translation)

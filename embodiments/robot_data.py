@@ -56,10 +56,12 @@ def data_root() -> Path:
     return Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data")))
 
 
-def urdf_path(robot: UrdfRobot) -> Path:
-    path = data_root() / robot.urdf
+def urdf_path(robot: UrdfRobot | str) -> Path:
+    """The installed file of a robot's URDF (a :class:`UrdfRobot`, or its path under the package)."""
+    urdf = robot if isinstance(robot, str) else robot.urdf
+    path = data_root() / urdf
     if not path.is_file():
-        raise RobotDataMissing(f"example-robot-data has no {robot.urdf} (looked in {data_root()})")
+        raise RobotDataMissing(f"example-robot-data has no {urdf} (looked in {data_root()})")
     return path
 
 
@@ -84,10 +86,8 @@ def gains_from_effort(urdf: str, saturation: float, damping_ratio: float,
     """PD gains from the URDF's effort limits: each joint saturates its torque at ``saturation`` rad of
     error (kp = effort / saturation, Nm/rad) with kd = ``damping_ratio`` x kp (Nm s/rad); joints in ``soft``
     take the gains given there instead (arms that only carry themselves)."""
-    path = data_root() / urdf
-    if not path.is_file():
-        raise RobotDataMissing(f"example-robot-data has no {urdf} (looked in {data_root()})")
-    out = {name: (effort / saturation, damping_ratio * effort / saturation) for name, effort in _joints(str(path))}
+    out = {name: (effort / saturation, damping_ratio * effort / saturation)
+           for name, effort in _joints(str(urdf_path(urdf)))}
     out.update(soft or {})
     return out
 

@@ -10,13 +10,12 @@ import numpy as np
 import pytest
 
 from embodiments.g1.model import LEG_JOINTS
-from embodiments.g1.policy import ENV_VAR, G1Policy, G1PolicyMissing, default_policy_dir, observation
+from embodiments.g1.policy import (
+    ENV_VAR, TENSOR_SHAPES, G1Policy, G1PolicyMissing, default_policy_dir, observation,
+)
 
 POLICY_DIR = default_policy_dir()
 UNITREE_AVAILABLE = POLICY_DIR is not None and (POLICY_DIR / "policy.npz").is_file()
-SHAPES = {"memory.weight_ih_l0": (256, 47), "memory.weight_hh_l0": (256, 64), "memory.bias_ih_l0": (256,),
-          "memory.bias_hh_l0": (256,), "actor.0.weight": (32, 64), "actor.0.bias": (32,),
-          "actor.2.weight": (12, 32), "actor.2.bias": (12,)}
 
 
 def synthetic_policy(folder: Path) -> Path:
@@ -35,7 +34,7 @@ def synthetic_policy(folder: Path) -> Path:
            "trained_command_ranges": {"vx": [-1.0, 1.0], "vy": [-1.0, 1.0], "yaw_rate": [-1.0, 1.0]}}
     (folder / "policy.json").write_text(json.dumps(doc))
     rng = np.random.default_rng(0)
-    np.savez(folder / "policy.npz", **{k: 0.1 * rng.standard_normal(shape) for k, shape in SHAPES.items()})
+    np.savez(folder / "policy.npz", **{k: 0.1 * rng.standard_normal(shape) for k, shape in TENSOR_SHAPES.items()})
     return folder
 
 

@@ -25,6 +25,12 @@ WHERE_TO_GET = (
 )
 
 
+#: The tensors of ``policy.npz`` and their shapes: the LSTM (47 -> 64) and the head (64 -> 32 -> 12).
+TENSOR_SHAPES = {"memory.weight_ih_l0": (256, 47), "memory.weight_hh_l0": (256, 64), "memory.bias_ih_l0": (256,),
+                 "memory.bias_hh_l0": (256,), "actor.0.weight": (32, 64), "actor.0.bias": (32,),
+                 "actor.2.weight": (12, 32), "actor.2.bias": (12,)}
+
+
 class G1PolicyMissing(EmbodimentUnavailable):
     """The policy's weights or facts file is not where the settings point."""
 
@@ -101,10 +107,7 @@ class G1Policy:
                 w = {k: z[k].astype(np.float64) for k in z.files}
         except (OSError, ValueError) as e:
             raise G1PolicyMissing(f"{weights}: unreadable ({e}). {WHERE_TO_GET}") from None
-        shapes = {"memory.weight_ih_l0": (256, 47), "memory.weight_hh_l0": (256, 64), "memory.bias_ih_l0": (256,),
-                  "memory.bias_hh_l0": (256,), "actor.0.weight": (32, 64), "actor.0.bias": (32,),
-                  "actor.2.weight": (12, 32), "actor.2.bias": (12,)}
-        for k, shape in shapes.items():
+        for k, shape in TENSOR_SHAPES.items():
             if k not in w or w[k].shape != shape:
                 raise G1PolicyMissing(f"{weights}: tensor {k} should be {shape}, got "
                                       f"{w[k].shape if k in w else 'nothing'}. {WHERE_TO_GET}")

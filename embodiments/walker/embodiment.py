@@ -1,8 +1,9 @@
 """A robot on the generic walker, as an embodiment: its spec, controller and capabilities from its
 :class:`~embodiments.walker.config.WalkerConfig`, its behavior clips and its declared walking ranges.
 
-A subclass sets ``name``, ``config``, ``walk`` and ``clips`` (and the catalog behaviors it cannot play, with
-reasons) and registers itself; that is all the code a configured robot has (``embodiments/talos/``).
+A subclass sets ``name``, ``head_body``, ``config`` and ``clips``, returns the table of
+:func:`walker_capabilities` (its declared walking ranges, the behaviors it cannot play with reasons) from
+``capabilities()`` and registers itself; that is all the code a configured robot has (``embodiments/talos/``).
 """
 
 from __future__ import annotations

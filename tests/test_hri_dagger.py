@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import json
 
 import numpy as np
@@ -46,6 +47,65 @@ def test_an_operator_that_takes_over_continues_from_the_executed_sticks():
     assert b.act(2.04, person, np.zeros(3), "stand").mode == "stand"  # a mode handed over is held at least 1 s
     with pytest.raises(ValueError, match="finite normalized channels"):
         b.take_over(np.full(len(CHANNEL_NAMES), np.nan), "walk", 2.04)
+
+
+def _caps():
+    robot = embodiments.make("bdx")
+    try:
+        return robot.capabilities()
+    finally:
+        robot.close()
+
+
+def test_a_shadow_overruled_by_a_standing_model_is_free_to_walk_in_its_label_windows():
+    """The shadow keeps wanting to walk (the person 2.5 m away) while the model keeps the robot standing. A
+    label copy must be free to press walk: the shadow's own overruled presses do not restart the 1 s hold
+    (the hold counts from the executed mode's last change, here never)."""
+    caps = _caps()
+    quiet = OperatorStyle(reaction_delay=0.02, noise=0.0, dead_zone=0.0)
+    person = np.array([2.5, 0.0, 1.7, 1.0, 0.0, 0.0, 0.0])
+    shadow = ScriptedOperator("default", caps, np.random.default_rng(1), quiet)
+    walked = 0
+    for k in range(500):
+        t = k * 0.02
+        if k >= 100 and k % 25 == 0:  # a label copy every half second, let loose for N = 25 frames
+            copy_ = copy.deepcopy(shadow)
+            modes = [copy_.act(t + i * 0.02, person, np.zeros(3), "stand").mode for i in range(25)]
+            walked += "walk" in modes
+        shadow.act(t, person, np.zeros(3), "stand")
+        shadow.take_over(np.zeros(len(CHANNEL_NAMES)), "stand", t)
+    # the operator presses walk at 3/s once allowed: within 25 frames in ~78 % of the 16 copies (10-12 over
+    # seeds 0-5; the old rule, which restarted the hold at each overruled press, gave 5)
+    assert walked >= 9, walked
+    # a mode the model changed is held from that change on
+    shadow.take_over(np.zeros(len(CHANNEL_NAMES)), "walk", 10.0)
+    shadow.take_over(np.zeros(len(CHANNEL_NAMES)), "stand", 10.02)
+    assert shadow._mode_since == pytest.approx(10.02)
+    assert all(shadow.act(10.04 + i * 0.02, person, np.zeros(3), "stand").mode == "stand" for i in range(40))
+
+
+def test_label_copies_press_buttons_at_the_operators_rate_unless_the_model_pressed():
+    """The shadow's own discarded behavior presses leave no cooldown; a press the model executed does."""
+    caps = _caps()
+    person = np.array([1.2, 0.0, 1.7, 1.0, 0.0, 0.0, 0.0])  # in the default operator's comfort band: stand
+
+    def presses(executed_press: bool) -> int:
+        shadow = ScriptedOperator("default", caps, np.random.default_rng(2), OperatorStyle(behavior_rate=20.0))
+        n = 0
+        for k in range(300):
+            t = k * 0.02
+            if k >= 50 and k % 25 == 0:
+                copy_ = copy.deepcopy(shadow)
+                n += sum(copy_.act(t + i * 0.02, person, np.zeros(3), "stand").behavior is not None
+                         for i in range(25))
+            shadow.act(t, person, np.zeros(3), "stand")
+            fired = "nod" if executed_press and k % 50 == 0 else None
+            shadow.take_over(np.zeros(len(CHANNEL_NAMES)), "stand", t, fired)
+        return n
+
+    free, after_model_presses = presses(False), presses(True)
+    assert free >= 4, free  # 10 copies at 20x the default rates (~44 presses/min): most copies press
+    assert after_model_presses == 0  # the model pressed nod every second: the copies are in its cooldown
 
 
 @pytest.fixture(scope="module")

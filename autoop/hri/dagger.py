@@ -4,7 +4,8 @@ A trained model drives the robot in MuJoCo while a simulated person reacts to it
 :mod:`autoop.hri.collect`, but the model, not the operator, is in the loop). Beside it runs a *shadow*
 operator of the episode's mood: every tick it perceives what the operator would (the person in the
 robot-heading frame, the robot's velocity and mode) and then takes the command the model sent as its own
-(:meth:`~autoop.hri.operator.ScriptedOperator.take_over`: its sticks and its mode). Every
+(:meth:`~autoop.hri.operator.ScriptedOperator.take_over`: its sticks, its mode and the time that mode was
+entered, and the cooldown of the behaviors the model fired; its own unexecuted presses leave no trace). Every
 ``label_every`` frames from frame M on, a copy of the shadow is let loose for N frames on what actually
 happened next: its commands are the label of a training window whose inputs are what the model saw (the
 M past human frames) and sent (the M past commands). So the labels say what the operator would have
@@ -90,6 +91,9 @@ def run_episode(job: Job, cfg: DaggerConfig, model: Any) -> tuple[dict[str, np.n
     start = start_episode(job, cfg.episodes.embodiment, cfg.episodes.scenario)
     robot, obs, volume, human, head, shadow = (start.robot, start.obs, start.volume, start.human, start.head,
                                                start.operator)
+    # the shadow draws from a stream of its own: the episode (the person, the model) does not depend on
+    # how the labels are made, so two labelling rules compare on the same episodes
+    shadow.rng = np.random.default_rng([job.seed, 0x5AD0])
     try:
         predictor = StreamingPredictor(model, job.mood, RuntimeConfig(**{**dict(cfg.runtime), "seed": job.seed}))
         steps = round(job.seconds / DT)
@@ -113,7 +117,7 @@ def run_episode(job: Job, cfg: DaggerConfig, model: Any) -> tuple[dict[str, np.n
                 done.append((item[0], item[2]))
             frame = predictor.step(t, obs.root_pose, head if inside else None)
             shadow.act(t, local, obs.velocity, obs.mode)  # perceives and keeps its timers; its output is unused
-            shadow.take_over(frame.axes, frame.mode, t)
+            shadow.take_over(frame.axes, frame.mode, t, frame.behavior)
             humans.append(last_tracked)
             robots.append(obs.root_pose.copy())
             tracked.append(inside)

@@ -136,6 +136,10 @@ class ScriptedOperator:
         self.mode = "stand"
         self._mode_since = 0.0
         self._cooldown_until = 0.0
+        # what the robot executed (take_over): the mode and since when, and the cooldown of its presses
+        self._executed_mode = self.mode
+        self._executed_since = 0.0
+        self._executed_cooldown = 0.0
         self._spin_until = -1.0
         self._spin_dir = 1.0
         self._pause_until = -1.0
@@ -262,20 +266,31 @@ class ScriptedOperator:
         self.mode = mode
         self._mode_since = t
 
-    def take_over(self, axes: np.ndarray, mode: str, t: float) -> None:
+    def take_over(self, axes: np.ndarray, mode: str, t: float, pressed: str | None = None) -> None:
         """Make the commands the robot executed at time ``t`` (s) this operator's own: its sticks are set to
-        ``axes`` (normalized, less the operator's current stick noise) and its mode to ``mode`` (held
-        since ``t`` if it changes). Used to ask the operator what it would do from a state another driver
-        (a trained model) brought the robot to: :mod:`autoop.hri.dagger`."""
+        ``axes`` (normalized, less the operator's current stick noise), its mode to ``mode``, held since the
+        *executed* mode last changed, and its button cooldown to that of the behavior presses the robot
+        executed (``pressed``: the behavior fired at ``t``, or None). Used to ask the operator what it would
+        do from a state another driver (a trained model) brought the robot to: :mod:`autoop.hri.dagger`.
+
+        The operator's own decisions between two take-overs (a mode press or a behavior press that was not
+        executed) leave no trace: neither restarts the 1 s mode hold nor the behavior cooldown. Otherwise a
+        shadow that keeps wanting to walk while the model stands would keep restarting its own hold and
+        never be free to switch in a label window (and likewise for its discarded behavior presses)."""
         axes = np.asarray(axes, dtype=np.float64).reshape(-1)
         if axes.shape != (len(CHANNEL_NAMES),) or not np.isfinite(axes).all():
             raise ValueError(f"take_over: expected {len(CHANNEL_NAMES)} finite normalized channels, got {axes!r}")
         if mode not in ("walk", "stand"):
             raise UnknownNameError("mode", mode, ("walk", "stand"))
         self._sticks = axes - self._noise
-        if mode != self.mode:
-            self.mode = mode
-            self._mode_since = t
+        if mode != self._executed_mode:
+            self._executed_mode = mode
+            self._executed_since = t
+        self.mode = mode
+        self._mode_since = self._executed_since
+        if pressed is not None:
+            self._executed_cooldown = t + behavior(pressed).duration + 1.0
+        self._cooldown_until = self._executed_cooldown
 
     def _maybe_behavior(self, t: float) -> str | None:
         if t < self._cooldown_until:

@@ -6,6 +6,7 @@ small network for fast tests) and a *variant* (the paper's ablations, docs/model
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
@@ -18,6 +19,9 @@ VARIANTS: tuple[str, ...] = ("ours", "transformer", "w_dropout", "wo_human", "wo
 PRESETS: tuple[str, ...] = ("default", "tiny")
 #: Values of :attr:`ModelConfig.history_tokens`.
 HISTORY_TOKENS: tuple[str, ...] = ("single", "frame")
+#: Model config keys added after checkpoints were shipped, with the value that reproduces those checkpoints'
+#: behavior; :meth:`ModelConfig.from_dict` fills them in when absent.
+ADDED_LATER: dict[str, Any] = {"mode_switch_weight": 1.0}
 
 
 @dataclass(frozen=True)
@@ -52,6 +56,12 @@ class ModelConfig:
             training uses (docs/model.md). Needs past commands (False for ``wo_commands``).
         lambda_behavior: weight of the behavior cross-entropy in the total loss.
         lambda_mode: weight of the mode cross-entropy in the total loss.
+        mode_switch_weight: extra weight, in the mode cross-entropy, of the windows whose mode differs from
+            the last past frame's (the operator switches there). 1 (the default) weighs every window by its
+            class alone. The mode head otherwise learns to repeat the past mode flag: on DAgger windows where
+            the operator switches from stand to walk, the shipped checkpoint gave p(walk) 0.05 (default mood)
+            and 0.001 (shy), hardly more than where it stays (docs/model.md). The runtime's ``sample``
+            read-out divides the weight out again (``p_c ~ q_c / (w_c s)`` for the class that switches).
         history_tokens: how the past M frames enter the sequence (docs/model.md "Network"). ``"single"``
             (default): the human history and the past commands are each flattened and encoded by their own
             MLP into ONE token (31 tokens in all at N = 25: about half the attention and feed-forward work
@@ -78,6 +88,7 @@ class ModelConfig:
     lambda_behavior: float = 1.0
     lambda_mode: float = 1.0
     history_tokens: str = "single"
+    mode_switch_weight: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ("latent_dim", "ff_dim", "num_heads", "num_layers", "past_frames", "future_frames",
@@ -103,6 +114,9 @@ class ModelConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not v >= 0.0:
                 raise ValueError(f"model config {name}: expected a non-negative number, got {v!r}")
+        v = self.mode_switch_weight
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0.0):
+            raise ValueError(f"model config mode_switch_weight: expected a positive number, got {v!r}")
         if self.variant not in VARIANTS:
             raise UnknownNameError("variant", self.variant, VARIANTS, "model config")
         if self.history_tokens not in HISTORY_TOKENS:
@@ -130,10 +144,12 @@ class ModelConfig:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> ModelConfig:
-        """Inverse of :meth:`to_dict`; raises ValueError naming missing or unknown keys."""
+        """Inverse of :meth:`to_dict`; raises ValueError naming missing or unknown keys (keys of
+        :data:`ADDED_LATER` take their old behavior's value when absent: older checkpoints still load)."""
         if not isinstance(d, Mapping):
             raise ValueError(f"model config: expected a JSON object, got {type(d).__name__}")  # noqa: TRY004
         names = [f.name for f in fields(cls)]
+        d = {**ADDED_LATER, **d}
         missing = [n for n in names if n not in d]
         unknown = sorted(str(k) for k in d if k not in names)
         if missing or unknown:

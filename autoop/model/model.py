@@ -22,6 +22,7 @@ from autoop.model.network import HUMAN_FEATURES, NUM_MODES, PAST_FEATURES, Comma
 from autoop.model.normalization import Normalizer
 from interface.behaviors import NUM_BEHAVIOR_CLASSES
 from interface.channels import NUM_CHANNELS
+from interface.modes import MODES
 from interface.moods import MOODS
 
 #: Keys of a training batch.
@@ -153,9 +154,19 @@ class CommandModel(nn.Module):
             out = self.network(None, None, human, past, mood, None)
         continuous = F.mse_loss(out.x0, x0)
         behavior_loss = F.cross_entropy(out.behavior_logits, behavior, weight=self.behavior_weights)
-        mode_loss = F.cross_entropy(out.mode_logits, mode, weight=self.mode_weights)
+        mode_loss = self._mode_loss(out.mode_logits, mode, batch["past"])
         total = continuous + cfg.lambda_behavior * behavior_loss + cfg.lambda_mode * mode_loss
         return {"total": total, "continuous": continuous, "behavior": behavior_loss, "mode": mode_loss}
+
+    def _mode_loss(self, logits: Tensor, mode: Tensor, past: Tensor) -> Tensor:
+        """Class-weighted mode cross-entropy; windows whose mode differs from the last past frame's weigh
+        ``mode_switch_weight`` times more (the weighted mean, as ``F.cross_entropy`` with class weights)."""
+        s = self.config.mode_switch_weight
+        if s == 1.0:
+            return F.cross_entropy(logits, mode, weight=self.mode_weights)
+        past_mode = torch.where(past[:, -1, NUM_CHANNELS] > 0.5, MODES.index("walk"), MODES.index("stand"))
+        w = self.mode_weights[mode] * torch.where(mode != past_mode.to(mode.device), s, 1.0)
+        return (w * F.cross_entropy(logits, mode, reduction="none")).sum() / w.sum()
 
     # ------------------------------------------------------------------------------------------ inference
 

@@ -66,6 +66,14 @@ from interface.errors import InterfaceError
 from interface.timing import DT
 
 
+def mode_read_weights(class_weights: np.ndarray, sent_mode: str, switch_weight: float) -> np.ndarray:
+    """The training weight of each mode class (:data:`interface.MODES` order) for a window whose last sent
+    frame is in ``sent_mode``: its class weight, times ``switch_weight`` for the class that would switch
+    (``ModelConfig.mode_switch_weight``). The ``sample`` read-out divides these out of the head's
+    probabilities."""
+    return np.where(np.array(MODES) == sent_mode, 1.0, switch_weight) * np.asarray(class_weights, dtype=np.float64)
+
+
 def _probabilities(logits: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray | None:
     """Class probabilities of a head's logits (non-finite ones count as -inf), corrected for its training
     class weights when given (``p_c ~ q_c / w_c``); None when no logit is finite."""
@@ -195,6 +203,7 @@ class StreamingPredictor:
         self.replan_every = k
         self._behavior_w = model.behavior_weights.detach().cpu().numpy().astype(np.float64)
         self._mode_w = model.mode_weights.detach().cpu().numpy().astype(np.float64)
+        self._switch_w = float(mc.mode_switch_weight)
         self.reset()
 
     def reset(self) -> None:
@@ -300,7 +309,8 @@ class StreamingPredictor:
         self._plan = plan.commands
         self._cursor = offset
         if self.config.discrete == "sample":
-            self._plan_mode = MODES[self._draw(plan.mode_logits, self._mode_w)]
+            self._plan_mode = MODES[self._draw(plan.mode_logits, mode_read_weights(self._mode_w, self._mode,
+                                                                                   self._switch_w))]
         else:
             self._plan_mode = MODES[int(np.argmax(plan.mode_logits))]
         self._plan_behavior = self._pick_behavior(plan.behavior_logits, t)

@@ -55,6 +55,25 @@ def test_minutes_parsing_and_bad_input():
         parse_minutes("default8")
     with pytest.raises(AutoOpError, match="unknown mood 'grumpy'"):
         CollectConfig({"grumpy": 1.0})
+    for bad, match in (({"episode_seconds": float("nan")}, "episode_seconds must be a number"),
+                       ({"episode_seconds": -3.0}, "episode_seconds must be a number"),
+                       ({"participants": 0}, "participants must be a positive integer"),
+                       ({"seed": -1}, "seed must be a non-negative integer"),
+                       ({"test_fraction": 1.5}, "test_fraction must lie in")):
+        with pytest.raises(AutoOpError, match=match):
+            CollectConfig({"default": 1.0}, **bad)
+
+
+def test_an_unknown_robot_is_refused_before_anything_is_written(tmp_path, capsys):
+    from autoop.cli.main import main
+
+    out = tmp_path / "X"
+    code = main(["data", "collect", "--out", str(out), "--minutes", "default=0.5", "--episode-seconds", "15",
+                 "--seed", "1", "--embodiment", "nao", "--workers", "2"])
+    assert code != 0
+    err = capsys.readouterr().err
+    assert "nao" in err and "bdx" in err  # the unknown name and the known ones
+    assert not out.exists()  # no X/meta left behind
 
 
 def test_collection_round_trips_and_resumes(tmp_path):

@@ -71,14 +71,24 @@ class CollectConfig:
     scenario: str = TRAINING
 
     def __post_init__(self) -> None:
+        import embodiments
+
         scenario(self.scenario)  # an unknown name is refused here
+        embodiments.get(self.embodiment)  # and an unknown robot, before any folder is made (issue 21)
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise AutoOpError(f"seed must be a non-negative integer, got {self.seed!r}")
+        if isinstance(self.participants, bool) or not isinstance(self.participants, int) or self.participants < 1:
+            raise AutoOpError(f"participants must be a positive integer, got {self.participants!r}")
+        if not (0.0 <= self.test_fraction < 1.0):
+            raise AutoOpError(f"test_fraction must lie in [0, 1), got {self.test_fraction!r}")
         for mood, m in self.minutes.items():
             if mood not in MOODS:
                 raise AutoOpError(f"unknown mood {mood!r} in --minutes; known: {', '.join(MOODS)}")
             if not (m >= 0 and math.isfinite(m)):
                 raise AutoOpError(f"minutes for {mood} must be a non-negative number, got {m!r}")
-        if self.episode_seconds < MIN_EPISODE_SECONDS:
-            raise AutoOpError(f"episode_seconds must be at least {MIN_EPISODE_SECONDS:g}")
+        if not (math.isfinite(self.episode_seconds) and self.episode_seconds >= MIN_EPISODE_SECONDS):
+            raise AutoOpError(f"episode_seconds must be a number of at least {MIN_EPISODE_SECONDS:g} s, got "
+                              f"{self.episode_seconds!r}")
         if self.top_up_rounds < 0:
             raise AutoOpError("top_up_rounds must be >= 0")
 

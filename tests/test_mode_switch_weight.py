@@ -66,3 +66,17 @@ def test_the_sampled_read_out_divides_the_switch_weight_out():
     w = mode_read_weights(class_w, "stand", 5.0)
     q = p * w / (p * w).sum()
     assert _probabilities(np.log(q), w) == pytest.approx(p)
+
+
+def test_a_checkpoint_declares_its_read_out_and_the_runtime_may_override_it():
+    from autoop.runtime import RuntimeConfig, StreamingPredictor
+
+    sampled = make_model("ours", discrete="sample").eval()
+    assert StreamingPredictor(sampled, "default", RuntimeConfig()).discrete == "sample"
+    assert StreamingPredictor(sampled, "default", RuntimeConfig(discrete="argmax")).discrete == "argmax"
+    assert StreamingPredictor(make_model("ours").eval(), "default", RuntimeConfig()).discrete == "argmax"
+    doc = ModelConfig().to_dict()
+    del doc["discrete"]
+    assert ModelConfig.from_dict(doc).discrete == "argmax"  # checkpoints from before the field
+    with pytest.raises(ValueError, match="discrete"):
+        ModelConfig(discrete="threshold")

@@ -21,7 +21,9 @@ PRESETS: tuple[str, ...] = ("default", "tiny")
 HISTORY_TOKENS: tuple[str, ...] = ("single", "frame")
 #: Model config keys added after checkpoints were shipped, with the value that reproduces those checkpoints'
 #: behavior; :meth:`ModelConfig.from_dict` fills them in when absent.
-ADDED_LATER: dict[str, Any] = {"mode_switch_weight": 1.0}
+ADDED_LATER: dict[str, Any] = {"mode_switch_weight": 1.0, "discrete": "argmax"}
+#: How the discrete heads can be read at inference (``ModelConfig.discrete``, ``RuntimeConfig.discrete``).
+DISCRETE: tuple[str, ...] = ("argmax", "sample")
 
 
 @dataclass(frozen=True)
@@ -62,6 +64,9 @@ class ModelConfig:
             the operator switches from stand to walk, the shipped checkpoint gave p(walk) 0.05 (default mood)
             and 0.001 (shy), hardly more than where it stays (docs/model.md). The runtime's ``sample``
             read-out divides the weight out again (``p_c ~ q_c / (w_c s)`` for the class that switches).
+        discrete: the default read-out of the discrete heads at inference, as ``guidance`` is the default
+            guidance weight: ``"argmax"`` or ``"sample"`` (``autoop.runtime.RuntimeConfig.discrete``, which
+            overrides it when set). It does not change training.
         history_tokens: how the past M frames enter the sequence (docs/model.md "Network"). ``"single"``
             (default): the human history and the past commands are each flattened and encoded by their own
             MLP into ONE token (31 tokens in all at N = 25: about half the attention and feed-forward work
@@ -89,6 +94,7 @@ class ModelConfig:
     lambda_mode: float = 1.0
     history_tokens: str = "single"
     mode_switch_weight: float = 1.0
+    discrete: str = "argmax"
 
     def __post_init__(self) -> None:
         for name in ("latent_dim", "ff_dim", "num_heads", "num_layers", "past_frames", "future_frames",
@@ -117,6 +123,8 @@ class ModelConfig:
         v = self.mode_switch_weight
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0.0):
             raise ValueError(f"model config mode_switch_weight: expected a positive number, got {v!r}")
+        if self.discrete not in DISCRETE:
+            raise ValueError(f"model config discrete: expected one of {', '.join(DISCRETE)}, got {self.discrete!r}")
         if self.variant not in VARIANTS:
             raise UnknownNameError("variant", self.variant, VARIANTS, "model config")
         if self.history_tokens not in HISTORY_TOKENS:

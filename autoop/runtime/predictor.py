@@ -48,6 +48,7 @@ import torch
 from scipy.ndimage import gaussian_filter1d
 
 from autoop.model import CommandModel
+from autoop.model.config import DISCRETE
 from autoop.model.inputs import human_rows, past_rows
 from interface import (
     MODES,
@@ -86,8 +87,6 @@ def _probabilities(logits: np.ndarray, weights: np.ndarray | None = None) -> np.
     return p / p.sum()
 
 
-#: How the discrete heads are read (:attr:`RuntimeConfig.discrete`).
-DISCRETE: tuple[str, ...] = ("argmax", "sample")
 
 
 @dataclass(frozen=True)
@@ -115,7 +114,7 @@ class RuntimeConfig:
             the training's class weights (a head trained with weighted cross-entropy outputs
             ``q_c ~ w_c p_c``; ``p_c ~ q_c / w_c`` is the estimate of the data's own frequency), with a
             generator seeded from ``seed``; ``behavior_threshold`` is not used. Debouncing and the mode
-            check apply to both.
+            check apply to both. None (the default): the checkpoint's own (``ModelConfig.discrete``).
     """
 
     replan_every: int | None = None
@@ -126,10 +125,10 @@ class RuntimeConfig:
     asynchronous: bool = False
     lead_frames: int = 5
     untracked_stand_after: float | None = 1.0
-    discrete: str = "argmax"
+    discrete: str | None = None
 
     def __post_init__(self) -> None:
-        if self.discrete not in DISCRETE:
+        if self.discrete is not None and self.discrete not in DISCRETE:
             raise ValueError(f"runtime discrete: expected one of {', '.join(DISCRETE)}, got {self.discrete!r}")
         if self.replan_every is not None and (isinstance(self.replan_every, bool) or self.replan_every < 1):
             raise ValueError(f"runtime replan_every: expected a positive number of frames, got {self.replan_every!r}")
@@ -204,6 +203,8 @@ class StreamingPredictor:
         self._behavior_w = model.behavior_weights.detach().cpu().numpy().astype(np.float64)
         self._mode_w = model.mode_weights.detach().cpu().numpy().astype(np.float64)
         self._switch_w = float(mc.mode_switch_weight)
+        #: how this predictor reads the discrete heads: the runtime's choice, else the checkpoint's
+        self.discrete = config.discrete or mc.discrete
         self.reset()
 
     def reset(self) -> None:
@@ -308,7 +309,7 @@ class StreamingPredictor:
             return
         self._plan = plan.commands
         self._cursor = offset
-        if self.config.discrete == "sample":
+        if self.discrete == "sample":
             self._plan_mode = MODES[self._draw(plan.mode_logits, mode_read_weights(self._mode_w, self._mode,
                                                                                    self._switch_w))]
         else:
@@ -351,7 +352,7 @@ class StreamingPredictor:
         self._executor: ThreadPoolExecutor | None = None
 
     def _pick_behavior(self, logits: np.ndarray, t: float) -> str | None:
-        if self.config.discrete == "sample":
+        if self.discrete == "sample":
             best = self._draw(logits, self._behavior_w)
             if best == 0:
                 return None

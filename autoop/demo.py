@@ -139,7 +139,7 @@ def collect_stage(out: Path, cfg: DemoConfig) -> dict[str, Any]:
     from autoop.data.store import Dataset
     from autoop.hri.collect import CollectConfig, collect
 
-    cc = CollectConfig({m: cfg.minutes_per_mood for m in ALL_MOODS}, seed=cfg.seed,
+    cc = CollectConfig(dict.fromkeys(ALL_MOODS, cfg.minutes_per_mood), seed=cfg.seed,
                        episode_seconds=cfg.episode_seconds)
     rep = collect(out, cc, workers=cfg.workers, progress=_bar("collect", "episode"))
     ds = Dataset.open(out)

@@ -21,6 +21,7 @@ See docs/scaling.md.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import multiprocessing as mp
 import os
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -141,10 +142,10 @@ _RAY_INIT: tuple | None = None
 
 def _ray_call(fn: Callable[[Any], Any], initializer: Callable[..., None] | None, initargs: tuple, item: Any) -> Any:
     """One job in a Ray worker: (re)run the initializer when this process last ran another one, then ``fn``."""
-    global _RAY_INIT  # one per worker process, like the process pool's initializer
+    global _RAY_INIT  # noqa: PLW0603 - one per worker process, like the process pool's initializer
     if initializer is not None:
         key = (initializer.__module__, initializer.__qualname__, initargs)
-        if _RAY_INIT != key:
+        if key != _RAY_INIT:
             initializer(*initargs)
             _RAY_INIT = key
     return fn(item)
@@ -171,10 +172,8 @@ def _ray_imap(fn: Callable[[Any], Any], items: Sequence[Any], workers: int | Non
             yield ray.get(done[0])
     finally:
         for ref in pending:
-            try:
+            with contextlib.suppress(Exception):  # finished meanwhile or already gone: nothing to stop
                 ray.cancel(ref)
-            except Exception:  # noqa: BLE001 - finished meanwhile or already gone: nothing to stop
-                pass
 
 
 def _take(it: Iterator[Any], k: int) -> Iterable[Any]:

@@ -71,9 +71,8 @@ def main() -> None:
             plans = [r.policy_stats for r in rs if r.policy_stats]
             p50 = f"{np.median([st['plan_ms_p50'] for st in plans]):.2f}" if plans else "-"
             p99 = f"{np.median([st['plan_ms_p99'] for st in plans]):.2f}" if plans else "-"
-            if len(rs) > 1:
-                label += f", seeds 0-{len(rs) - 1} one by one"
-            _row(name, label, rs, p50, p99)
+            shown = f"{label}, seeds 0-{len(rs) - 1} one by one" if len(rs) > 1 else label
+            _row(name, shown, rs, p50, p99)
         robot.close()
         if args.side_by_side > 1:
             robots = [embodiments.make(name) for _ in range(k)]

@@ -27,7 +27,6 @@ import torch
 
 from autoop.model import CommandModel, Normalizer, model_config
 
-
 #: The guided case measured (the issue's target counts guidance in): the weight of the first default config.
 GUIDED: float = 1.5
 

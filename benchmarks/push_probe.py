@@ -20,7 +20,7 @@ _ROBOT = None
 
 def _threshold(args: tuple[str, dict, str, float]):
     """One (condition, direction) bisection in a worker, on that worker's own robot."""
-    global _ROBOT
+    global _ROBOT  # noqa: PLW0603 - one robot per worker process, built on its first job
     name, opts, condition, direction = args
     import embodiments
     from embodiments.check import push_threshold

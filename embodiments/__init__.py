@@ -11,15 +11,22 @@ through the ``autoop.embodiments`` entry-point group (see :mod:`embodiments.regi
 """
 
 from embodiments.capabilities import Capabilities, ChannelMap
-from embodiments.contract import AppliedCommand, Embodiment, EmbodimentUnavailable, EpisodeMetrics, Observation
+from embodiments.contract import (
+    AppliedCommand,
+    Embodiment,
+    EmbodimentUnavailable,
+    EpisodeMetrics,
+    Observation,
+)
 from embodiments.registry import REGISTRY, get, make, names, register
 
-# Built-in robots register on import.
-from embodiments.bdx.adapter import Bdx  # noqa: E402
-from embodiments.g1.adapter import G1  # noqa: E402
-from embodiments.talos.adapter import Talos  # noqa: E402
+# Built-in robots register on import; they stay after the contract and the registry they use.
+# isort: split
+from embodiments.bdx.adapter import Bdx
+from embodiments.g1.adapter import G1
+from embodiments.talos.adapter import Talos
 
 __all__ = [
-    "AppliedCommand", "Bdx", "EmbodimentUnavailable", "G1", "Capabilities", "ChannelMap", "Embodiment", "EpisodeMetrics", "Observation",
-    "REGISTRY", "Talos", "get", "make", "names", "register",
+    "G1", "REGISTRY", "AppliedCommand", "Bdx", "Capabilities", "ChannelMap", "Embodiment", "EmbodimentUnavailable",
+    "EpisodeMetrics", "Observation", "Talos", "get", "make", "names", "register",
 ]

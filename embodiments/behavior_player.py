@@ -9,7 +9,8 @@ adapter reports it.
 
 from __future__ import annotations
 
-from typing import Callable, Generic, Mapping, TypeVar
+from collections.abc import Callable, Mapping
+from typing import Generic, TypeVar
 
 import numpy as np
 

@@ -21,8 +21,9 @@ magnitude (between 0 and ``max_fraction`` x body weight, ``steps`` halvings, so 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterator, NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -248,7 +249,7 @@ def run_check(robot: Embodiment, seed: int = 0, only: list[str] | None = None, r
     for names in (only, skip):
         unknown = set(names or ()) - set(known)
         if unknown:
-            raise UnknownNameError("probe", sorted(unknown)[0], known)
+            raise UnknownNameError("probe", min(unknown), known)
     selected = [p for p in every if (only is None or p.name in only) and p.name not in (skip or ())]
     if any(p.push for p in selected):
         _check_push_options(**(push_options or {}))  # before the other probes run

@@ -16,8 +16,9 @@ frame (``vx`` forward, ``vy`` left, m/s; ``yaw_rate`` rad/s, counter-clockwise).
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Mapping
+from typing import Any, ClassVar, Self
 
 import numpy as np
 
@@ -168,10 +169,10 @@ class Embodiment(ABC):
         """An RGB image (H, W, 3) of the scene; robots without rendering raise NotImplementedError."""
         raise NotImplementedError(f"{self.name} does not render")
 
-    def close(self) -> None:
+    def close(self) -> None:  # noqa: B027 - optional hook: a robot without resources to free keeps the no-op
         """Free renderers and other resources."""
 
-    def __enter__(self) -> "Embodiment":
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -7,7 +7,8 @@ into actuator controls. The adapter calls :meth:`MotionController.command` at 50
 
 from __future__ import annotations
 
-from typing import Mapping, Protocol
+from collections.abc import Mapping
+from typing import Protocol
 
 import mujoco
 import numpy as np

@@ -12,7 +12,8 @@ from __future__ import annotations
 import time
 from abc import abstractmethod
 from collections import deque
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -364,4 +365,4 @@ def center_pose(x: float = 0.0, y: float = 0.0, yaw: float = 0.0, z: float = 0.0
     return np.concatenate([[x, y, z], quat_from_yaw(yaw)])
 
 
-__all__ = ["MujocoEmbodiment", "center_pose", "InterfaceError"]
+__all__ = ["InterfaceError", "MujocoEmbodiment", "center_pose"]

@@ -11,8 +11,8 @@ and is found by :func:`get` and :func:`names` without any edit here.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from importlib.metadata import entry_points
-from typing import Callable
 
 from embodiments.contract import Embodiment
 from interface import UnknownNameError

@@ -10,7 +10,7 @@ configuration's own values.
 
 from __future__ import annotations
 
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 import mink
 import mujoco

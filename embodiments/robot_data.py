@@ -12,10 +12,10 @@ from __future__ import annotations
 import importlib.metadata
 import re
 import xml.etree.ElementTree as ET
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
-from typing import Mapping
 
 import mujoco
 

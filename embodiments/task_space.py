@@ -10,8 +10,8 @@ rad (gaze yaw + left, gaze pitch + down), positions in m.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Callable, Mapping
 
 import numpy as np
 
@@ -35,7 +35,7 @@ class TaskFrame:
     lean: float = 0.0
     crouch: float = 0.0
 
-    def scaled(self, w: float) -> "TaskFrame":
+    def scaled(self, w: float) -> TaskFrame:
         """The frame at blend weight ``w`` (0..1)."""
         return TaskFrame((w * self.gaze[0], w * self.gaze[1]),
                          {s: tuple(w * v for v in p) for s, p in self.hands.items()}, w * self.lean, w * self.crouch)

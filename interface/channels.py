@@ -18,8 +18,9 @@ eases it back to neutral.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Literal, Mapping
+from typing import Literal
 
 from interface.errors import UnknownNameError
 from interface.modes import MODES

@@ -12,8 +12,9 @@ Both are validated on construction: an invalid command cannot exist as one of th
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Iterator, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -73,13 +74,13 @@ class CommandFrame:
     @classmethod
     def clamped(
         cls, t: float, axes: Any, mode: str = "walk", behavior: str | None = None
-    ) -> tuple["CommandFrame", ClampReport]:
+    ) -> tuple[CommandFrame, ClampReport]:
         """Build a frame after clamping ``axes`` into range; returns the frame and what was clamped."""
         values, report = clamp_axes(axes)
         return cls(t, values, mode, behavior), report
 
     @classmethod
-    def neutral(cls, t: float = 0.0, mode: str = "walk") -> "CommandFrame":
+    def neutral(cls, t: float = 0.0, mode: str = "walk") -> CommandFrame:
         """All channels at neutral, no event."""
         return cls(t, NEUTRAL, mode, None)
 
@@ -89,7 +90,7 @@ class CommandFrame:
 
         return float(self.axes[channel_index(name)])
 
-    def replace(self, **changes: Any) -> "CommandFrame":
+    def replace(self, **changes: Any) -> CommandFrame:
         """A copy with some fields changed (validated again)."""
         fields = {"t": self.t, "axes": self.axes, "mode": self.mode, "behavior": self.behavior}
         fields.update(changes)
@@ -105,6 +106,8 @@ class CommandFrame:
             and self.behavior == other.behavior
         )
 
+    __hash__ = None  # type: ignore[assignment]  # compared by its arrays: not hashable
+
     def __repr__(self) -> str:
         nz = {n: round(float(v), 4) for n, v in zip(CHANNEL_NAMES, self.axes) if v != 0.0}
         return f"CommandFrame(t={self.t:.3f}, mode={self.mode!r}, behavior={self.behavior!r}, axes={nz})"
@@ -119,7 +122,7 @@ class CommandFrame:
         }
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any], where: str | None = None) -> "CommandFrame":
+    def from_dict(cls, d: Mapping[str, Any], where: str | None = None) -> CommandFrame:
         """Inverse of :meth:`to_dict`. ``axes`` may be a mapping (missing channels neutral) or a list."""
         if not isinstance(d, Mapping):
             raise ValidationError("command", d, "expected a mapping", where)
@@ -140,7 +143,7 @@ class CommandFrame:
         return json.dumps(self.to_dict())
 
     @classmethod
-    def from_json(cls, text: str, where: str | None = None) -> "CommandFrame":
+    def from_json(cls, text: str, where: str | None = None) -> CommandFrame:
         try:
             d = json.loads(text)
         except json.JSONDecodeError as e:
@@ -189,9 +192,9 @@ class CommandBatch:
         for i in np.flatnonzero(beh > 0):  # earliest offending frame first
             check_behavior_mode(BEHAVIOR_NAMES[beh[i]], MODES[mode[i]], f"frame {int(i)}")
         for name, arr in (("t", t), ("axes", axes.astype(np.float32)), ("mode", mode), ("behavior", beh)):
-            arr = np.array(arr)
-            arr.setflags(write=False)
-            object.__setattr__(self, name, arr)
+            frozen = np.array(arr)
+            frozen.setflags(write=False)
+            object.__setattr__(self, name, frozen)
 
     @staticmethod
     def _codes(name: str, values: Any, n: int, count: int, dtype: type) -> np.ndarray:
@@ -227,11 +230,13 @@ class CommandBatch:
             return NotImplemented
         return all(np.array_equal(getattr(self, k), getattr(other, k)) for k in ("t", "axes", "mode", "behavior"))
 
-    def slice(self, start: int, stop: int) -> "CommandBatch":
+    __hash__ = None  # type: ignore[assignment]  # compared by its arrays: not hashable
+
+    def slice(self, start: int, stop: int) -> CommandBatch:
         return CommandBatch(self.t[start:stop], self.axes[start:stop], self.mode[start:stop], self.behavior[start:stop])
 
     @classmethod
-    def from_frames(cls, frames: Sequence[CommandFrame]) -> "CommandBatch":
+    def from_frames(cls, frames: Sequence[CommandFrame]) -> CommandBatch:
         """Stack frames into arrays (the axes are stored as float32)."""
         return cls(
             np.array([f.t for f in frames], dtype=np.float64),
@@ -250,7 +255,7 @@ class CommandBatch:
         }
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> "CommandBatch":
+    def from_dict(cls, d: Mapping[str, Any]) -> CommandBatch:
         """Inverse of :meth:`to_dict`; every channel must be present."""
         for key in ("t", "axes", "mode", "behavior"):
             if key not in d:
@@ -263,7 +268,7 @@ class CommandBatch:
         if unknown:
             from interface.channels import channel
 
-            channel(sorted(unknown)[0])
+            channel(min(unknown))
         missing = [n for n in CHANNEL_NAMES if n not in axes_d]
         if missing:
             raise ValidationError(f"axes[{missing[0]}]", None, "missing channel")
@@ -276,7 +281,7 @@ class CommandBatch:
         return json.dumps(self.to_dict())
 
     @classmethod
-    def from_json(cls, text: str) -> "CommandBatch":
+    def from_json(cls, text: str) -> CommandBatch:
         try:
             d = json.loads(text)
         except json.JSONDecodeError as e:

@@ -7,7 +7,8 @@ adapter, the model runtime) can report it without adding context of its own.
 from __future__ import annotations
 
 import difflib
-from typing import Any, Iterable
+from collections.abc import Iterable
+from typing import Any
 
 
 def rebuild_error(cls: type, args: tuple, state: dict) -> BaseException:

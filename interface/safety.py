@@ -17,8 +17,8 @@ The layer is deterministic and holds no clock of its own: callers pass the time 
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Mapping
 
 import numpy as np
 

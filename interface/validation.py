@@ -8,8 +8,9 @@ models): it still rejects NaN/inf and wrong shapes, but brings out-of-range valu
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -34,7 +35,7 @@ class ClampReport:
     def __bool__(self) -> bool:
         return self.total > 0
 
-    def __add__(self, other: "ClampReport") -> "ClampReport":
+    def __add__(self, other: ClampReport) -> ClampReport:
         merged = dict(self.per_channel)
         for k, v in other.per_channel.items():
             merged[k] = merged.get(k, 0) + v

@@ -102,7 +102,7 @@ def features(m: Motion) -> np.ndarray:
     facing = np.abs(wrap_angle(np.arctan2(rel[:, 1], rel[:, 0]) - yaw))
     path = step.sum()
     minutes = len(m) * DT / 60.0
-    counts = {b: 0 for b in VISIBLE_BEHAVIORS}
+    counts = dict.fromkeys(VISIBLE_BEHAVIORS, 0)
     for _, b in m.events:
         if b in counts:
             counts[b] += 1

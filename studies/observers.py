@@ -151,7 +151,7 @@ def crossfit_mood_predictions(reference: Sequence[Motion], labels: Sequence[str]
             if mask.any():
                 other_pred[k][mask] = model.predict(ox[mask])
     full = _pipeline(cfg).fit(x, y)
-    for k, (ox, og) in other_x.items():
+    for k, (ox, _og) in other_x.items():
         left = np.array([v is None for v in other_pred[k]], dtype=bool)
         if left.any():
             other_pred[k][left] = full.predict(ox[left])

@@ -109,7 +109,7 @@ def assign(dataset: Dataset, protocol: Protocol, schedule: Schedule, cfg: Simula
                                                f"human motion out as a whole, so it needs at least {MIN_GROUPS} "
                                                f"episodes of mood {mood!r} in the {cfg.operator_split!r} split; it "
                                                f"has {len(pool)}{capped}", field="episodes")
-            pools = {c: pool for c in block.conditions}
+            pools = dict.fromkeys(block.conditions, pool)
         for i, pid in enumerate(schedule.participants):
             seen: dict[str, int] = {}
             for t in schedule.of(pid, block.id):

@@ -130,6 +130,6 @@ def test_installed_entry_point_version():
 def test_ci_runs_the_readme_test_command():
     readme = (ROOT / "README.md").read_text()
     ci = (ROOT / ".ci" / "run").read_text()
-    commands = re.findall(r"```bash\n(.*?)\n```", readme, re.S)
+    commands = re.findall(r"```bash\n(.*?)\n```", readme, re.DOTALL)
     test_cmd = next(c for c in commands if "pytest" in c)
     assert test_cmd.strip() in ci

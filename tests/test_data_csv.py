@@ -9,15 +9,16 @@ import numpy as np
 import pytest
 
 from autoop.data.csv_log import CsvImportOptions, read_csv_log
-from factories import make_log
 from autoop.errors import CsvImportError
+from factories import make_log
 from interface import yaw_of
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "docs" / "examples" / "session.csv"
 
 
 def rewrite_cell(path: Path, line: int, column: str, value: str) -> None:
-    rows = list(csv.reader(open(path, newline="")))
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
     rows[line - 1][rows[0].index(column)] = value
     with open(path, "w", newline="") as f:
         csv.writer(f).writerows(rows)
@@ -79,7 +80,8 @@ def test_untracked_rows_may_be_blank_and_flag_frames(tmp_path):
     tracked = np.ones(n, dtype=bool)
     tracked[100:150] = False
     make_log(path, human_tracked=tracked)
-    rows = list(csv.reader(open(path, newline="")))
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
     blank = [rows[0].index(c) for c in ("human_x", "human_y", "human_z", "human_qw", "human_qx", "human_qy", "human_qz")]
     for r in range(101, 151):  # data row r - 1 is list row r
         for c in blank:
@@ -133,16 +135,17 @@ def test_behavior_in_wrong_mode_is_refused(tmp_path):
 def test_missing_and_unknown_columns(tmp_path):
     path = tmp_path / "log.csv"
     make_log(path)
-    rows = list(csv.reader(open(path, newline="")))
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
     drop = rows[0].index("head.yaw")
     with open(tmp_path / "missing.csv", "w", newline="") as f:
         csv.writer(f).writerows([r[:drop] + r[drop + 1:] for r in rows])
-    with pytest.raises(CsvImportError, match="missing required column.*head.yaw"):
+    with pytest.raises(CsvImportError, match=r"missing required column.*head.yaw"):
         read_csv_log(tmp_path / "missing.csv")
     rows[0][drop] = "head.yaww"
     with open(tmp_path / "unknown.csv", "w", newline="") as f:
         csv.writer(f).writerows(rows)
-    with pytest.raises(CsvImportError, match="missing required column.*head.yaw; unknown column.*head.yaww"):
+    with pytest.raises(CsvImportError, match=r"missing required column.*head.yaw; unknown column.*head.yaww"):
         read_csv_log(tmp_path / "unknown.csv")
 
 
@@ -152,7 +155,7 @@ def test_short_rows_empty_file_and_gaps(tmp_path):
     lines = path.read_text().splitlines()
     lines[5] = ",".join(lines[5].split(",")[:-3])
     (tmp_path / "short.csv").write_text("\n".join(lines) + "\n")
-    with pytest.raises(CsvImportError, match="line 6.*fields"):
+    with pytest.raises(CsvImportError, match=r"line 6.*fields"):
         read_csv_log(tmp_path / "short.csv")
     (tmp_path / "empty.csv").write_text("")
     with pytest.raises(CsvImportError, match="empty file"):
@@ -162,7 +165,7 @@ def test_short_rows_empty_file_and_gaps(tmp_path):
     t = src["t"].copy()
     t[200:] += 2.0
     make_log(path, t=t)
-    with pytest.raises(CsvImportError, match="line 202.*gap of 2"):
+    with pytest.raises(CsvImportError, match=r"line 202.*gap of 2"):
         read_csv_log(path)
     ep, _ = read_csv_log(path, CsvImportOptions(max_gap=3.0))
     assert len(ep) > n // 2

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from factories import make_episode
 from autoop.data.episode import GRID_TOL, Episode, EpisodeMeta, frames_in, grid_times
+from factories import make_episode
 from interface import MOODS, SCHEMA_VERSION, CommandBatch
 from interface.behaviors import behavior
 from interface.channels import NUM_CHANNELS

@@ -12,7 +12,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-import autoop.data.store as store
+from autoop.data import store
 from autoop.data.episode import Episode
 from autoop.data.store import Dataset, DatasetWriter, append_episodes
 from autoop.errors import DatasetError
@@ -454,11 +454,10 @@ def test_crash_on_first_ever_append(tmp_path, monkeypatch):
 def test_exception_inside_with_block_still_writes_added_episodes(tmp_path):
     root = tmp_path / "ds"
     eps = some_episodes(80, 2)
-    with pytest.raises(RuntimeError, match="operator quit"):
-        with DatasetWriter(root) as w:
-            w.add(eps[0])
-            w.add(eps[1])
-            raise RuntimeError("operator quit")
+    with pytest.raises(RuntimeError, match="operator quit"), DatasetWriter(root) as w:
+        w.add(eps[0])
+        w.add(eps[1])
+        raise RuntimeError("operator quit")
     ds = Dataset.open(root)
     assert list(ds) == eps
     # and the lock was released
@@ -601,7 +600,7 @@ def test_undeclared_extra_column_refused(written):
     table = table.append_column("observation.secret", pa.array(np.zeros(table.num_rows, dtype=np.float32)))
     pq.write_table(table, path)
     ds = Dataset.open(root)
-    with pytest.raises(DatasetError, match="observation.secret") as ei:
+    with pytest.raises(DatasetError, match=r"observation.secret") as ei:
         ds.episode(0)
     _assert_names(ei, path)
 
@@ -611,7 +610,7 @@ def test_missing_column_refused(written):
     path = root / DATA0
     table = pq.read_table(path)
     pq.write_table(table.drop_columns(["action.mode"]), path)
-    with pytest.raises(DatasetError, match="action.mode") as ei:
+    with pytest.raises(DatasetError, match=r"action.mode") as ei:
         Dataset.open(root).episode(2)
     _assert_names(ei, path)
 

@@ -64,7 +64,7 @@ def heading_displacement(start, end) -> np.ndarray:
 
 def test_registry_lists_and_rejects_unknown():
     assert "bdx" in NAMES
-    with pytest.raises(UnknownNameError, match="unknown embodiment 'bdxx'.*did you mean 'bdx'"):
+    with pytest.raises(UnknownNameError, match=r"unknown embodiment 'bdxx'.*did you mean 'bdx'"):
         embodiments.get("bdxx")
 
 
@@ -155,7 +155,7 @@ def test_bad_commands_are_refused_with_clear_errors(robot):
     robot.reset(6)
     with pytest.raises(UnknownNameError, match="unknown behavior 'moonwalk'"):
         robot.apply({"axes": {}, "mode": "stand", "behavior": "moonwalk"})
-    with pytest.raises(UnknownNameError, match="unknown channel 'walk.vz'"):
+    with pytest.raises(UnknownNameError, match=r"unknown channel 'walk.vz'"):
         robot.apply({"axes": {"walk.vz": 0.1}, "mode": "walk"})
     with pytest.raises(ValidationError, match=r"axes\[walk.vx\]=nan"):
         robot.apply({"axes": {"walk.vx": float("nan")}, "mode": "walk"})

@@ -47,7 +47,7 @@ def test_broken_plugin_is_named(tmp_path, monkeypatch):
     (dist / "entry_points.txt").write_text("[autoop.test_broken]\nghost = no_such_module:Robot\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     reg = Registry(group="autoop.test_broken")
-    with pytest.raises(RuntimeError, match="plug-in 'ghost'.*no_such_module"):
+    with pytest.raises(RuntimeError, match=r"plug-in 'ghost'.*no_such_module"):
         reg.names()
 
 
@@ -60,7 +60,7 @@ def test_registering_twice_under_one_name_is_refused():
 
     with pytest.raises(ValueError, match="taken"):
         reg.register(Other)
-    with pytest.raises(TypeError, match="not an embodiments.Embodiment"):
+    with pytest.raises(TypeError, match=r"not an embodiments.Embodiment"):
         reg.register(int, "int")  # type: ignore[arg-type]
     with pytest.raises(UnknownNameError):
         reg.get("nope")

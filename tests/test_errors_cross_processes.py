@@ -41,5 +41,5 @@ def _raise(i: int) -> int:
 def test_a_worker_error_reaches_the_parent_without_a_hang():
     with mp.Pool(2) as pool:
         result = pool.map_async(_raise, range(4))
-        with pytest.raises(UnknownNameError, match="unknown embodiment 'nao'.*known embodiments: bdx, g1, talos"):
+        with pytest.raises(UnknownNameError, match=r"unknown embodiment 'nao'.*known embodiments: bdx, g1, talos"):
             result.get(timeout=60)  # a regression times out here instead of hanging the suite

@@ -15,7 +15,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from model_factories import make_model, one_thread  # noqa: F401  (fixture)
 
 import embodiments
 from autoop.data.episode import Episode, EpisodeMeta, grid_times
@@ -35,6 +34,7 @@ from interface import (
 from interface.channels import channel_index
 from interface.safety import WALK_CHANNELS, ticks_to_stand
 from interface.timing import DT
+from model_factories import make_model, one_thread  # noqa: F401  (fixture)
 
 
 def _pose(x, y, z, yaw):
@@ -599,7 +599,7 @@ def test_training_killed_inside_a_state_save_resumes(trained, straight_10, tmp_p
     from the last complete state and ends with the weights of the uninterrupted run."""
     import os
 
-    import autoop.train.state as state
+    from autoop.train import state
     from autoop.train.config import config_from_dict
     from autoop.train.trainer import train
 

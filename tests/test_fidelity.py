@@ -47,7 +47,7 @@ def test_model_and_operator_run_on_the_same_motion_and_seeds_beside_the_stand_st
             for pol in (CK, SCRIPTED)}
     want = {(p, i, s) for p, ds in fset.parts.items() for i in range(len(ds)) for s in range(2)}
     assert keys[CK] == keys[SCRIPTED] == want
-    for (pol, emb, part, i, s), r in run.rollouts.items():
+    for (_pol, _emb, part, i, _s), r in run.rollouts.items():
         human = fset.parts[part].episode(i).human_pose
         assert np.allclose(r.human_poses, human[:len(r.human_poses)])  # the recorded motion, replayed
     stand = [r for r in run.rows if r["policy"] == STAND_STILL]
@@ -98,7 +98,7 @@ def test_operator_rollouts_come_back_from_the_cache_and_a_broken_file_is_run_aga
     assert len(files) == 12
     files[0].write_bytes(b"not an npz")
     again = run_fidelity(fset, [], ["bdx"], seeds=2, workers=1)
-    op = lambda rows: sorted((r["part"], r["episode"], r["seed"], r["fae_deg"], r["msd"], r["walk_fraction"])
+    op = lambda rows: sorted((r["part"], r["episode"], r["seed"], r["fae_deg"], r["msd"], r["walk_fraction"])  # noqa: E731
                              for r in rows if r["policy"] == SCRIPTED)
     assert op(again.rows) == op(run.rows)
 

@@ -11,7 +11,12 @@ import pytest
 
 from embodiments.g1.model import LEG_JOINTS
 from embodiments.g1.policy import (
-    ENV_VAR, TENSOR_SHAPES, G1Policy, G1PolicyMissing, default_policy_dir, observation,
+    ENV_VAR,
+    TENSOR_SHAPES,
+    G1Policy,
+    G1PolicyMissing,
+    default_policy_dir,
+    observation,
 )
 
 POLICY_DIR = default_policy_dir()
@@ -83,7 +88,7 @@ def test_observation_layout():
     class Facts:
         default_angles = np.full(12, 0.1)
         gait_period = 0.8
-        obs_scales = {"ang_vel": np.full(3, 0.25), "command": np.array([2.0, 2.0, 0.25]),
+        obs_scales = {"ang_vel": np.full(3, 0.25), "command": np.array([2.0, 2.0, 0.25]),  # noqa: RUF012 - read only
                       "joint_pos": np.ones(12), "joint_vel": np.full(12, 0.05)}
 
     obs = observation(Facts(), np.array([1.0, 2.0, 3.0]), np.array([1.0, 0, 0, 0]), np.array([0.5, -0.2, 0.4]),

@@ -10,7 +10,15 @@ import pytest
 from autoop.cli.main import main
 from autoop.data.store import Dataset
 from autoop.errors import AutoOpError
-from autoop.hri.collect import MIN_EPISODE_SECONDS, CollectConfig, Kept, collect, parse_minutes, plan_jobs, plan_top_up
+from autoop.hri.collect import (
+    MIN_EPISODE_SECONDS,
+    CollectConfig,
+    Kept,
+    collect,
+    parse_minutes,
+    plan_jobs,
+    plan_top_up,
+)
 
 TINY = CollectConfig({"default": 0.2, "angry": 0.1, "sad": 0.1, "shy": 0.1, "happy": 0.1}, seed=5, episode_seconds=6.0)
 

@@ -7,7 +7,6 @@ import json
 
 import numpy as np
 import pytest
-from factories import make_episode
 
 import embodiments
 from autoop.cli.main import main
@@ -19,6 +18,7 @@ from autoop.hri.operator import OperatorStyle, ScriptedOperator
 from autoop.model import default_checkpoint
 from autoop.train.config import config_from_dict
 from autoop.train.trainer import train
+from factories import make_episode
 from interface import CHANNEL_NAMES, channel_index, mood_index
 
 CK = str(default_checkpoint())

@@ -149,7 +149,7 @@ def test_poses_are_finite_unit_canonical_and_at_head_height(long_run, base):
     dz = poses[:, 2] - base.head_height
     assert np.abs(dz).max() <= 0.05
     speed = np.hypot(*vel.T)
-    assert 0.005 < dz[speed > 0.5].std() and np.abs(dz).max() <= 0.025  # a small bob while walking
+    assert dz[speed > 0.5].std() > 0.005 and np.abs(dz).max() <= 0.025  # a small bob while walking
     assert np.abs(dz[speed < 0.01]).max() < 0.005
 
 

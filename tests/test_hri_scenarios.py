@@ -29,7 +29,7 @@ def run(name: str, seconds: float, seed: int, person: int = 0):
 
 
 def test_unknown_scenario_and_bad_habits_are_refused():
-    with pytest.raises(AutoOpError, match="unknown scenario 'nobody'.*training"):
+    with pytest.raises(AutoOpError, match=r"unknown scenario 'nobody'.*training"):
         scenario("nobody")
     with pytest.raises(AutoOpError, match="unknown scenario"):
         CollectConfig({"default": 1.0}, scenario="nobody")

@@ -216,7 +216,7 @@ def test_deadman_ramps_walk_channels_then_switches_to_stand():
     assert stand_at >= engaged_at + 12
     assert stand_at <= engaged_at + 13 + 1
     # Once in stand it stays there and is exactly the neutral safe stand.
-    for k, out, st in history:
+    for k, out, _st in history:
         if k >= stand_at:
             assert out.mode == "stand"
             np.testing.assert_array_equal(out.axes, NEUTRAL)
@@ -389,7 +389,7 @@ def test_reset_with_time_offset():
     layer = _walking_layer(t0=100.0)
     with pytest.raises(ValidationError):
         layer.step(99.0, None)
-    out, st = layer.step(100.0 + DT, CommandFrame(100.0 + DT, _axes(walk__vx=1.0), "walk"))
+    out, _st = layer.step(100.0 + DT, CommandFrame(100.0 + DT, _axes(walk__vx=1.0), "walk"))
     assert out.axes[VX] == pytest.approx(0.08)
     assert out.t == 100.0 + DT
 

@@ -74,7 +74,7 @@ def run_gait(cmd: StepCommand, seconds: float, walk: bool = True, planner: GaitP
 @pytest.mark.parametrize("cmd", [StepCommand(0.3), StepCommand(-0.2), StepCommand(0, 0.12), StepCommand(0, -0.12),
                                  StepCommand(0, 0, 0.8), StepCommand(0.2, 0.05, -0.5, 1.0)])
 def test_feet_never_cross_and_the_plan_moves_with_the_command(cmd):
-    gp, out = run_gait(cmd, 6.0)
+    _gp, out = run_gait(cmd, 6.0)
     for t in out:
         yaw = t.left[3]
         rel = t.left[:2] - t.right[:2]
@@ -90,7 +90,7 @@ def test_feet_never_cross_and_the_plan_moves_with_the_command(cmd):
 
 def test_zmp_reference_is_continuous_through_steps_and_a_stop():
     gp, out = run_gait(StepCommand(0.3, 0.05, 0.3), 3.0)
-    gp2, out2 = run_gait(StepCommand(0.3, 0.05, 0.3), 3.0, walk=False, planner=gp)
+    _gp2, out2 = run_gait(StepCommand(0.3, 0.05, 0.3), 3.0, walk=False, planner=gp)
     zmp = np.array([t.zmp for t in out + out2])
     jumps = np.linalg.norm(np.diff(zmp, axis=0), axis=1)
     # a double support moves the ZMP ~0.12 m over 6 ticks with a smoothstep (peak slope 1.5x): ~0.04 m a

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from model_factories import make_batch, make_model, one_thread  # noqa: F401
 
 from autoop.model import ModelConfig, load_checkpoint
 from autoop.model.checkpoint import default_checkpoint
 from autoop.runtime.predictor import _probabilities, mode_read_weights
+from model_factories import make_batch, make_model, one_thread  # noqa: F401
 
 
 def _batch(switching: list[bool]) -> dict[str, torch.Tensor]:

@@ -6,11 +6,11 @@ import json
 
 import pytest
 import torch
-from model_factories import make_batch, make_model, one_thread  # noqa: F401
 
 from autoop.errors import AutoOpError, CheckpointError
 from autoop.model import load_checkpoint, save_checkpoint
 from interface.version import SCHEMA_VERSION
+from model_factories import make_batch, make_model, one_thread  # noqa: F401
 
 EXTRA = {"data_fingerprint": "sha256:abc", "seed": 3, "steps": 1200}
 
@@ -116,7 +116,7 @@ def test_missing_key(saved, key):
 def test_missing_nested_key(saved):
     _, run = saved
     _edit_config(run, lambda d: d["normalization"].pop("past_std"))
-    with pytest.raises(CheckpointError, match="normalization: .*past_std"):
+    with pytest.raises(CheckpointError, match=r"normalization: .*past_std"):
         load_checkpoint(run)
 
 
@@ -140,16 +140,16 @@ def test_weights_of_another_variant(tmp_path):
     (tmp_path / "b" / "model.safetensors").write_bytes((tmp_path / "a" / "model.safetensors").read_bytes())
     _edit_config(tmp_path / "b", lambda d: d.update(
         weights_sha256=json.loads((tmp_path / "a" / "config.json").read_text())["weights_sha256"]))
-    with pytest.raises(CheckpointError, match="missing tensor.*step_mlp.*unexpected tensor.*output_queries"):
+    with pytest.raises(CheckpointError, match=r"missing tensor.*step_mlp.*unexpected tensor.*output_queries"):
         load_checkpoint(tmp_path / "b")
 
 
 def test_missing_files(tmp_path, saved):
-    with pytest.raises(CheckpointError, match="config.json: missing file"):
+    with pytest.raises(CheckpointError, match=r"config.json: missing file"):
         load_checkpoint(tmp_path / "nowhere")
     _, run = saved
     (run / "model.safetensors").unlink()
-    with pytest.raises(CheckpointError, match="model.safetensors: missing file") as e:
+    with pytest.raises(CheckpointError, match=r"model.safetensors: missing file") as e:
         load_checkpoint(run)
     assert isinstance(e.value, AutoOpError)
 

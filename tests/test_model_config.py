@@ -42,7 +42,7 @@ def test_dict_round_trip(variant, history):
 def test_history_tokens_is_required_in_a_dict():
     d = model_config().to_dict()
     del d["history_tokens"]
-    with pytest.raises(ValueError, match="missing key.*history_tokens"):
+    with pytest.raises(ValueError, match=r"missing key.*history_tokens"):
         ModelConfig.from_dict(d)
 
 
@@ -50,7 +50,7 @@ def test_from_dict_names_missing_and_unknown_keys():
     d = model_config().to_dict()
     del d["latent_dim"]
     d["latent"] = 3
-    with pytest.raises(ValueError, match="missing key.*latent_dim.*unknown key.*latent"):
+    with pytest.raises(ValueError, match=r"missing key.*latent_dim.*unknown key.*latent"):
         ModelConfig.from_dict(d)
 
 

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import pytest
 import torch
-from model_factories import HISTORY_TOKENS, M, N, make_batch, make_model, one_thread  # noqa: F401
 
 from autoop.model.diffusion import Diffusion, cosine_betas
 from interface.behaviors import NUM_BEHAVIOR_CLASSES, mood_behavior_mask
 from interface.moods import MOODS
+from model_factories import HISTORY_TOKENS, M, N, make_batch, make_model, one_thread  # noqa: F401
 
 
 def _inputs(model, b=3, seed=0):
@@ -84,7 +84,7 @@ def test_loss_refuses_a_behavior_the_mood_does_not_use():
     model = make_model("ours")
     batch = make_batch(0, 4, mood=0)  # default mood: no dance (id 1)
     batch["behavior"][2] = 1
-    with pytest.raises(ValueError, match="sample 2.*not used by mood 'default'"):
+    with pytest.raises(ValueError, match=r"sample 2.*not used by mood 'default'"):
         model.loss(batch)
 
 
@@ -298,7 +298,7 @@ def test_cosine_schedule_and_last_step():
 def test_scripted_sampler_is_compiled_and_matches_its_eager_source(w, monkeypatch):
     """The fused sampler runs as TorchScript in the pinned torch (a silent fall-back to eager would lose
     the latency target); the eager function, used where scripting fails, gives the same sample."""
-    import autoop.model.fused as fused
+    from autoop.model import fused
 
     assert isinstance(fused.sampler(), torch.jit.ScriptFunction)
     model = make_model("ours", num_layers=2).eval()
@@ -325,5 +325,5 @@ def test_a_batch_with_one_generator_per_sample_equals_the_samples_one_by_one(fus
         alone = model.predict(*(a[i:i + 1] for a in args), generator=torch.Generator().manual_seed(i), guidance=w)
         assert torch.allclose(together.commands[i:i + 1], alone.commands, atol=1e-5)
         assert torch.allclose(together.mode_logits[i:i + 1], alone.mode_logits, atol=1e-5)
-    with pytest.raises(ValueError, match="one torch.Generator per sample"):
+    with pytest.raises(ValueError, match=r"one torch.Generator per sample"):
         model.predict(*args, generator=[torch.Generator()] * 3)

@@ -7,10 +7,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 import torch
-from model_factories import HISTORY_TOKENS, make_batch, make_model, one_thread  # noqa: F401
 
 from interface.behaviors import behavior
 from interface.moods import mood_index
+from model_factories import HISTORY_TOKENS, make_batch, make_model, one_thread  # noqa: F401
 
 
 def _eval_loss(model, batch, key="continuous"):

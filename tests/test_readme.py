@@ -179,7 +179,7 @@ QUOTED = {
 # ---- reading README.md ------------------------------------------------------------------------------------
 
 def blocks(lang: str) -> list[str]:
-    return re.findall(rf"^```{lang}\n(.*?)^```", README, re.S | re.M)
+    return re.findall(rf"^```{lang}\n(.*?)^```", README, re.DOTALL | re.MULTILINE)
 
 
 def bash_lines() -> list[list[str]]:
@@ -215,7 +215,7 @@ def readme_commands() -> list[str]:
 
 def shown_code() -> str:
     """Everything README.md shows as code: fenced blocks and inline spans."""
-    fenced = re.findall(r"^```\w*\n(.*?)^```", README, re.S | re.M)
+    fenced = re.findall(r"^```\w*\n(.*?)^```", README, re.DOTALL | re.MULTILINE)
     return "\n".join(fenced + re.findall(r"`([^`\n]+)`", README))
 
 
@@ -393,7 +393,7 @@ def test_named_tests_exist_and_run_the_same_command():
         _, words = subparser(argv)
         command_words = argv[: len(argv) - len(words)]
         for test_id in entry.tests:
-            module, function = find_test(test_id)
+            module, _function = find_test(test_id)
             for word in command_words:  # e.g. "data", "collect"
                 assert f'"{word}"' in module, f"{test_id} does not run `autoop {' '.join(command_words)}`"
             for flag in flags(tokens):
@@ -453,7 +453,7 @@ def test_readme_commands_run_end_to_end(tmp_path, monkeypatch, capsys):
         (tmp_path / name).write_text(text)
     # the bash commands and python blocks in the order README.md shows them
     steps = []
-    for m in re.finditer(r"^```(bash|python)\n(.*?)^```", README, re.S | re.M):
+    for m in re.finditer(r"^```(bash|python)\n(.*?)^```", README, re.DOTALL | re.MULTILINE):
         if m.group(1) == "python":
             steps.append(("python", m.group(2)))
         else:
@@ -468,7 +468,7 @@ def test_readme_commands_run_end_to_end(tmp_path, monkeypatch, capsys):
         t0 = time.perf_counter()
         if kind == "python":
             with contextlib.redirect_stdout(io.StringIO()):
-                exec(compile(what, "README.md python block", "exec"), {"__name__": "__readme__"})
+                exec(compile(what, "README.md python block", "exec"), {"__name__": "__readme__"})  # noqa: S102 - runs README's own python
             timings.append((time.perf_counter() - t0, what.splitlines()[0]))
             continue
         entry = COMMANDS[what]

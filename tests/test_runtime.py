@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from model_factories import make_model, one_thread  # noqa: F401  (fixture)
 
 from autoop.runtime import RuntimeConfig, StreamingPredictor, plan_together
 from interface import HIGH, LOW, MODES, CommandFrame, behavior, behavior_id, mood_behavior_mask, quat_from_yaw
 from interface.timing import DT
+from model_factories import make_model, one_thread  # noqa: F401  (fixture)
 
 
 def _pose(x, y, z, yaw):

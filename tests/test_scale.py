@@ -10,13 +10,13 @@ import time
 from pathlib import Path
 
 import pytest
-from factories import make_episode
 
 from autoop.cli.main import main
 from autoop.data.store import DatasetWriter
 from autoop.errors import AutoOpError
 from autoop.eval.evaluate import SCRIPTED, evaluate
 from autoop.scale import Backend, check, imap_unordered
+from factories import make_episode
 
 #: Row fields fixed by the job's seeds (the others are wall-clock measurements).
 DETERMINISTIC = ("policy", "embodiment", "episode", "seed", "mood", "seconds", "fall_time", "fae_deg", "te_m",

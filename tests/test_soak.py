@@ -7,9 +7,9 @@ import json
 from pathlib import Path
 
 import pytest
-from model_factories import make_model, one_thread  # noqa: F401  (fixture)
 
 import embodiments
+from model_factories import make_model, one_thread  # noqa: F401  (fixture)
 
 ROOT = Path(__file__).resolve().parents[1]
 

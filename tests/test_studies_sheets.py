@@ -80,7 +80,7 @@ def test_condition_mismatch_and_corrupt_files(study, tmp_path):
 
 def test_questionnaire_import_checks_items_and_scores(study, tmp_path):
     head = "participant,item,score\n"
-    with pytest.raises(StudyError, match="score 6 outside 1..5"):
+    with pytest.raises(StudyError, match=r"score 6 outside 1..5"):
         import_sheet(study, _sheet(tmp_path, head + "P01,engaging,6\n"), "questionnaire")
     with pytest.raises(StudyError, match="unknown item 'fun'"):
         import_sheet(study, _sheet(tmp_path, head + "P01,fun,3\n"), "questionnaire")

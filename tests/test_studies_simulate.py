@@ -41,9 +41,8 @@ def test_simulated_study_writes_ordinary_sheets(tmp_path):
 
 def _dataset(root: Path, per_mood: dict[str, list[str]]) -> Path:
     """Synthetic episodes (tests/factories.py): for each mood, one episode per split named."""
-    from factories import make_episode
-
     from autoop.data.store import append_episodes
+    from factories import make_episode
 
     eps, seed = [], 0
     for mood, splits in per_mood.items():
@@ -62,7 +61,7 @@ def test_one_replayed_motion_is_refused_before_any_rollout(tmp_path, capsys):
     (it used to fail after every rollout with a raw scikit-learn traceback)."""
     data = _dataset(tmp_path / "ds", {m: ["test", "train", "train"] for m in MOODS5})
     cfg = SimulationConfig("unused-checkpoint", str(data), ("bdx",), participants=2, seconds=2.0, episodes=1)
-    with pytest.raises(StudyError, match="at least 2 episodes of mood 'default'.*--episodes 1 caps it"):
+    with pytest.raises(StudyError, match=r"at least 2 episodes of mood 'default'.*--episodes 1 caps it"):
         simulate(cfg, tmp_path / "sim")
     assert not (tmp_path / "sim").exists()
     assert main(["study", "simulate", "--data", str(data), "--episodes", "1", "--out", str(tmp_path / "sim")]) == 2

@@ -13,7 +13,6 @@ import time
 from pathlib import Path
 
 import pytest
-from factories import make_episode
 
 from autoop.data.store import DatasetWriter
 from autoop.model.checkpoint import load_checkpoint
@@ -21,6 +20,7 @@ from autoop.train.config import ConfigError, config_from_dict
 from autoop.train.distributed import World, world_from_env
 from autoop.train.state import RunError
 from autoop.train.trainer import train
+from factories import make_episode
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = {"preset": "tiny", "batch_size": 16, "eval_every": 4, "checkpoint_every": 4, "log_every": 2,
@@ -47,7 +47,7 @@ def _torchrun(data: Path, out: Path, config: dict, *more: str, popen: bool = Fal
         env.pop(k, None)
     if popen:
         return subprocess.Popen(cmd, env=env, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    return subprocess.run(cmd, env=env, cwd=ROOT, capture_output=True, text=True, timeout=240)
+    return subprocess.run(cmd, env=env, cwd=ROOT, capture_output=True, text=True, timeout=240, check=False)
 
 
 def test_torchrun_two_processes_write_one_loadable_run(data, tmp_path):
@@ -57,7 +57,7 @@ def test_torchrun_two_processes_write_one_loadable_run(data, tmp_path):
     print(f"torchrun, 2 ranks, 6 steps: {time.perf_counter() - t0:.1f} s")
     assert p.returncode == 0, p.stderr[-3000:]
     assert p.stdout.count("trained to step 6") == 1, p.stdout  # rank 0 reports for both
-    model, info = load_checkpoint(run)
+    _model, info = load_checkpoint(run)
     assert info["steps"] == 6 and info["extra"]["world_size"] == 2
     history = json.loads((run / "history.json").read_text())
     assert [h["step"] for h in history["train"]] == [2, 4, 6] and [h["step"] for h in history["val"]] == [4, 6]
@@ -103,7 +103,7 @@ def test_world_from_env_and_the_batch_split():
         w.share(30)
     with pytest.raises(ConfigError, match=r"batch of 93 windows \(the training set has only 93 windows\)"):
         World(0, 2).share(93, 93)
-    with pytest.raises(ConfigError, match="RANK=2 is outside 0..1"):
+    with pytest.raises(ConfigError, match=r"RANK=2 is outside 0..1"):
         world_from_env({"WORLD_SIZE": "2", "RANK": "2"})
     with pytest.raises(ConfigError, match="WORLD_SIZE='two' is not an integer"):
         world_from_env({"WORLD_SIZE": "two"})

@@ -12,7 +12,6 @@ from pathlib import Path
 
 import pytest
 import torch
-from factories import make_episode
 from safetensors.torch import load_file
 
 from autoop.cli.main import main
@@ -20,6 +19,7 @@ from autoop.data.store import DatasetWriter
 from autoop.model.checkpoint import load_checkpoint
 from autoop.train.config import ConfigError, config_from_dict, load_train_config, train_preset
 from autoop.train.trainer import train
+from factories import make_episode
 
 SMALL = {"preset": "tiny", "batch_size": 16, "eval_every": 4, "checkpoint_every": 4, "log_every": 2,
          "val_max_windows": 32}

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from factories import make_episode
 
 from autoop.data.episode import Episode, EpisodeMeta, grid_times
 from autoop.data.store import Dataset, DatasetWriter
@@ -15,6 +14,7 @@ from autoop.train.windows import (
     make_windows,
     split_episodes,
 )
+from factories import make_episode
 from interface import CommandBatch, mood_index, quat_from_yaw, to_heading_frame
 from interface.behaviors import behavior
 

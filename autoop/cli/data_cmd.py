@@ -205,8 +205,8 @@ def run_plot(args: argparse.Namespace) -> int:
 def dataset_summary(ds: Dataset) -> dict[str, Any]:
     """Everything ``autoop data info`` reports, as one dict."""
     fps = ds.fps
-    minutes = {m: 0.0 for m in MOODS}
-    counts = {m: 0 for m in MOODS}
+    minutes = dict.fromkeys(MOODS, 0.0)
+    counts = dict.fromkeys(MOODS, 0)
     for e in ds.episodes:
         minutes[e.meta.mood] += e.length / fps / 60.0
         counts[e.meta.mood] += 1
@@ -223,8 +223,8 @@ def dataset_summary(ds: Dataset) -> dict[str, Any]:
         "operators": sorted({e.meta.operator for e in ds.episodes}),
         "participants": sorted({e.meta.participant for e in ds.episodes}),
         "channels": {},
-        "behavior_counts": {b: 0 for b in BEHAVIOR_NAMES[1:]},
-        "mode_fraction": {m: 0.0 for m in MODES},
+        "behavior_counts": dict.fromkeys(BEHAVIOR_NAMES[1:], 0),
+        "mode_fraction": dict.fromkeys(MODES, 0.0),
         "human_tracked_fraction": None,
         "uncommitted_files": ds.uncommitted,
         "falls": sum(1 for e in ds.episodes if e.meta.extra.get("fell")),

@@ -7,8 +7,16 @@ import sys
 from collections.abc import Sequence
 
 from autoop import __version__
-from autoop.cli import (data_cmd, embodiment_cmd, eval_cmd, experiments_cmd, fidelity_cmd, schema_cmd, study_cmd,
-                        train_cmd)
+from autoop.cli import (
+    data_cmd,
+    embodiment_cmd,
+    eval_cmd,
+    experiments_cmd,
+    fidelity_cmd,
+    schema_cmd,
+    study_cmd,
+    train_cmd,
+)
 from autoop.cli.demo_cmd import add_parser as add_demo_parser
 from autoop.errors import AutoOpError
 from interface import InterfaceError

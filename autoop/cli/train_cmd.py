@@ -72,8 +72,8 @@ def run_train(args: argparse.Namespace) -> int:
         print(f"{result.run_dir}: already trained to step {result.step} (requested {config.steps}); nothing to do")
         return 0
     resumed = f" (resumed from step {result.start_step})" if result.start_step else ""
-    line = f"{result.run_dir}: trained to step {result.step}{resumed} in {result.seconds:.1f} s on " \
-           f"{result.train_windows} training windows"
+    line = (f"{result.run_dir}: trained to step {result.step}{resumed} in {result.seconds:.1f} s on "
+            f"{result.train_windows} training windows")
     if result.last_train:
         line += f"; train loss {result.last_train['total']:.4f}"
     if result.last_val:

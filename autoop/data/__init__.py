@@ -3,4 +3,4 @@
 from autoop.data.episode import Episode, EpisodeMeta
 from autoop.data.store import Dataset, DatasetWriter, append_episodes
 
-__all__ = ["Episode", "EpisodeMeta", "Dataset", "DatasetWriter", "append_episodes"]
+__all__ = ["Dataset", "DatasetWriter", "Episode", "EpisodeMeta", "append_episodes"]

@@ -108,7 +108,7 @@ def read_csv_log(path: str | Path, options: CsvImportOptions | None = None) -> t
     opts = options or CsvImportOptions()
     path = Path(path)
     try:
-        handle = open(path, newline="", encoding="utf-8")
+        handle = open(path, newline="", encoding="utf-8")  # noqa: SIM115 - the `with` below; open's OSError reported alone
     except OSError as e:
         raise CsvImportError(path, f"cannot open ({e.strerror})") from None
     with handle:

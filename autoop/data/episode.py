@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -153,6 +154,8 @@ class Episode:
             and np.array_equal(self.human_tracked, other.human_tracked)
             and self.commands == other.commands
         )
+
+    __hash__ = None  # type: ignore[assignment]  # compared by its arrays: not hashable
 
     def __repr__(self) -> str:
         return (f"Episode(mood={self.meta.mood!r}, frames={len(self)}, seconds={self.duration:.2f}, "

@@ -20,9 +20,10 @@ from __future__ import annotations
 import fcntl
 import json
 import os
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Iterator
+from typing import Any, Self
 
 import numpy as np
 import pyarrow as pa
@@ -103,7 +104,7 @@ class Dataset:
         self._file_cache: tuple[str, pa.Table] | None = None
 
     @classmethod
-    def open(cls, root: str | Path) -> "Dataset":
+    def open(cls, root: str | Path) -> Dataset:
         root = Path(root)
         if not root.is_dir():
             raise DatasetError(root, "no such dataset directory")
@@ -462,7 +463,7 @@ class DatasetWriter:
         finally:
             self._unlock()
 
-    def __enter__(self) -> "DatasetWriter":
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -553,4 +554,4 @@ def _write_tasks(path: Path) -> None:
         pq.write_table(table, tmp)
 
 
-__all__ = ["Dataset", "DatasetWriter", "EpisodeInfo", "append_episodes", "AUTOOP_FEATURES"]
+__all__ = ["AUTOOP_FEATURES", "Dataset", "DatasetWriter", "EpisodeInfo", "append_episodes"]

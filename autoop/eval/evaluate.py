@@ -11,6 +11,7 @@ of one checkpoint run side by side with their model calls batched (:func:`group_
 
 from __future__ import annotations
 
+import itertools
 import os
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
@@ -132,7 +133,7 @@ def group_jobs(jobs: Sequence[EvalJob], batch: int = DEFAULT_BATCH) -> list[tupl
     for same in pending.values():
         n = -(-len(same) // batch)  # groups
         bounds = np.linspace(0, len(same), n + 1).round().astype(int)
-        groups.extend(tuple(same[a:b]) for a, b in zip(bounds[:-1], bounds[1:]))
+        groups.extend(tuple(same[a:b]) for a, b in itertools.pairwise(bounds))
     return groups
 
 
@@ -188,7 +189,7 @@ _WORKER: _Worker | None = None
 
 
 def _init(data: str, threads: int, cwd: str | None = None) -> None:
-    global _WORKER  # one per worker process: the process is the cache's owner
+    global _WORKER  # noqa: PLW0603 - one per worker process: the process is the cache's owner
     import torch
 
     torch.set_num_threads(threads)

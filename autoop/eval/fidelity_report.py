@@ -52,8 +52,8 @@ def markdown(doc: dict[str, Any]) -> str:
     ck = doc["checkpoints"]
     lines = [f"# Fidelity benchmark ({doc['set']['version']}, set {doc['set']['set_hash']})", "",
              f"Checkpoints ({len(ck)} training seed(s) of one recipe): " + ", ".join(f"`{c}`" for c in ck) + ".",
-             f"Evaluation seeds per episode: {doc['seeds']}. Degrees, metres, per minute; model - operator is "
-             "paired on the same human motion and seeds, its interval a bootstrap over episodes.", ""]
+             (f"Evaluation seeds per episode: {doc['seeds']}. Degrees, metres, per minute; model - operator is "
+             "paired on the same human motion and seeds, its interval a bootstrap over episodes."), ""]
     for emb, e in doc["embodiment"].items():
         lines += [f"## {emb}", "", HEAD, "|" + "---|" * 15]
         lines += [_row(mood, g) for mood, g in e["moods"].items()]
@@ -62,20 +62,20 @@ def markdown(doc: dict[str, Any]) -> str:
         obs = e.get("observers")
         if obs:
             mr, dc = obs["mood_recognition"], obs["discriminator"]
-            lines += ["", f"Mood recognition ({mr['window_s']:g} s windows, observers trained on the operator's "
+            lines += ["", (f"Mood recognition ({mr['window_s']:g} s windows, observers trained on the operator's "
                           f"rollouts of other episodes): operator {100 * mr['operator']:.1f} %, model "
                           f"{100 * mr['model']:.1f} % (gap {100 * mr['gap']:+.1f} points). Operator-vs-model "
                           f"discriminator ({dc['window_s']:g} s windows, held out by episode): "
-                          f"{100 * dc['accuracy']:.1f} % (50 % is indistinguishable)."]
+                          f"{100 * dc['accuracy']:.1f} % (50 % is indistinguishable).")]
             if len(dc["per_checkpoint"]) > 1:
                 lines.append("Per checkpoint: " + "; ".join(
                     f"`{Path(p['checkpoint']).name}` discriminator {100 * p['accuracy']:.1f} %, mood {100 * q['model']:.1f} %"
                     for p, q in zip(dc["per_checkpoint"], mr["per_checkpoint"])) + ".")
         if len(ck) > 1:
-            lines += ["", "Training seeds (each checkpoint's mean over episodes and evaluation seeds; SD over "
-                          "checkpoints):", "",
-                      "| mood | FAE per checkpoint | FAE SD | walk fraction per checkpoint | mode switches/min per "
-                      "checkpoint |", "|---|---|---|---|---|"]
+            lines += ["", ("Training seeds (each checkpoint's mean over episodes and evaluation seeds; SD over "
+                          "checkpoints):"), "",
+                      ("| mood | FAE per checkpoint | FAE SD | walk fraction per checkpoint | mode switches/min per "
+                      "checkpoint |"), "|---|---|---|---|---|"]
             for mood, g in e["moods"].items():
                 m = g["metrics"]
                 lines.append(f"| {mood} | {_per(m, 'fae_deg', 1)} | {m['fae_deg']['model_sd_over_checkpoints']:.1f} | "
@@ -97,10 +97,10 @@ def markdown(doc: dict[str, Any]) -> str:
             lines.append(f"| {mood} | " + " | ".join(cells) + " |")
         if "observers" in t:
             o = t["observers"]
-            lines += ["", f"Observers: mood recognition gap {100 * o['mood_recognition_gap']['value']:+.1f} points "
+            lines += ["", (f"Observers: mood recognition gap {100 * o['mood_recognition_gap']['value']:+.1f} points "
                           f"(limit +-5: {'pass' if o['mood_recognition_gap']['pass'] else 'miss'}), discriminator "
                           f"{100 * o['discriminator']['value']:.1f} % (limit 65 %: "
-                          f"{'pass' if o['discriminator']['pass'] else 'miss'})."]
+                          f"{'pass' if o['discriminator']['pass'] else 'miss'}).")]
         lines.append("")
     lines.append("Wall time per set part, s: " + ", ".join(f"{k} {v:g}" for k, v in doc["wall_s"].items()))
     return "\n".join(lines) + "\n"

@@ -61,7 +61,7 @@ class SetSpec:
     moods: tuple[str, ...] = MOODS
 
     def collect_config(self, part: SetPart) -> CollectConfig:
-        return CollectConfig({m: part.minutes for m in self.moods}, seed=part.seed,
+        return CollectConfig(dict.fromkeys(self.moods, part.minutes), seed=part.seed,
                              episode_seconds=self.episode_seconds, embodiment=self.embodiment,
                              participants=self.participants, test_fraction=0.0, scenario=part.scenario)
 

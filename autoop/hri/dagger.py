@@ -110,7 +110,7 @@ def run_episode(job: Job, cfg: DaggerConfig, model: Any) -> tuple[dict[str, np.n
             local = to_heading_frame(head, obs.root_pose) if inside else None
             if k >= m and (k - m) % cfg.label_every == 0 and k + n <= steps:
                 pending.append((k, copy.deepcopy(shadow), []))
-            for start, op, frames in pending:
+            for _start, op, frames in pending:
                 frames.append(op.act(t, local, obs.velocity, obs.mode))
             for item in [p for p in pending if len(p[2]) == n]:
                 pending.remove(item)
@@ -150,7 +150,7 @@ _MODEL: Any = None
 
 
 def _init(checkpoint: str, threads: int) -> None:
-    global _MODEL  # one per worker process: the process owns it
+    global _MODEL  # noqa: PLW0603 - one per worker process: the process owns it
     import torch
 
     from autoop.model import load_checkpoint

@@ -262,7 +262,7 @@ class SimulatedHuman:
         self._bob_phase = float(self._rng.uniform(0.0, 2.0 * math.pi))
         self._bob = 0.0
         # Activity state: a short stand, then the state machine picks with the robot in view.
-        self._last_done = {a: 0.0 for a in ACTIVITIES}
+        self._last_done = dict.fromkeys(ACTIVITIES, 0.0)
         self._prev = ""
         self._begin("stand", short=True)
         return self._head_pose()
@@ -463,7 +463,8 @@ class SimulatedHuman:
         if self._t >= self._t_max and not (act == "leave" and self._phase == "wait"):
             self._next_activity()
             act = self._activity
-        dist_goal = lambda g: math.hypot(g[0] - self._x, g[1] - self._y)
+        def dist_goal(g: tuple[float, float]) -> float:
+            return math.hypot(g[0] - self._x, g[1] - self._y)
 
         if act == "wander":
             if self._phase == "pause":

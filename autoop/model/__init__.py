@@ -10,6 +10,6 @@ from autoop.model.model import CommandModel, Prediction
 from autoop.model.normalization import Normalizer
 
 __all__ = [
-    "DEFAULT_CHECKPOINT", "PRESETS", "default_checkpoint", "VARIANTS", "CommandModel", "ModelConfig", "Normalizer", "Prediction", "load_checkpoint",
-    "model_config", "save_checkpoint",
+    "DEFAULT_CHECKPOINT", "PRESETS", "VARIANTS", "CommandModel", "ModelConfig", "Normalizer", "Prediction",
+    "default_checkpoint", "load_checkpoint", "model_config", "save_checkpoint",
 ]

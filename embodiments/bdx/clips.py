@@ -11,9 +11,8 @@ beyond this walking controller, and we do not pretend otherwise.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
-
 
 from embodiments.behavior_player import ClipPlayer
 from embodiments.behavior_player import bump as _bump
@@ -37,7 +36,7 @@ class ClipFrame:
     step: tuple[float, float, float, float] | None = None
     swing_height: float | None = None
 
-    def scaled(self, w: float) -> "ClipFrame":
+    def scaled(self, w: float) -> ClipFrame:
         return ClipFrame(self.torso_pitch * w, self.torso_roll * w, self.height * w, self.neck_pitch * w,
                          self.head_pitch * w, self.head_yaw * w, self.head_roll * w, self.step, self.swing_height)
 

@@ -9,15 +9,24 @@ PD position targets for MuJoCo's actuators. Nothing moves the base but the legs.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Mapping
 
 import mujoco
 import numpy as np
 
 from embodiments.bdx.clips import ClipFrame, player
 from embodiments.bdx.model import (
-    ANKLE_HEIGHT, HIP_DROP, HIP_Y, LEG_JOINTS, NECK_JOINTS, SHANK, SIDES, THIGH, joint_names, joint_range,
+    ANKLE_HEIGHT,
+    HIP_DROP,
+    HIP_Y,
+    LEG_JOINTS,
+    NECK_JOINTS,
+    SHANK,
+    SIDES,
+    THIGH,
+    joint_names,
+    joint_range,
 )
 from embodiments.locomotion.anchor import move_plan
 from embodiments.locomotion.com_feedback import CoMFeedback

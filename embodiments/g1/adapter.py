@@ -27,8 +27,8 @@ from embodiments.g1.policy import G1Policy
 from embodiments.g1.walker import g1_walker_config
 from embodiments.motion import MotionController
 from embodiments.registry import register
-from embodiments.task_space import TASK_CLIPS
 from embodiments.scene import SceneConfig
+from embodiments.task_space import TASK_CLIPS
 from embodiments.walker import WalkerConfig
 from embodiments.walker.embodiment import WalkerEmbodiment, WalkRanges, walker_capabilities
 from interface import SafetyConfig, UnknownNameError

@@ -6,7 +6,7 @@ channels) and the arms, so they never ask the legs for anything the policy was n
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 

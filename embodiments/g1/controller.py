@@ -10,8 +10,8 @@ neck); behaviors are arm and waist clips layered over the policy.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Mapping
 
 import mujoco
 import numpy as np

@@ -40,9 +40,9 @@ class G1Gains:
 
 def g1_robot(gains: G1Gains = G1Gains()) -> UrdfRobot:
     """The small config that is all G1 needs from example-robot-data."""
-    g = {j: (gains.waist_kp, gains.waist_kd) for j in WAIST_JOINTS}
-    g.update({j: (gains.arm_kp, gains.arm_kd) for j in ARM_JOINTS})
-    g.update({j: (100.0, 2.0) for j in LEG_JOINTS})  # replaced by the policy's gains at start-up
+    g = dict.fromkeys(WAIST_JOINTS, (gains.waist_kp, gains.waist_kd))
+    g.update(dict.fromkeys(ARM_JOINTS, (gains.arm_kp, gains.arm_kd)))
+    g.update(dict.fromkeys(LEG_JOINTS, (100.0, 2.0)))  # replaced by the policy's gains at start-up
     return UrdfRobot(urdf="robots/g1_description/urdf/g1_29dof_rev_1_0.urdf", root_body="pelvis", root_height=0.793,
                      foot_bodies=("left_ankle_roll_link", "right_ankle_roll_link"), gains=g)
 

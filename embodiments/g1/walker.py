@@ -21,7 +21,7 @@ def _sole(side: str) -> Sole:
 def g1_walker_config() -> WalkerConfig:
     # legs and waist saturate their torque at 0.1 rad of error; the ankles (35 Nm) at 0.05 rad: softer, G1 swayed
     # on them like an inverted pendulum on springs; the arms carry only themselves
-    soft = {j: (40.0, 1.0) for j in ARM_JOINTS}
+    soft = dict.fromkeys(ARM_JOINTS, (40.0, 1.0))
     soft.update({f"{s}_ankle_{a}_joint": (35.0 / 0.05, 0.03 * 35.0 / 0.05) for s in ("left", "right")
                  for a in ("pitch", "roll")})
     robot = UrdfRobot(urdf=URDF, root_body="pelvis", root_height=0.793,

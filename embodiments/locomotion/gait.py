@@ -10,8 +10,8 @@ the other foot then closes to the nominal spacing.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 import math
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np

@@ -3,11 +3,11 @@ generic walker. Everything robot-specific is its config, this capability table a
 
 from __future__ import annotations
 
+from embodiments.capabilities import catalog_split
 from embodiments.registry import register
-from embodiments.task_space import TASK_CLIPS
 from embodiments.talos.clips import CLIPS, UNSUPPORTED
 from embodiments.talos.config import talos_walker_config
-from embodiments.capabilities import catalog_split
+from embodiments.task_space import TASK_CLIPS
 from embodiments.walker.embodiment import WalkerEmbodiment, WalkRanges, walker_capabilities
 
 #: The walker config (one instance: the capability table and the class share it).

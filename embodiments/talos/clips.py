@@ -6,13 +6,10 @@ retargeted onto its neck and arms."""
 
 from __future__ import annotations
 
-from typing import Callable
-
+from collections.abc import Callable
 
 from embodiments.behavior_player import bump as _bump
 from embodiments.behavior_player import wave as _sin
-
-
 
 
 def _arms(i: int, value: float, mirror: float = 1.0) -> dict[str, float]:

@@ -19,7 +19,7 @@ def _sole(side: str) -> Sole:
 
 
 def talos_walker_config() -> WalkerConfig:
-    soft = {j: (60.0, 2.0) for j in ARMS}
+    soft = dict.fromkeys(ARMS, (60.0, 2.0))
     soft.update({f"leg_{s}_{i}_joint": (e / 0.05, 0.03 * e / 0.05) for s in ("left", "right")
                  for i, e in ((5, 160.0), (6, 100.0))})
     robot = UrdfRobot(urdf=URDF, root_body="base_link", root_height=1.08,

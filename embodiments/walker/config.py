@@ -7,8 +7,8 @@ Frames: sole points are given in their foot body's frame (m); ground-plane poses
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Mapping
 
 from embodiments.locomotion.gait import GaitConfig
 from embodiments.robot_data import UrdfRobot

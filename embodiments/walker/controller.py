@@ -13,7 +13,7 @@ Nothing moves the base but the legs.
 
 from __future__ import annotations
 
-from typing import Callable, Mapping
+from collections.abc import Callable, Mapping
 
 import mujoco
 import numpy as np
@@ -25,11 +25,11 @@ from embodiments.locomotion.frames import mean_yaw, quat_of, rot, se2_mid, yaw_o
 from embodiments.locomotion.gait import OTHER, GaitPlanner, StepCommand
 from embodiments.locomotion.preview import PreviewController, preview_gains
 from embodiments.retarget import TaskRetargeter
+from embodiments.robot_data import urdf_path
 from embodiments.task_space import TaskFrame
 from embodiments.walker.config import WalkerConfig
 from embodiments.walker.kinematics import Kinematics
 from embodiments.walker.whole_body_ik import SoleIK
-from embodiments.robot_data import urdf_path
 
 SIDES = ("left", "right")
 
@@ -287,7 +287,7 @@ class WalkerController:
 
     def foot_loads(self, data: mujoco.MjData) -> dict[str, float]:
         """Normal force (N) the floor puts on each sole now."""
-        out = {s: 0.0 for s in SIDES}
+        out = dict.fromkeys(SIDES, 0.0)
         force = np.zeros(6)
         for i in range(data.ncon):
             con = data.contact[i]

@@ -8,8 +8,9 @@ A subclass sets ``name``, ``head_body``, ``config`` and ``clips``, returns the t
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Callable, ClassVar, Mapping
+from typing import ClassVar
 
 import mujoco
 

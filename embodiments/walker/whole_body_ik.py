@@ -9,7 +9,7 @@ last tick's solution; a weak posture task keeps the knees in the crouch they sta
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import mink
 import mujoco

@@ -145,8 +145,12 @@ def test_weights_of_another_variant(tmp_path):
 
 
 def test_missing_files(tmp_path, saved):
-    with pytest.raises(CheckpointError, match=r"config.json: missing file"):
+    # a path that does not exist is named itself, not the config.json of its parent (issue 21)
+    with pytest.raises(CheckpointError, match=r"nowhere: no such checkpoint"):
         load_checkpoint(tmp_path / "nowhere")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(CheckpointError, match=r"empty/config.json: missing file"):
+        load_checkpoint(tmp_path / "empty")
     _, run = saved
     (run / "model.safetensors").unlink()
     with pytest.raises(CheckpointError, match=r"model.safetensors: missing file") as e:

@@ -178,6 +178,8 @@ def load_checkpoint(run_dir_or_file: str | Path) -> tuple[CommandModel, dict[str
             unknown variant, corrupt/truncated weights, missing/unexpected tensors, shape mismatch).
     """
     path = Path(run_dir_or_file)
+    if not path.exists():  # name what was given, not the config.json next to it (issue 21)
+        raise CheckpointError(path, "no such checkpoint (a run directory, or its config.json or model.safetensors)")
     run_dir = path if path.is_dir() else path.parent
     config_path, weights_path = run_dir / CONFIG_FILE, run_dir / WEIGHTS_FILE
     doc = _read_config(config_path)

@@ -32,7 +32,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from autoop.data.episode import Episode, EpisodeMeta, frames_in, grid_times
-from autoop.errors import CsvImportError
+from autoop.errors import AutoOpError, CsvImportError
 from interface import (
     BEHAVIOR_NAMES,
     CHANNEL_NAMES,
@@ -72,6 +72,11 @@ class CsvImportOptions:
     clamp: bool = False
     max_gap: float = 0.5
     quat_tol: float = QUAT_NORM_TOL
+
+    def __post_init__(self) -> None:
+        # a NaN would turn the check off (every comparison with it is False; issue 21)
+        if not (math.isfinite(self.max_gap) and self.max_gap > 0):
+            raise AutoOpError(f"max_gap: expected a finite number > 0 (seconds), got {self.max_gap!r}")
 
 
 @dataclass
@@ -149,7 +154,7 @@ def read_csv_log(path: str | Path, options: CsvImportOptions | None = None) -> t
             raise CsvImportError(path, f"row has {len(fields)} fields, header has {width}", line)
         t[r] = _parse_float(path, fields[col["time"]], line, "time")
         if r and t[r] <= t[r - 1]:
-            raise CsvImportError(path, f"time {t[r]!r} is not after the previous row's {t[r - 1]!r} "
+            raise CsvImportError(path, f"time {float(t[r])!r} is not after the previous row's {float(t[r - 1])!r} "
                                        "(time must increase strictly)", line, "time")
         if "human_tracked" in col:
             flag = fields[col["human_tracked"]]

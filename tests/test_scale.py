@@ -106,8 +106,7 @@ def test_bad_backends_are_refused(sweep, capsys):
     data, _ = sweep
     assert main(["eval", "--data", str(data), "--ray-address", "auto"]) == 2
     assert "--ray-address needs --backend ray" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        main(["eval", "--data", str(data), "--backend", "dask"])
+    assert main(["eval", "--data", str(data), "--backend", "dask"]) == 2  # refused by the argument layer
     assert "invalid choice: 'dask'" in capsys.readouterr().err
 
 

@@ -65,7 +65,8 @@ def test_one_replayed_motion_is_refused_before_any_rollout(tmp_path, capsys):
         simulate(cfg, tmp_path / "sim")
     assert not (tmp_path / "sim").exists()
     assert main(["study", "simulate", "--data", str(data), "--episodes", "1", "--out", str(tmp_path / "sim")]) == 2
-    assert "--episodes must be at least 2" in capsys.readouterr().err and not (tmp_path / "sim").exists()
+    err = capsys.readouterr().err  # refused by the argument layer (autoop/cli/args.py)
+    assert "--episodes: expected an integer in [2, " in err and not (tmp_path / "sim").exists()
 
 
 def test_grouped_folds_need_two_groups():

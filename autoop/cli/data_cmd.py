@@ -3,16 +3,25 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from autoop import scale
+from autoop.cli import args as a
 from autoop.cli.output import print_json, progress, table
 from autoop.data.csv_log import CsvImportOptions, read_csv_log
 from autoop.data.store import Dataset, DatasetWriter
 from interface import BEHAVIOR_NAMES, CHANNEL_NAMES, MODES, MOODS
+
+#: autoop.hri.collect.MIN_EPISODE_SECONDS, restated so that building the parser does not import the simulation.
+MIN_EPISODE_SECONDS = 5.0
+
+
+def _scenarios() -> list[str]:
+    from autoop.hri.scenarios import SCENARIOS
+
+    return list(SCENARIOS)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -27,14 +36,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     "50 Hz grid, as episodes appended to the dataset OUT (created if absent). Every file is read "
                     "and checked before anything is written: one bad file writes nothing.",
     )
-    imp.add_argument("csv", nargs="+", type=Path, help="CSV log file(s)")
-    imp.add_argument("out", type=Path, help="dataset directory")
+    imp.add_argument("csv", nargs="+", type=a.InPath("file"), help="CSV log file(s)")
+    imp.add_argument("out", type=a.OutPath("dir"), help="dataset directory")
     imp.add_argument("--mood", choices=MOODS, help="session mood when the file has no mood column (default: default)")
-    imp.add_argument("--embodiment", default="unknown", help="robot the log was recorded on")
+    imp.add_argument("--embodiment", type=a.embodiment(("unknown",)), default="unknown",
+                     help="robot the log was recorded on (a registered one, or unknown)")
     imp.add_argument("--operator", default="unknown", help="operator id")
     imp.add_argument("--participant", default="unknown", help="participant id")
     imp.add_argument("--clamp", action="store_true", help="clamp out-of-range channel values (and report counts)")
-    imp.add_argument("--max-gap", type=float, default=0.5, help="largest allowed time gap between rows, s")
+    imp.add_argument("--max-gap", type=a.SECONDS, default=0.5, help="largest allowed time gap between rows, s")
     imp.add_argument("--json", action="store_true", help="print the import report as JSON")
     imp.set_defaults(func=run_import)
 
@@ -43,19 +53,19 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         description="Closed-loop collection: a simulated person, the scripted operator of each mood and a robot "
                     "in MuJoCo. Resumable: repeat the same command after an interrupt and finished episodes are kept.",
     )
-    col.add_argument("--out", type=Path, required=True, help="dataset directory")
-    col.add_argument("--minutes", default="default=8,angry=6,sad=8,shy=7,happy=8",
+    col.add_argument("--out", type=a.OutPath("dir"), required=True, help="dataset directory")
+    col.add_argument("--minutes", type=a.minutes, default="default=8,angry=6,sad=8,shy=7,happy=8",
                      help="minutes per mood, e.g. default=8,angry=6 (default: the paper's Table I)")
-    col.add_argument("--seed", type=int, default=0, help="seeds jobs, participants and the train/test split")
-    col.add_argument("--episode-seconds", type=float, default=60.0, help="length of one episode, s")
-    col.add_argument("--embodiment", default="bdx", help="robot to record on")
-    col.add_argument("--participants", type=int, default=6, help="distinct simulated participants")
-    col.add_argument("--scenario", default="training",
+    col.add_argument("--seed", type=a.SEED, default=0, help="seeds jobs, participants and the train/test split")
+    col.add_argument("--episode-seconds", type=a.at_least(MIN_EPISODE_SECONDS), default=60.0, help="length of one episode, s")
+    col.add_argument("--embodiment", type=a.embodiment(), default="bdx", help="robot to record on")
+    col.add_argument("--participants", type=a.COUNT, default=6, help="distinct simulated participants")
+    col.add_argument("--scenario", type=a.Name(_scenarios, kind="scenario"), default="training",
                      help="kind of simulated people: training (default), outside-ranges, ignores-robot, stands-long, "
                           "passes-close (autoop/hri/scenarios.py)")
-    col.add_argument("--top-up-rounds", type=int, default=3,
+    col.add_argument("--top-up-rounds", type=a.NON_NEGATIVE_COUNT, default=3,
                      help="rounds of replacement episodes for the seconds robot falls cut short (default 3; 0: none)")
-    col.add_argument("--workers", type=int, default=None, help="processes (default: the available cores; with "
+    col.add_argument("--workers", type=a.COUNT, default=None, help="processes (default: the available cores; with "
                      "--backend ray: the most episodes in flight)")
     scale.add_arguments(col)
     col.add_argument("--json", action="store_true", help="print the collection report as JSON")
@@ -68,16 +78,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     "its own and labels, every --label-every frames, the next N frames it would have sent. "
                     "Writes the label windows to OUT (.npz) for `autoop train --extra-windows` (autoop/hri/dagger.py).",
     )
-    dag.add_argument("--checkpoint", type=Path, required=True, help="run directory of the model that drives")
-    dag.add_argument("--out", type=Path, required=True, help="window file to write (.npz; never overwritten)")
-    dag.add_argument("--minutes", default="default=8,angry=6,sad=8,shy=7,happy=8", help="minutes per mood")
-    dag.add_argument("--seed", type=int, default=1, help="seeds the episodes (use seeds no collection used)")
-    dag.add_argument("--episode-seconds", type=float, default=60.0, help="length of one episode, s")
-    dag.add_argument("--embodiment", default="bdx", help="robot to drive")
-    dag.add_argument("--label-every", type=int, default=5, help="frames between label windows")
+    dag.add_argument("--checkpoint", type=a.InPath("any", "checkpoint"), required=True, help="run directory of the model that drives")
+    dag.add_argument("--out", type=a.OutPath("file"), required=True, help="window file to write (.npz; never overwritten)")
+    dag.add_argument("--minutes", type=a.minutes, default="default=8,angry=6,sad=8,shy=7,happy=8", help="minutes per mood")
+    dag.add_argument("--seed", type=a.SEED, default=1, help="seeds the episodes (use seeds no collection used)")
+    dag.add_argument("--episode-seconds", type=a.at_least(MIN_EPISODE_SECONDS), default=60.0, help="length of one episode, s")
+    dag.add_argument("--embodiment", type=a.embodiment(), default="bdx", help="robot to drive")
+    dag.add_argument("--label-every", type=a.FRAMES, default=5, help="frames between label windows")
     dag.add_argument("--discrete", choices=["argmax", "sample"], default=None,
                      help="how the driving model's runtime reads its discrete heads")
-    dag.add_argument("--workers", type=int, default=None, help="processes (default: the available cores)")
+    dag.add_argument("--workers", type=a.COUNT, default=None, help="processes (default: the available cores)")
     scale.add_arguments(dag)
     dag.add_argument("--json", action="store_true", help="print the round's report as JSON")
     dag.set_defaults(func=run_dagger)
@@ -85,14 +95,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     plot = dsub.add_parser("plot", help="PNG pictures of a dataset per mood",
                            description="Per-mood x-y trajectories, channel histograms, behavior counts, distance and "
                                        "facing-angle distributions, and a table of per-mood statistics.")
-    plot.add_argument("dataset", type=Path, help="dataset directory")
-    plot.add_argument("--out", type=Path, required=True, help="folder for the PNG files")
+    plot.add_argument("dataset", type=a.InPath("dir", "dataset directory"), help="dataset directory")
+    plot.add_argument("--out", type=a.OutPath("dir"), required=True, help="folder for the PNG files")
     plot.add_argument("--json", action="store_true", help="print the per-mood statistics as JSON")
     plot.set_defaults(func=run_plot)
 
     info = dsub.add_parser("info", help="describe a dataset",
                            description="Episodes, minutes per mood, fps, per-channel stats, behavior counts.")
-    info.add_argument("dataset", type=Path, help="dataset directory")
+    info.add_argument("dataset", type=a.InPath("dir", "dataset directory"), help="dataset directory")
     info.add_argument("--json", action="store_true", help="print one JSON object")
     info.set_defaults(func=run_info)
 
@@ -128,13 +138,13 @@ def run_collect(args: argparse.Namespace) -> int:
 
     from autoop.errors import AutoOpError
     from autoop.eval.fidelity_set import reserved_seed
-    from autoop.hri.collect import CollectConfig, collect, parse_minutes
+    from autoop.hri.collect import CollectConfig, collect
 
     if (owner := reserved_seed(args.seed)) is not None:
         raise AutoOpError(f"--seed {args.seed} is the fidelity benchmark's held-out set {owner}: data collected "
                           "with it would put the benchmark's people and motions into training; choose another seed")
     backend = scale.from_args(args)
-    cfg = CollectConfig(parse_minutes(args.minutes), seed=args.seed, episode_seconds=args.episode_seconds,
+    cfg = CollectConfig(args.minutes, seed=args.seed, episode_seconds=args.episode_seconds,
                         embodiment=args.embodiment, participants=args.participants,
                         top_up_rounds=args.top_up_rounds, scenario=args.scenario)
 
@@ -160,13 +170,13 @@ def run_collect(args: argparse.Namespace) -> int:
 def run_dagger(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from autoop.hri.collect import CollectConfig, parse_minutes
+    from autoop.hri.collect import CollectConfig
     from autoop.hri.dagger import DaggerConfig, collect_round
     from autoop.model import load_checkpoint
 
     load_checkpoint(args.checkpoint)  # a bad checkpoint is refused before any episode
     runtime = {} if args.discrete is None else {"discrete": args.discrete}
-    episodes = CollectConfig(parse_minutes(args.minutes), seed=args.seed, episode_seconds=args.episode_seconds,
+    episodes = CollectConfig(args.minutes, seed=args.seed, episode_seconds=args.episode_seconds,
                              embodiment=args.embodiment, test_fraction=0.0)
     cfg = DaggerConfig(str(args.checkpoint), episodes, label_every=args.label_every, runtime=runtime)
 

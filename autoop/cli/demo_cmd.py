@@ -6,7 +6,8 @@ from __future__ import annotations
 import argparse
 import os
 from dataclasses import replace
-from pathlib import Path
+
+from autoop.cli import args as a
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -18,13 +19,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     "observers, records a short video per robot, and writes OUT/report.md and OUT/report.html "
                     "(about 5 minutes on 2 cores; --quick: seconds, for trying it out).",
     )
-    p.add_argument("--out", type=Path, default=Path("autoop_demo"), help="new or empty output directory")
-    p.add_argument("--seed", type=int, default=None, help="seed of the fresh data and the study (default 1; "
+    p.add_argument("--out", type=a.OutPath("dir"), default="autoop_demo", help="new or empty output directory")
+    p.add_argument("--seed", type=a.SEED, default=None, help="seed of the fresh data and the study (default 1; "
                    "the training data used 0)")
-    p.add_argument("--checkpoint", type=Path, default=None,
+    p.add_argument("--checkpoint", type=a.InPath("any", "checkpoint"), default=None,
                    help="trained run directory (default: the shipped checkpoint, autoop/checkpoints/default)")
     p.add_argument("--quick", action="store_true", help="tiny sizes: checks the pipeline, numbers mean little")
-    p.add_argument("--workers", type=int, default=None, help="processes for rollouts (default 2)")
+    p.add_argument("--workers", type=a.COUNT, default=None, help="processes for rollouts (default 2)")
     p.set_defaults(func=run)
 
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import argparse
 import os
-from pathlib import Path
 from typing import Any
 
+from autoop.cli import args as a
 from autoop.cli.output import print_json, progress, table
 from autoop.video import video_writer
 
@@ -29,16 +29,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     "standing and walking at 50%% of the vx range). Prints commanded vs measured (physical units), "
                     "falls, assist, real-time factor, and the push table.",
     )
-    check.add_argument("name", help="embodiment name (see `autoop embodiment list`)")
+    check.add_argument("name", type=a.embodiment(), help="embodiment name (see `autoop embodiment list`)")
     check.add_argument("--json", action="store_true", help="print one JSON object")
-    check.add_argument("--seed", type=int, default=0, help="seed of resets and of the random sequence")
-    check.add_argument("--video", type=Path, help="write an MP4 of every probe (offscreen MuJoCo rendering)")
+    check.add_argument("--seed", type=a.SEED, default=0, help="seed of resets and of the random sequence")
+    check.add_argument("--video", type=a.OutPath("file"), help="write an MP4 of every probe (offscreen MuJoCo rendering)")
     check.add_argument("--probe", action="append", help="run only this probe (repeatable; `push`: the push probe)")
     check.add_argument("--skip", action="append", metavar="PROBE", help="leave this probe out (repeatable)")
-    check.add_argument("--random-seconds", type=float, default=60.0, help="length of the random sequence, s")
-    check.add_argument("--push-max", type=float, default=1.0,
+    check.add_argument("--random-seconds", type=a.SECONDS, default=60.0, help="length of the random sequence, s")
+    check.add_argument("--push-max", type=a.Number(float, 0.0, 100.0, low_open=True), default=1.0,
                        help="push probe: the bisection's upper end, a fraction of body weight")
-    check.add_argument("--push-steps", type=int, default=6,
+    check.add_argument("--push-steps", type=a.Number(int, 1, 30), default=6,
                        help="push probe: bisection steps per direction (resolution push-max / 2**steps)")
     check.set_defaults(func=run_check_cmd)
 

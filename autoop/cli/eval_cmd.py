@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from autoop import scale
+from autoop.cli import args as a
 from autoop.cli.output import print_json, table
 from autoop.errors import AutoOpError
 
@@ -19,29 +20,29 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     "through its adapter in MuJoCo; the scripted operator runs through the same loop as the "
                     "expert-operator reference. Metrics are mean +- std over seeds, per mood (docs/evaluation.md).",
     )
-    p.add_argument("--checkpoint", type=Path, default=None, help="run directory of a trained model "
+    p.add_argument("--checkpoint", type=a.InPath("any", "checkpoint"), default=None, help="run directory of a trained model "
                    "(omit to evaluate the scripted operator only)")
-    p.add_argument("--embodiment", default="bdx", help="robot name, or 'all' for every registered one")
-    p.add_argument("--data", type=Path, required=True, help="dataset whose episodes are replayed")
+    p.add_argument("--embodiment", type=a.embodiment(("all",)), default="bdx", help="robot name, or 'all' for every registered one")
+    p.add_argument("--data", type=a.InPath("dir", "dataset directory"), required=True, help="dataset whose episodes are replayed")
     p.add_argument("--split", default="test", choices=["train", "test", "all"], help="episodes to replay")
-    p.add_argument("--mood", default="default", help="a mood, or 'all'")
-    p.add_argument("--seeds", type=int, default=3, help="seeds per episode (0..S-1)")
-    p.add_argument("--seconds", type=float, default=None, help="cut each rollout to this long (s)")
+    p.add_argument("--mood", type=a.mood(("all",)), default="default", help="a mood, or 'all'")
+    p.add_argument("--seeds", type=a.COUNT, default=3, help="seeds per episode (0..S-1)")
+    p.add_argument("--seconds", type=a.SECONDS, default=None, help="cut each rollout to this long (s)")
     p.add_argument("--no-scripted", action="store_true", help="skip the scripted-operator reference")
-    p.add_argument("--replan-every", type=int, default=None, help="K: frames executed per plan (default: N)")
-    p.add_argument("--guidance", type=float, default=None, help="guidance weight (default: the model's)")
+    p.add_argument("--replan-every", type=a.FRAMES, default=None, help="K: frames executed per plan (default: N)")
+    p.add_argument("--guidance", type=a.GUIDANCE, default=None, help="guidance weight (default: the model's)")
     p.add_argument("--discrete", choices=["argmax", "sample"], default=None,
                    help="how the runtime reads the mode and behavior heads (default argmax; docs/model.md)")
-    p.add_argument("--workers", type=int, default=None, help="processes (default: the available cores; with "
+    p.add_argument("--workers", type=a.COUNT, default=None, help="processes (default: the available cores; with "
                    "--backend ray: the most rollouts in flight, default as many as the cluster's CPUs)")
-    p.add_argument("--batch", type=int, default=None,
+    p.add_argument("--batch", type=a.COUNT, default=None,
                    help="the seeds of an episode run together in a worker, up to this many, their plans made "
                         "in one batched model call (default 8; 1: each alone). The numbers do not depend on "
                         "--workers; another --batch changes them only by float rounding")
     scale.add_arguments(p)
     p.add_argument("--json", action="store_true", help="print the report as JSON")
-    p.add_argument("--out", type=Path, default=None, help="write eval.json, eval.md and trajectory PNGs here")
-    p.add_argument("--video", type=Path, default=None,
+    p.add_argument("--out", type=a.OutPath("dir"), default=None, help="write eval.json, eval.md and trajectory PNGs here")
+    p.add_argument("--video", type=a.OutPath("file"), default=None,
                    help="also render the first rollout (first episode, seed 0) with the human to this MP4")
     p.set_defaults(func=run)
 
@@ -109,7 +110,8 @@ def run(args: argparse.Namespace) -> int:
     if args.checkpoint is not None:
         from autoop.model import load_checkpoint
 
-        load_checkpoint(args.checkpoint)  # refuse a bad checkpoint before starting workers
+        model, _ = load_checkpoint(args.checkpoint)  # refuse a bad checkpoint before starting workers
+        a.check_replan_every(args.replan_every, model.config.future_frames, args.checkpoint)
         policies.append(str(args.checkpoint))
     if not args.no_scripted:
         policies.append(SCRIPTED)

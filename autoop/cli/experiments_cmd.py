@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 from autoop import scale
-from autoop.errors import AutoOpError
+from autoop.cli import args as a
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -20,31 +19,37 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                                     "ours 50 and ours 75 (reusing finished runs in OUT/runs), evaluates them and the "
                                     "scripted operator in closed loop on the default mood's test split, and writes "
                                     "OUT/table.md and OUT/table.json with the paper's orderings checked.")
-    t.add_argument("--data", type=Path, required=True, help="dataset directory")
-    t.add_argument("--out", type=Path, required=True, help="output directory (runs/ and the table)")
+    t.add_argument("--data", type=a.InPath("dir", "dataset directory"), required=True, help="dataset directory")
+    t.add_argument("--out", type=a.OutPath("dir"), required=True, help="output directory (runs/ and the table)")
     t.add_argument("--config", default="default", help="training config: default, tiny or a JSON file")
-    t.add_argument("--steps", type=int, default=None, help="training steps per variant (overrides the config)")
-    t.add_argument("--seeds", type=int, default=3, help="evaluation seeds")
-    t.add_argument("--seconds", type=float, default=None, help="cut each rollout to this long (s)")
-    t.add_argument("--embodiment", default="bdx", help="robot to evaluate on")
-    t.add_argument("--variants", default=None, help="comma-separated subset of the variants")
-    t.add_argument("--train-seed", type=int, default=0, help="seed of every variant's training (default 0)")
-    t.add_argument("--workers", type=int, default=None,
+    t.add_argument("--steps", type=a.COUNT, default=None, help="training steps per variant (overrides the config)")
+    t.add_argument("--seeds", type=a.COUNT, default=3, help="evaluation seeds")
+    t.add_argument("--seconds", type=a.SECONDS, default=None, help="cut each rollout to this long (s)")
+    t.add_argument("--embodiment", type=a.embodiment(), default="bdx", help="robot to evaluate on")
+    t.add_argument("--variants", type=a.NameList(_table_variants, kind="variant"), default=None, help="comma-separated subset of the variants")
+    t.add_argument("--train-seed", type=a.SEED, default=0, help="seed of every variant's training (default 0)")
+    t.add_argument("--workers", type=a.COUNT, default=None,
                    help="evaluation processes (with --backend ray: the most rollouts in flight)")
     scale.add_arguments(t)
-    t.add_argument("--threads", type=int, default=1,
+    t.add_argument("--threads", type=a.COUNT, default=1,
                    help="torch threads for training (default 1: on a shared 2-core machine two threads wait for each other)")
     t.set_defaults(func=run_table)
     d = esub.add_parser("diversity", help="the diversity figure: K runs from one start with a fixed human",
                         description="Runs the model K times (one seed each) from the same start with a person standing "
                                     "still, and overlays the robot's x-y paths in a PNG.")
-    d.add_argument("--checkpoint", type=Path, required=True, help="run directory of a trained model")
-    d.add_argument("--out", type=Path, required=True, help="folder for the PNG")
-    d.add_argument("--embodiment", default="bdx")
-    d.add_argument("--runs", type=int, default=8, help="K, rollouts (seeds 0..K-1)")
-    d.add_argument("--seconds", type=float, default=8.0, help="length of each rollout (s)")
-    d.add_argument("--mood", default="default")
+    d.add_argument("--checkpoint", type=a.InPath("any", "checkpoint"), required=True, help="run directory of a trained model")
+    d.add_argument("--out", type=a.OutPath("dir"), required=True, help="folder for the PNG")
+    d.add_argument("--embodiment", type=a.embodiment(), default="bdx")
+    d.add_argument("--runs", type=a.COUNT, default=8, help="K, rollouts (seeds 0..K-1)")
+    d.add_argument("--seconds", type=a.SECONDS, default=8.0, help="length of each rollout (s)")
+    d.add_argument("--mood", type=a.mood(), default="default")
     d.set_defaults(func=run_diversity)
+
+
+def _table_variants() -> list[str]:
+    from autoop.eval.experiments import TABLE_ROWS
+
+    return [v for v, _ in TABLE_ROWS]
 
 
 def run_table(args: argparse.Namespace) -> int:
@@ -52,13 +57,10 @@ def run_table(args: argparse.Namespace) -> int:
 
     from autoop.eval.experiments import paper_table
 
-    if args.threads < 1:
-        raise AutoOpError(f"--threads: expected a positive integer, got {args.threads}")
     backend = scale.from_args(args)
     torch.set_num_threads(args.threads)
-    variants = None if args.variants is None else [v.strip() for v in args.variants.split(",") if v.strip()]
     paper_table(args.data, args.out, config=args.config, seeds=args.seeds, steps=args.steps,
-                embodiment=args.embodiment, seconds=args.seconds, variants=variants, workers=args.workers,
+                embodiment=args.embodiment, seconds=args.seconds, variants=args.variants, workers=args.workers,
                 train_seed=args.train_seed, log=lambda s: print(s, file=sys.stderr), backend=backend)
     print((args.out / "table.md").read_text())
     return 0

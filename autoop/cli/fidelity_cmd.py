@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 
 from autoop import scale
+from autoop.cli import args as a
 from autoop.errors import AutoOpError
 
 
@@ -22,22 +22,22 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     "recognition, operator-vs-model discriminator). Several --checkpoint are the training seeds "
                     "of one recipe. Writes fidelity.json, fidelity.md, fidelity.png and rollouts.jsonl.",
     )
-    p.add_argument("--checkpoint", type=Path, action="append", default=None,
+    p.add_argument("--checkpoint", type=a.InPath("any", "checkpoint"), action="append", default=None,
                    help="run directory of a trained model; repeat for the training seeds of one recipe "
                         "(default: the shipped autoop/checkpoints/default)")
-    p.add_argument("--set", type=Path, default=Path("fidelity-v1"),
+    p.add_argument("--set", type=a.OutPath("dir"), default="fidelity-v1",
                    help="the held-out set's folder (default ./fidelity-v1): fidelity-v1 is built there if absent; "
                         "a set already there is used whatever its version (the results name it)")
-    p.add_argument("--out", type=Path, required=True, help="folder for the results (refused if it holds some)")
-    p.add_argument("--embodiment", default="all", help="robot name, or 'all' (default) for every one built here")
-    p.add_argument("--seeds", type=int, default=2, help="evaluation seeds per episode (default 2)")
-    p.add_argument("--replan-every", type=int, default=None, help="K: frames executed per plan (default: N)")
-    p.add_argument("--guidance", type=float, default=None, help="guidance weight (default: the model's)")
+    p.add_argument("--out", type=a.OutPath("dir"), required=True, help="folder for the results (refused if it holds some)")
+    p.add_argument("--embodiment", type=a.embodiment(("all",)), default="all", help="robot name, or 'all' (default) for every one built here")
+    p.add_argument("--seeds", type=a.COUNT, default=2, help="evaluation seeds per episode (default 2)")
+    p.add_argument("--replan-every", type=a.FRAMES, default=None, help="K: frames executed per plan (default: N)")
+    p.add_argument("--guidance", type=a.GUIDANCE, default=None, help="guidance weight (default: the model's)")
     p.add_argument("--discrete", choices=["argmax", "sample"], default=None,
                    help="how the runtime reads the mode and behavior heads (default: the runtime's)")
     p.add_argument("--no-observers", action="store_true", help="skip mood recognition and the discriminator")
     p.add_argument("--no-cache", action="store_true", help="run the scripted operator again, not from the cache")
-    p.add_argument("--workers", type=int, default=None, help="processes (default: the available cores)")
+    p.add_argument("--workers", type=a.COUNT, default=None, help="processes (default: the available cores)")
     scale.add_arguments(p)
     p.add_argument("--json", action="store_true", help="print fidelity.json instead of the markdown")
     p.set_defaults(func=run)
@@ -58,13 +58,12 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     if args.out.exists() and any(args.out.iterdir()):
         raise AutoOpError(f"{args.out}: already holds files; choose a new --out (nothing is overwritten)")
-    if args.seeds < 1:
-        raise AutoOpError(f"--seeds must be at least 1, got {args.seeds}")
     checkpoints = [str(c) for c in (args.checkpoint or [default_checkpoint()])]
     if len(set(checkpoints)) != len(checkpoints):
         raise AutoOpError("--checkpoint: the same checkpoint twice (each is one training seed)")
     for c in checkpoints:
-        load_checkpoint(c)  # refuse a bad checkpoint before any rollout
+        model, _ = load_checkpoint(c)  # refuse a bad checkpoint before any rollout
+        a.check_replan_every(args.replan_every, model.config.future_frames, c)
     names, skipped = usable_embodiments(None if args.embodiment == "all" else (args.embodiment,))
     if args.embodiment != "all" and skipped:
         raise AutoOpError(f"embodiment {args.embodiment!r} cannot be built here: {skipped[args.embodiment]}")

@@ -17,13 +17,14 @@ from autoop.cli import (
     study_cmd,
     train_cmd,
 )
+from autoop.cli.args import Parser, UsageError, check_args
 from autoop.cli.demo_cmd import add_parser as add_demo_parser
 from autoop.errors import AutoOpError
 from interface import InterfaceError
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="autoop",
         description="AutoOp: autonomous human-robot interaction by operator imitation.",
     )
@@ -42,9 +43,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
+    """The parsed command line, every value checked (autoop/cli/args.py) before any work: a bad one raises
+    :class:`autoop.cli.args.UsageError` (exit code 2) after printing ``autoop: error: OPTION: ...``."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    check_args(parser, args)
+    return args
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        args = parse_args(argv)
+    except UsageError:  # the message is on stderr
+        return 2
     try:
         return int(args.func(args) or 0)
     except (AutoOpError, InterfaceError) as e:

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from autoop import scale
+from autoop.cli import args as a
 from autoop.cli.output import print_json, table
 from autoop.errors import AutoOpError
 
@@ -29,65 +30,65 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
     q = s.add_parser("schedule", help="write a counterbalanced schedule for a protocol")
     q.add_argument("study", help="protocol TOML file, or a shipped protocol name (paper)")
-    q.add_argument("--participants", type=int, default=None, help="default: the protocol's")
-    q.add_argument("--seed", type=int, default=0)
-    q.add_argument("--out", type=Path, required=True, help="new study directory")
+    q.add_argument("--participants", type=a.COUNT, default=None, help="default: the protocol's")
+    q.add_argument("--seed", type=a.SEED, default=0)
+    q.add_argument("--out", type=a.OutPath("dir"), required=True, help="new study directory")
     q.set_defaults(func=_schedule)
 
     q = s.add_parser("enter", help="type forced-choice answers trial by trial (appends; resumable)")
-    q.add_argument("dir", type=Path)
+    q.add_argument("dir", type=a.InPath("dir", "study directory"))
     q.add_argument("--participant", required=True)
     q.add_argument("--no-questionnaire", action="store_true")
     q.set_defaults(func=_enter)
 
     q = s.add_parser("import", help="validate a sheet filled elsewhere and append it (all rows or none)")
-    q.add_argument("dir", type=Path)
-    q.add_argument("sheet", type=Path)
+    q.add_argument("dir", type=a.InPath("dir", "study directory"))
+    q.add_argument("sheet", type=a.InPath("file", "sheet file"))
     q.add_argument("--kind", choices=["responses", "questionnaire"], default="responses")
     q.set_defaults(func=_import)
 
     q = s.add_parser("analyze", help="confusion matrices, exact tests, kappa, TOST, Likert statistics")
-    q.add_argument("dir", type=Path)
-    q.add_argument("--alpha", type=float, default=0.05)
+    q.add_argument("dir", type=a.InPath("dir", "study directory"))
+    q.add_argument("--alpha", type=a.ALPHA, default=0.05)
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=_analyze)
 
     q = s.add_parser("report", help="report.md with tables, sentences and PNG figures")
-    q.add_argument("dir", type=Path)
-    q.add_argument("--out", type=Path, required=True)
-    q.add_argument("--alpha", type=float, default=0.05)
+    q.add_argument("dir", type=a.InPath("dir", "study directory"))
+    q.add_argument("--out", type=a.OutPath("file"), required=True, help="the markdown file (PNGs beside it)")
+    q.add_argument("--alpha", type=a.ALPHA, default=0.05)
     q.set_defaults(func=_report)
 
     q = s.add_parser("simulate", help="pilot a protocol with rollouts and scripted observers")
-    q.add_argument("--checkpoint", type=Path, default=_default_checkpoint(),
+    q.add_argument("--checkpoint", type=a.InPath("any", "checkpoint"), default=_default_checkpoint(),
                    help=f"trained run directory (default: {DEFAULT_CHECKPOINT} when present)")
-    q.add_argument("--data", type=Path, required=True, help="dataset: observer training and replayed humans")
-    q.add_argument("--embodiment", default="bdx", help="robot name, or 'all'")
+    q.add_argument("--data", type=a.InPath("dir", "dataset directory"), required=True, help="dataset: observer training and replayed humans")
+    q.add_argument("--embodiment", type=a.embodiment(("all",)), default="bdx", help="robot name, or 'all'")
     q.add_argument("--protocol", default="paper", help="protocol TOML file or shipped name")
-    q.add_argument("--participants", type=int, default=8, help="virtual participants")
-    q.add_argument("--seconds", type=float, default=20.0, help="trial (rollout) length in s")
-    q.add_argument("--episodes", type=int, default=None, help="replayed human motions per condition (max)")
-    q.add_argument("--window-seconds", type=float, default=10.0, help="discriminator window length in s")
+    q.add_argument("--participants", type=a.COUNT, default=8, help="virtual participants")
+    q.add_argument("--seconds", type=a.SECONDS, default=20.0, help="trial (rollout) length in s")
+    q.add_argument("--episodes", type=a.at_least(2, int), default=None, help="replayed human motions per condition (max)")
+    q.add_argument("--window-seconds", type=a.SECONDS, default=10.0, help="discriminator window length in s")
     q.add_argument("--discriminator-features", choices=["all", "motion"], default="all",
                    help="'motion': root path, distance, facing, stand/walk and behaviors only (no commanded "
                         "head/torso/gait channels)")
-    q.add_argument("--seed", type=int, default=0)
-    q.add_argument("--workers", type=int, default=None, help="processes (default: the available cores; with "
+    q.add_argument("--seed", type=a.SEED, default=0)
+    q.add_argument("--workers", type=a.COUNT, default=None, help="processes (default: the available cores; with "
                    "--backend ray: the most rollouts in flight)")
     scale.add_arguments(q)
-    q.add_argument("--out", type=Path, required=True, help="writes OUT/<embodiment>/ study directories")
+    q.add_argument("--out", type=a.OutPath("dir"), required=True, help="writes OUT/<embodiment>/ study directories")
     q.set_defaults(func=_simulate)
 
     q = s.add_parser("power", help="power analysis with virtual participants from a target confusion matrix")
     q.add_argument("--target", default="paper-mood",
                    help="paper-mood, paper-operator, or a CSV of rates (header: labels; one row per shown class)")
-    q.add_argument("--participants", default="5,10,20,40", help="comma-separated counts")
-    q.add_argument("--repeats", type=int, default=None, help="trials per condition and participant "
+    q.add_argument("--participants", type=a.counts, default="5,10,20,40", help="comma-separated counts")
+    q.add_argument("--repeats", type=a.COUNT, default=None, help="trials per condition and participant "
                    "(default: 2 for paper-operator, else 1)")
-    q.add_argument("--margin", type=float, default=None, help="TOST margin (default 0.15 for paper-operator)")
-    q.add_argument("--sims", type=int, default=1000)
-    q.add_argument("--alpha", type=float, default=0.05)
-    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--margin", type=a.MARGIN, default=None, help="TOST margin (default 0.15 for paper-operator)")
+    q.add_argument("--sims", type=a.COUNT, default=1000)
+    q.add_argument("--alpha", type=a.ALPHA, default=0.05)
+    q.add_argument("--seed", type=a.SEED, default=0)
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=_power)
 
@@ -98,8 +99,6 @@ def _schedule(args: argparse.Namespace) -> int:
     from studies.sheets import write_study
 
     protocol = load_protocol(args.study)
-    if args.participants is not None and args.participants < 1:
-        raise AutoOpError("--participants must be at least 1")
     schedule = make_schedule(protocol, args.participants, args.seed)
     write_study(args.out, protocol, schedule)
     for block, counts in schedule.order_counts.items():
@@ -215,10 +214,7 @@ def _power(args: argparse.Namespace) -> int:
         repeats, margin = 1, None
     repeats = args.repeats or repeats
     margin = args.margin if args.margin is not None else margin
-    try:
-        counts = [int(x) for x in args.participants.split(",") if x.strip()]
-    except ValueError:
-        raise AutoOpError(f"--participants: expected comma-separated integers, got {args.participants!r}") from None
+    counts = args.participants
     try:
         rows = pw.power(target, counts, repeats, args.sims, args.alpha, margin, args.seed)
     except ValueError as e:

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-from pathlib import Path
 
+from autoop.cli import args as a
 from autoop.cli.output import print_json
-from autoop.train.config import ConfigError, load_train_config
+from autoop.train.config import load_train_config
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -18,20 +18,20 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     "loss curve) to OUT. Ctrl-C saves the state at the last finished step; the same command "
                     "resumes it. Other data or settings into an existing run are refused.",
     )
-    p.add_argument("--data", type=Path, required=True, help="dataset directory")
-    p.add_argument("--out", type=Path, required=True, help="run directory")
+    p.add_argument("--data", type=a.InPath("dir", "dataset directory"), required=True, help="dataset directory")
+    p.add_argument("--out", type=a.OutPath("dir"), required=True, help="run directory")
     p.add_argument("--config", default="default",
                    help="training preset (default, paper, tiny) or a JSON file of TrainConfig fields (key 'preset' "
                         "picks the base preset)")
-    p.add_argument("--variant", default="ours",
+    p.add_argument("--variant", type=a.VARIANT, default="ours",
                    help="model variant: ours, transformer, w_dropout, wo_human, wo_commands, ours50, ours75 "
                         "(docs/model.md, 'Variants'; default ours)")
-    p.add_argument("--seed", type=int, default=0, help="seeds the split, the initialization and every draw")
-    p.add_argument("--steps", type=int, default=None, help="total optimizer steps (overrides the config)")
-    p.add_argument("--extra-windows", type=Path, action="append", default=None,
+    p.add_argument("--seed", type=a.SEED, default=0, help="seeds the split, the initialization and every draw")
+    p.add_argument("--steps", type=a.COUNT, default=None, help="total optimizer steps (overrides the config)")
+    p.add_argument("--extra-windows", type=a.InPath("file"), action="append", default=None,
                    help="a file of label windows to add to the training windows (a DAgger round of "
                         "`autoop data dagger`); repeat for several rounds")
-    p.add_argument("--threads", type=int, default=None,
+    p.add_argument("--threads", type=a.COUNT, default=None,
                    help="CPU threads for torch (default: torch's choice; 1 is faster on a busy machine)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -43,17 +43,10 @@ def run_train(args: argparse.Namespace) -> int:
 
     config = load_train_config(args.config)
     if args.steps is not None:
-        if args.steps < 1:
-            raise ConfigError(f"--steps: expected a positive integer, got {args.steps}")
         config = dataclasses.replace(config, steps=args.steps)
     if args.extra_windows:
-        for f in args.extra_windows:
-            if not f.is_file():
-                raise ConfigError(f"--extra-windows {f}: no such file")
         config = dataclasses.replace(config, extra_windows=tuple(str(f) for f in args.extra_windows))
     if args.threads is not None:
-        if args.threads < 1:
-            raise ConfigError(f"--threads: expected a positive integer, got {args.threads}")
         import torch
 
         torch.set_num_threads(args.threads)

@@ -24,24 +24,30 @@ def _p(p: float) -> str:
     return "p < 0.001" if p < 0.001 else f"p = {p:.3f}"
 
 
+def _level(alpha: float) -> str:
+    """The confidence level of an interval at ``alpha``: ``95%`` at 0.05."""
+    return f"{round(100 * (1 - alpha), 6):g}%"
+
+
 def block_sentences(block_id: str, b: dict) -> list[str]:
     acc = b["accuracy"]
     if not acc:
         return [f"Block {block_id!r} has no responses yet."]
+    level = _level(b.get("alpha", 0.05))  # the intervals' level follows the analysis's alpha
     out = [(f"In the {block_id} block, {b['participants']} participants answered {acc['n']} trials; "
-           f"{acc['k']} were correct ({_pct(acc['p'])}, 95% Clopper-Pearson CI {_ci(acc['ci'])}; "
+           f"{acc['k']} were correct ({_pct(acc['p'])}, {level} Clopper-Pearson CI {_ci(acc['ci'])}; "
            f"participant-clustered bootstrap CI {_ci(b['bootstrap_ci'])}). An exact two-sided binomial test "
            f"against chance ({_pct(b['chance'])}) gives {_p(acc['p_value'])}.")]
     if "equivalence" in b:
         e = b["equivalence"]
         verdict = "equivalent to chance" if e["equivalent"] else "not shown equivalent to chance"
         out.append(f"With an equivalence margin of +-{100 * e['margin']:.0f} points around 50%, two one-sided "
-                   f"exact binomial tests (TOST) give {_p(e['p_value'])} (90% CI {_ci(e['ci'])}): recognition "
+                   f"exact binomial tests (TOST) give {_p(e['p_value'])} ({_level(2 * e['alpha'])} CI {_ci(e['ci'])}): recognition "
                    f"accuracy is {verdict} at alpha = {e['alpha']:g}.")
     else:
         parts = [f"{lab} {_pct(c['p'])} {_ci(c['ci'])}, Holm-adjusted {_p(c['p_holm'])}"
                  for lab, c in b["per_class"].items()]
-        out.append("Per presented class (accuracy, 95% CI, exact binomial test against chance): "
+        out.append(f"Per presented class (accuracy, {level} CI, exact binomial test against chance): "
                    + "; ".join(parts) + ".")
     k = b["kappa"]
     ind = b["independence"]

@@ -167,3 +167,19 @@ def test_cli_simulate_refuses_a_missing_checkpoint_before_any_rollout(tmp_path, 
     assert main(["study", "simulate", "--checkpoint", str(tmp_path / "none"), "--data", str(tmp_path),
                  "--out", str(tmp_path / "sim")]) == 2
     assert "checkpoint" in capsys.readouterr().err and not (tmp_path / "sim").exists()
+
+
+def test_the_interval_labels_follow_alpha(study, tmp_path, capsys):
+    """`study analyze --alpha 0.1` computes 90% Clopper-Pearson intervals: the sentences say 90% (and the
+    TOST's 1 - 2 alpha = 80%), not 95% (issue 21); alpha outside (0, 0.5) is refused by the argument layer."""
+    import_sheet(study, _sheet(tmp_path, _paper_answers(study)), "responses")
+    assert main(["study", "analyze", str(study), "--alpha", "0.1"]) == 0
+    out = capsys.readouterr().out
+    assert "44 were correct (55.0%, 90% Clopper-Pearson CI" in out and "(80% CI" in out and "95% Clopper" not in out
+    assert "Per presented class (accuracy, 90% CI" in out
+    assert main(["study", "analyze", str(study)]) == 0
+    out = capsys.readouterr().out
+    assert "95% Clopper-Pearson CI [43.5, 66.2]" in out and "(90% CI" in out
+    for bad in ("0.5", "0", "1.5", "nan"):
+        assert main(["study", "analyze", str(study), "--alpha", bad]) == 2
+        assert "--alpha: expected a finite number in (0, 0.5)" in capsys.readouterr().err

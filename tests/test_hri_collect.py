@@ -61,6 +61,8 @@ def test_minutes_parsing_and_bad_input():
     assert parse_minutes("default=8, angry=6") == {"default": 8.0, "angry": 6.0}
     with pytest.raises(AutoOpError, match="expected mood=minutes"):
         parse_minutes("default8")
+    with pytest.raises(AutoOpError, match="default given twice"):
+        parse_minutes("default=0.5,default=1")
     with pytest.raises(AutoOpError, match="unknown mood 'grumpy'"):
         CollectConfig({"grumpy": 1.0})
     for bad, match in (({"episode_seconds": float("nan")}, "episode_seconds must be a number"),

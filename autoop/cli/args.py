@@ -158,6 +158,8 @@ class Name:
     def __call__(self, text: str) -> str:
         from interface.errors import UnknownNameError
 
+        if text in self.extra:  # "all", "unknown": no need to load the registry
+            return text
         names = self.names()
         if text not in names:  # "unknown embodiment 'nao'; known embodiments: bdx, g1, talos"
             raise argparse.ArgumentTypeError(str(UnknownNameError(self.kind, text, names)))

@@ -119,6 +119,8 @@ def parse_minutes(text: str) -> dict[str, float]:
         if "=" not in part:
             raise AutoOpError(f"--minutes: expected mood=minutes, got {part!r}")
         mood, value = part.split("=", 1)
+        if mood.strip() in out:  # it kept the last (issue 21)
+            raise AutoOpError(f"--minutes: {mood.strip()} given twice")
         try:
             out[mood.strip()] = float(value)
         except ValueError:

@@ -10,7 +10,15 @@ import pytest
 from autoop.cli.main import main
 from autoop.data.store import Dataset
 from autoop.errors import AutoOpError
-from autoop.hri.collect import MIN_EPISODE_SECONDS, CollectConfig, Kept, collect, parse_minutes, plan_jobs, plan_top_up
+from autoop.hri.collect import (
+    MIN_EPISODE_SECONDS,
+    CollectConfig,
+    Kept,
+    collect,
+    parse_minutes,
+    plan_jobs,
+    plan_top_up,
+)
 
 TINY = CollectConfig({"default": 0.2, "angry": 0.1, "sad": 0.1, "shy": 0.1, "happy": 0.1}, seed=5, episode_seconds=6.0)
 
@@ -53,6 +61,8 @@ def test_minutes_parsing_and_bad_input():
     assert parse_minutes("default=8, angry=6") == {"default": 8.0, "angry": 6.0}
     with pytest.raises(AutoOpError, match="expected mood=minutes"):
         parse_minutes("default8")
+    with pytest.raises(AutoOpError, match="default given twice"):
+        parse_minutes("default=0.5,default=1")
     with pytest.raises(AutoOpError, match="unknown mood 'grumpy'"):
         CollectConfig({"grumpy": 1.0})
     for bad, match in (({"episode_seconds": float("nan")}, "episode_seconds must be a number"),

@@ -32,7 +32,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from autoop.data.episode import Episode, EpisodeMeta, frames_in, grid_times
-from autoop.errors import CsvImportError
+from autoop.errors import AutoOpError, CsvImportError
 from interface import (
     BEHAVIOR_NAMES,
     CHANNEL_NAMES,
@@ -73,6 +73,11 @@ class CsvImportOptions:
     max_gap: float = 0.5
     quat_tol: float = QUAT_NORM_TOL
 
+    def __post_init__(self) -> None:
+        # a NaN would turn the check off (every comparison with it is False; issue 21)
+        if not (math.isfinite(self.max_gap) and self.max_gap > 0):
+            raise AutoOpError(f"max_gap: expected a finite number > 0 (seconds), got {self.max_gap!r}")
+
 
 @dataclass
 class CsvImportReport:
@@ -108,7 +113,7 @@ def read_csv_log(path: str | Path, options: CsvImportOptions | None = None) -> t
     opts = options or CsvImportOptions()
     path = Path(path)
     try:
-        handle = open(path, newline="", encoding="utf-8")
+        handle = open(path, newline="", encoding="utf-8")  # noqa: SIM115 - the `with` below; open's OSError reported alone
     except OSError as e:
         raise CsvImportError(path, f"cannot open ({e.strerror})") from None
     with handle:
@@ -149,7 +154,7 @@ def read_csv_log(path: str | Path, options: CsvImportOptions | None = None) -> t
             raise CsvImportError(path, f"row has {len(fields)} fields, header has {width}", line)
         t[r] = _parse_float(path, fields[col["time"]], line, "time")
         if r and t[r] <= t[r - 1]:
-            raise CsvImportError(path, f"time {t[r]!r} is not after the previous row's {t[r - 1]!r} "
+            raise CsvImportError(path, f"time {float(t[r])!r} is not after the previous row's {float(t[r - 1])!r} "
                                        "(time must increase strictly)", line, "time")
         if "human_tracked" in col:
             flag = fields[col["human_tracked"]]

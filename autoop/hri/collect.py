@@ -18,9 +18,10 @@ import hashlib
 import json
 import math
 import os
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -118,6 +119,8 @@ def parse_minutes(text: str) -> dict[str, float]:
         if "=" not in part:
             raise AutoOpError(f"--minutes: expected mood=minutes, got {part!r}")
         mood, value = part.split("=", 1)
+        if mood.strip() in out:  # it kept the last (issue 21)
+            raise AutoOpError(f"--minutes: {mood.strip()} given twice")
         try:
             out[mood.strip()] = float(value)
         except ValueError:

@@ -85,7 +85,7 @@ def test_skip_leaves_a_probe_out_and_refuses_unknown_names(capsys):
     assert main(["embodiment", "check", "bdx", "--skip", "moonwalk"]) == 2
     assert "unknown probe 'moonwalk'" in capsys.readouterr().err
     assert main(["embodiment", "check", "bdx", "--push-steps", "0"]) == 2  # refused before any probe runs
-    assert "push steps=0" in capsys.readouterr().err
+    assert "--push-steps: expected an integer in [1, 30], got 0" in capsys.readouterr().err
 
 
 def _record_root_force(monkeypatch, robot) -> list[np.ndarray]:

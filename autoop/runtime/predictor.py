@@ -87,8 +87,6 @@ def _probabilities(logits: np.ndarray, weights: np.ndarray | None = None) -> np.
     return p / p.sum()
 
 
-
-
 @dataclass(frozen=True)
 class RuntimeConfig:
     """How the predictor turns windows into a 50 Hz command stream.

@@ -86,7 +86,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     dag.add_argument("--embodiment", type=a.embodiment(), default="bdx", help="robot to drive")
     dag.add_argument("--label-every", type=a.FRAMES, default=5, help="frames between label windows")
     dag.add_argument("--discrete", choices=["argmax", "sample"], default=None,
-                     help="how the driving model's runtime reads its discrete heads")
+                     help="how the driving model's runtime reads its discrete heads (default: the checkpoint's own)")
     dag.add_argument("--workers", type=a.COUNT, default=None, help="processes (default: the available cores)")
     scale.add_arguments(dag)
     dag.add_argument("--json", action="store_true", help="print the round's report as JSON")

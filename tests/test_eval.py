@@ -130,3 +130,28 @@ def test_rollouts_are_reproducible_and_can_be_cut_short(bdx):
     r1 = rollout(bdx, ep, _Follower(), seed=3, seconds=2.0)
     r2 = rollout(bdx, ep, _Follower(), seed=3, seconds=2.0)
     assert len(r1.axes) == 100 and np.array_equal(r1.robot_poses, r2.robot_poses)
+
+
+class _SeedRecorder(_Still):
+    def __init__(self):
+        self.seeds = []
+
+    def reset(self, mood, robot, seed):
+        self.seeds.append(seed)
+
+
+def test_each_episode_gets_its_own_policy_seed_and_every_policy_the_same(bdx):
+    # one evaluation seed used to seed every episode's policy alike: a model's sampled read-out then drew its
+    # behaviors at the same points of one stream in every episode (autoop.eval.rollout.episode_seed)
+    a = _walk_past_episode(1.0)
+    human = a.human_pose.copy()
+    human[:, 1] += 0.5  # another person's motion
+    b = Episode(a.meta, human, a.robot_pose, a.human_tracked, a.commands)
+    first, second = _SeedRecorder(), _SeedRecorder()
+    for policy in (first, second):
+        for ep in (a, b, a):
+            rollout(bdx, ep, policy, seed=0, seconds=0.1)
+        rollout(bdx, a, policy, seed=1, seconds=0.1)
+    assert first.seeds == second.seeds  # paired: the same seed for every policy on an episode
+    sa, sb, sa2, sa1 = first.seeds
+    assert sa == sa2 and len({sa, sb, sa1}) == 3

@@ -13,6 +13,7 @@ Policies: :class:`ModelPolicy` (a trained model through :class:`autoop.runtime.S
 from __future__ import annotations
 
 import time
+import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -31,7 +32,8 @@ class Policy(Protocol):
     name: str
 
     def reset(self, mood: str, robot: Any, seed: int) -> None:
-        """Start an episode in ``mood`` on ``robot`` (an :class:`embodiments.Embodiment`)."""
+        """Start an episode in ``mood`` on ``robot`` (an :class:`embodiments.Embodiment`); a rollout passes
+        :func:`episode_seed` of its evaluation seed and episode."""
 
     def act(self, t: float, robot_pose: np.ndarray, human_pose: np.ndarray | None, obs: Any) -> CommandFrame | None:
         """Command for time ``t``: world robot root pose, world human head pose (None: untracked); None
@@ -139,6 +141,21 @@ class Rollout:
         }
 
 
+def episode_seed(seed: int, episode: Episode) -> int:
+    """The seed a policy is reset with for ``episode`` at evaluation seed ``seed``: drawn from both, so that
+    one evaluation seed gives each episode draws of its own (the scripted operator's style and choices, a
+    model's diffusion noise and discrete draws), and every policy the same seed on the same episode (paired).
+
+    Seeding every episode's policy with the evaluation seed itself made all of them share one random stream:
+    a model's sampled read-out draws its behavior at the same positions of that stream in every episode,
+    and at seed 0 no draw of the first minute came above 0.97, so no rollout at seed 0 pressed a behavior
+    of probability 3 % (docs/fidelity.md); the scripted operator had one style in every episode.
+    """
+    motion = np.ascontiguousarray(episode.human_pose[: min(len(episode), 50)], dtype=np.float64)
+    key = zlib.crc32(motion.tobytes()) ^ zlib.crc32(str(episode.meta.mood).encode())
+    return int(np.random.SeedSequence([int(seed), key, 0xE9]).generate_state(1, dtype=np.uint32)[0])
+
+
 def start_pose(episode: Episode) -> np.ndarray:
     """The recording's first robot root position and heading, on the ground (z = 0: the adapter stands it)."""
     p = episode.robot_pose[0].astype(np.float64)
@@ -154,7 +171,7 @@ class _Run:
         self.robot, self.episode, self.policy, self.seed, self.on_tick = robot, episode, policy, seed, on_tick
         self.n = len(episode) if seconds is None else min(len(episode), round(seconds / DT))
         self.obs = robot.reset(seed, root_pose=start_pose(episode))
-        policy.reset(episode.meta.mood, robot, seed)
+        policy.reset(episode.meta.mood, robot, episode_seed(seed, episode))
         self.human = episode.human_pose.astype(np.float64)
         self.tracked = episode.human_tracked
         self.k = 0
@@ -215,7 +232,8 @@ def rollout(robot: Any, episode: Episode, policy: Policy, seed: int, seconds: fl
         robot: an :class:`embodiments.Embodiment` (reset here).
         episode: the recorded episode whose human motion is replayed (its mood is the policy's mood).
         policy: :class:`ModelPolicy`, :class:`ScriptedPolicy` or anything with the :class:`Policy` methods.
-        seed: seeds the robot's reset and the policy's randomness.
+        seed: the evaluation seed: seeds the robot's reset, and with the episode the policy's randomness
+            (:func:`episode_seed`).
         seconds: stop after this long (None: the whole episode).
         on_tick: called with the robot after every control tick (e.g. a video writer).
     """

@@ -85,7 +85,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     dag.add_argument("--episode-seconds", type=a.at_least(MIN_EPISODE_SECONDS), default=60.0, help="length of one episode, s")
     dag.add_argument("--embodiment", type=a.embodiment(), default="bdx", help="robot to drive")
     dag.add_argument("--label-every", type=a.FRAMES, default=5, help="frames between label windows")
-    dag.add_argument("--discrete", choices=["argmax", "sample"], default=None,
+    dag.add_argument("--discrete", choices=["argmax", "sample", "calibrated"], default=None,
                      help="how the driving model's runtime reads its discrete heads (default: the checkpoint's own)")
     dag.add_argument("--workers", type=a.COUNT, default=None, help="processes (default: the available cores)")
     scale.add_arguments(dag)

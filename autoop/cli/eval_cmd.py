@@ -31,7 +31,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-scripted", action="store_true", help="skip the scripted-operator reference")
     p.add_argument("--replan-every", type=a.FRAMES, default=None, help="K: frames executed per plan (default: N)")
     p.add_argument("--guidance", type=a.GUIDANCE, default=None, help="guidance weight (default: the model's)")
-    p.add_argument("--discrete", choices=["argmax", "sample"], default=None,
+    p.add_argument("--discrete", choices=["argmax", "sample", "calibrated"], default=None,
                    help="how the runtime reads the mode and behavior heads (default: the checkpoint's own; docs/model.md)")
     p.add_argument("--workers", type=a.COUNT, default=None, help="processes (default: the available cores; with "
                    "--backend ray: the most rollouts in flight, default as many as the cluster's CPUs)")

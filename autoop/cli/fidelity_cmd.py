@@ -33,7 +33,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seeds", type=a.COUNT, default=2, help="evaluation seeds per episode (default 2)")
     p.add_argument("--replan-every", type=a.FRAMES, default=None, help="K: frames executed per plan (default: N)")
     p.add_argument("--guidance", type=a.GUIDANCE, default=None, help="guidance weight (default: the model's)")
-    p.add_argument("--discrete", choices=["argmax", "sample"], default=None,
+    p.add_argument("--discrete", choices=["argmax", "sample", "calibrated"], default=None,
                    help="how the runtime reads the mode and behavior heads (default: the checkpoint's own)")
     p.add_argument("--no-observers", action="store_true", help="skip mood recognition and the discriminator")
     p.add_argument("--no-cache", action="store_true", help="run the scripted operator again, not from the cache")

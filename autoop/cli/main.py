@@ -8,6 +8,7 @@ from collections.abc import Sequence
 
 from autoop import __version__
 from autoop.cli import (
+    calibrate_cmd,
     data_cmd,
     embodiment_cmd,
     eval_cmd,
@@ -35,6 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
     data_cmd.add_parser(sub)
     embodiment_cmd.add_parser(sub)
     train_cmd.add_parser(sub)
+    calibrate_cmd.add_parser(sub)
     eval_cmd.add_parser(sub)
     experiments_cmd.add_parser(sub)
     fidelity_cmd.add_parser(sub)

@@ -20,6 +20,7 @@ from safetensors.torch import save_file
 
 from autoop.atomic import atomic_path, write_json
 from autoop.errors import CheckpointError
+from autoop.model.calibration import CALIBRATION_FILE, load_calibration, save_calibration
 from autoop.model.config import VARIANTS, ModelConfig
 from autoop.model.model import CommandModel
 from autoop.model.normalization import Normalizer
@@ -43,6 +44,9 @@ def _weights(model: CommandModel) -> dict[str, torch.Tensor]:
 
 def save_checkpoint(run_dir: str | Path, model: CommandModel, *, extra: dict[str, Any]) -> Path:
     """Write ``run_dir/model.safetensors`` and ``run_dir/config.json``; returns ``run_dir``.
+
+    A ``calibration.json`` already there is removed (it was fitted for the weights replaced), unless the
+    model carries a calibration of these very weights, which is written.
 
     Args:
         run_dir: the run directory (created if needed).
@@ -85,6 +89,10 @@ def save_checkpoint(run_dir: str | Path, model: CommandModel, *, extra: dict[str
         "extra": rest,
     }
     write_json(run_dir / CONFIG_FILE, doc)
+    if (run_dir / CALIBRATION_FILE).exists() and model.calibration is None:
+        (run_dir / CALIBRATION_FILE).unlink()  # fitted for the weights just replaced
+    elif model.calibration is not None and model.calibration.weights_sha256 == digest:
+        save_calibration(run_dir, model.calibration)
     return run_dir
 
 
@@ -164,18 +172,23 @@ def default_checkpoint() -> Path:
     return DEFAULT_CHECKPOINT
 
 
-def load_checkpoint(run_dir_or_file: str | Path) -> tuple[CommandModel, dict[str, Any]]:
+def load_checkpoint(run_dir_or_file: str | Path, *, calibration: bool = True) -> tuple[CommandModel, dict[str, Any]]:
     """Load a checkpoint saved by :func:`save_checkpoint`.
 
     Args:
         run_dir_or_file: the run directory, or a file inside it (``config.json``, ``model.safetensors``).
+        calibration: read the run's ``calibration.json`` too (False: leave it, as a new fit does).
 
     Returns:
         the model, in eval mode on the CPU, and the parsed ``config.json`` (a dict).
 
     Raises:
         CheckpointError: naming the file and the problem (missing file or key, other schema version,
-            unknown variant, corrupt/truncated weights, missing/unexpected tensors, shape mismatch).
+            unknown variant, corrupt/truncated weights, missing/unexpected tensors, shape mismatch, a
+            ``calibration.json`` that is malformed or fitted for other weights).
+
+    The model's :attr:`~autoop.model.CommandModel.calibration` is the run's ``calibration.json`` (None if
+    it has none).
     """
     path = Path(run_dir_or_file)
     if not path.exists():  # name what was given, not the config.json next to it (issue 21)
@@ -207,5 +220,7 @@ def load_checkpoint(run_dir_or_file: str | Path) -> tuple[CommandModel, dict[str
             raise CheckpointError(weights_path, f"tensor {name}: {got.dtype} {tuple(got.shape)}, but the model "
                                                 f"config needs {ref.dtype} {tuple(ref.shape)}")
     model.load_state_dict(tensors, strict=True)
+    if calibration:
+        model.calibration = load_calibration(run_dir, doc["weights_sha256"])
     model.eval()
     return model, doc

@@ -23,7 +23,7 @@ HISTORY_TOKENS: tuple[str, ...] = ("single", "frame")
 #: behavior; :meth:`ModelConfig.from_dict` fills them in when absent.
 ADDED_LATER: dict[str, Any] = {"mode_switch_weight": 1.0, "discrete": "argmax"}
 #: How the discrete heads can be read at inference (``ModelConfig.discrete``, ``RuntimeConfig.discrete``).
-DISCRETE: tuple[str, ...] = ("argmax", "sample")
+DISCRETE: tuple[str, ...] = ("argmax", "sample", "calibrated")
 
 
 @dataclass(frozen=True)
@@ -65,8 +65,9 @@ class ModelConfig:
             and 0.001 (shy), hardly more than where it stays (docs/model.md). The runtime's ``sample``
             read-out divides the weight out again (``p_c ~ q_c / (w_c s)`` for the class that switches).
         discrete: the default read-out of the discrete heads at inference, as ``guidance`` is the default
-            guidance weight: ``"argmax"`` or ``"sample"`` (``autoop.runtime.RuntimeConfig.discrete``, which
-            overrides it when set). It does not change training.
+            guidance weight: ``"argmax"``, ``"sample"`` or ``"calibrated"`` (sampled from the heads' fitted
+            calibration, ``RUN/calibration.json``: :mod:`autoop.model.calibration`); the runtime's
+            ``autoop.runtime.RuntimeConfig.discrete`` overrides it when set. It does not change training.
         history_tokens: how the past M frames enter the sequence (docs/model.md "Network"). ``"single"``
             (default): the human history and the past commands are each flattened and encoded by their own
             MLP into ONE token (31 tokens in all at N = 25: about half the attention and feed-forward work

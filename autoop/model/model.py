@@ -14,6 +14,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from autoop.model.calibration import HeadCalibration
 from autoop.model.config import ModelConfig
 from autoop.model.diffusion import Diffusion, _randn
 from autoop.model.fused import fused_sample
@@ -87,6 +88,9 @@ class CommandModel(nn.Module):
                              persistent=False)
         #: Use :mod:`autoop.model.fused` in eval-mode sampling (False: the plain encoder; same results).
         self.fused_inference = True
+        #: The discrete heads' fitted calibration (:mod:`autoop.model.calibration`; ``RUN/calibration.json``,
+        #: set by :func:`~autoop.model.load_checkpoint`), None if the checkpoint has none.
+        self.calibration: HeadCalibration | None = None
 
     # ------------------------------------------------------------------------------------------ checks
 

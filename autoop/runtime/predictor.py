@@ -111,8 +111,11 @@ class RuntimeConfig:
             ``behavior_threshold``. ``"sample"``: both drawn from the heads' probabilities calibrated for
             the training's class weights (a head trained with weighted cross-entropy outputs
             ``q_c ~ w_c p_c``; ``p_c ~ q_c / w_c`` is the estimate of the data's own frequency), with a
-            generator seeded from ``seed``; ``behavior_threshold`` is not used. Debouncing and the mode
-            check apply to both. None (the default): the checkpoint's own (``ModelConfig.discrete``).
+            generator seeded from ``seed``; ``behavior_threshold`` is not used. ``"calibrated"``: drawn
+            the same way from the checkpoint's fitted calibration (``RUN/calibration.json``,
+            :mod:`autoop.model.calibration`: a temperature and offsets fitted on operator-labelled windows
+            the model did not train on); a checkpoint without one is refused. Debouncing and the mode check
+            apply to all three. None (the default): the checkpoint's own (``ModelConfig.discrete``).
     """
 
     replan_every: int | None = None
@@ -203,6 +206,10 @@ class StreamingPredictor:
         self._switch_w = float(mc.mode_switch_weight)
         #: how this predictor reads the discrete heads: the runtime's choice, else the checkpoint's
         self.discrete = config.discrete or mc.discrete
+        self._calibration = model.calibration
+        if self.discrete == "calibrated" and self._calibration is None:
+            raise ValueError("runtime discrete 'calibrated': this checkpoint has no calibration.json (fit one with "
+                             "`autoop calibrate --checkpoint RUN --windows ROUND.npz`; docs/model.md)")
         self.reset()
 
     def reset(self) -> None:
@@ -308,14 +315,17 @@ class StreamingPredictor:
         self._plan = plan.commands
         self._cursor = offset
         if self.discrete == "sample":
-            self._plan_mode = MODES[self._draw(plan.mode_logits, mode_read_weights(self._mode_w, self._mode,
-                                                                                   self._switch_w))]
+            self._plan_mode = MODES[self._draw(_probabilities(plan.mode_logits, mode_read_weights(
+                self._mode_w, self._mode, self._switch_w)))]
+        elif self.discrete == "calibrated":
+            self._plan_mode = MODES[self._draw(self._calibration.mode_probabilities(
+                plan.mode_logits, self.mood, self._mode))]
         else:
             self._plan_mode = MODES[int(np.argmax(plan.mode_logits))]
         self._plan_behavior = self._pick_behavior(plan.behavior_logits, t)
 
-    def _draw(self, logits: np.ndarray, weights: np.ndarray) -> int:
-        p = _probabilities(logits, weights)
+    def _draw(self, p: np.ndarray | None) -> int:
+        """A class drawn from probabilities ``p`` (class 0 when there are none: no finite logit)."""
         return 0 if p is None else int(self._rng.choice(len(p), p=p))
 
     def _new_plan(self, t: float) -> None:
@@ -350,8 +360,9 @@ class StreamingPredictor:
         self._executor: ThreadPoolExecutor | None = None
 
     def _pick_behavior(self, logits: np.ndarray, t: float) -> str | None:
-        if self.discrete == "sample":
-            best = self._draw(logits, self._behavior_w)
+        if self.discrete in ("sample", "calibrated"):
+            best = self._draw(_probabilities(logits, self._behavior_w) if self.discrete == "sample"
+                              else self._calibration.behavior_probabilities(logits, self.mood))
             if best == 0:
                 return None
         else:

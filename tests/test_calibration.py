@@ -223,3 +223,26 @@ def test_moods_get_their_own_press_and_switch_rates():
         p = cal.behavior_probabilities(bl[0], name)
         assert 1 - p[0] == pytest.approx((0.04, 0.01)[k], rel=0.4)
     assert set(cal.report["per_mood"]) == {"default", "happy"}  # moods without windows are not reported
+
+
+def test_a_behavior_only_calibration_leaves_the_mode_to_the_sample_read_out(tmp_path):
+    bl, yb, ml, ym, walk, mood = _synthetic(2, 2000)
+    cal = fit_calibration(bl, yb, ml, ym, walk, mood, weights_sha256="x", heads=("behavior",))
+    assert not cal.calibrates_mode and cal.mode_offsets is None
+    assert cal.report["calibrated"]["press_rate"] == pytest.approx(cal.report["label"]["press_rate"], abs=0.005)
+    assert HeadCalibration.from_dict(cal.to_dict(), "x") == cal
+    with pytest.raises(ValueError, match="not calibrated"):
+        cal.mode_probabilities(ml[0], "default", "walk")
+    with pytest.raises(ValueError, match="heads"):
+        fit_calibration(bl, yb, ml, ym, walk, mood, weights_sha256="x", heads=("mode",))
+    # the runtime then draws the mode exactly as --discrete sample does (same stream, same probabilities)
+    model = make_model(seed=3).eval()
+    model.calibration = HeadCalibration(1.0, (40.0,) + (0.0,) * (NUM_BEHAVIOR_CLASSES - 1), (0.0,) * 5, None,
+                                        None, "x", 1)
+    human = np.concatenate([[1.5, 0.3, 1.7], quat_from_yaw(np.pi)])
+    robot = np.concatenate([[0.0, 0.0, 0.3], quat_from_yaw(0.0)])
+    modes = {}
+    for discrete in ("sample", "calibrated"):
+        p = StreamingPredictor(model, "default", RuntimeConfig(discrete=discrete, seed=4, replan_every=5))
+        modes[discrete] = [p.step(i * DT, robot, human).mode for i in range(400)]
+    assert modes["sample"] == modes["calibrated"] and len(set(modes["sample"])) == 2

@@ -25,6 +25,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="a label-window file (`autoop data dagger`); repeat for several")
     p.add_argument("--data", type=a.InPath("dir", "dataset directory"), action="append", default=None,
                    help="a dataset directory (windows every 0.1 s); repeat for several")
+    p.add_argument("--heads", choices=["behavior,mode", "behavior"], default="behavior,mode",
+                   help="the heads to calibrate (default both); with 'behavior' the calibrated read-out draws the "
+                        "mode as --discrete sample does")
     p.add_argument("--seed", type=a.SEED, default=0, help="seeds the diffusion noise of the heads' passes")
     p.add_argument("--json", action="store_true", help="print the calibration as JSON")
     p.set_defaults(func=run_calibrate)
@@ -34,7 +37,7 @@ def run_calibrate(args: argparse.Namespace) -> int:
     from autoop.train.calibrate import calibrate_checkpoint, calibration_lines
 
     result = calibrate_checkpoint(args.checkpoint, windows=args.windows or (), datasets=args.data or (),
-                                  seed=args.seed)
+                                  seed=args.seed, heads=tuple(args.heads.split(",")))
     if args.json:
         print_json({"path": result.path, "windows_per_source": result.windows_per_source,
                     **result.calibration.to_dict()})

@@ -50,6 +50,8 @@ OFFSET_L2: float = 1e-4
 #: the windows in a mood and presses in ~2 % of them, an offset the data put at 1.6 comes out at ~1.0, and
 #: a mood without a single press gets ~0.85 (its rate cut to ~40 %, not to 0).
 MOOD_OFFSET_L2: float = 1e-3
+#: The heads a calibration can cover (``autoop calibrate --heads``).
+HEADS: tuple[str, ...] = ("behavior", "mode")
 _WALK: int = MODES.index("walk")
 _STAND: int = MODES.index("stand")
 
@@ -63,9 +65,10 @@ class HeadCalibration:
         behavior_offsets: ``(16,)`` offsets added to the scaled behavior logits, class order of
             :data:`interface.BEHAVIOR_NAMES`.
         behavior_mood_offsets: ``(5,)`` offsets added to the ``none`` logit per mood (:data:`interface.MOODS`).
-        mode_temperature: ``T_m > 0`` dividing the mode logits.
+        mode_temperature: ``T_m > 0`` dividing the mode logits; None: the mode head is not calibrated (the
+            ``calibrated`` read-out then draws the mode as ``sample`` does, class weights divided out).
         mode_offsets: ``(5, 2, 2)`` offsets ``[mood][sent mode][class]``, modes in :data:`interface.MODES`
-            order.
+            order; None with ``mode_temperature``.
         weights_sha256: the SHA-256 of the weights this was fitted for (a checkpoint's ``weights_sha256``).
         windows: how many windows it was fitted on.
         sources: what those windows were (file fingerprints, dataset paths).
@@ -75,16 +78,20 @@ class HeadCalibration:
     behavior_temperature: float
     behavior_offsets: tuple[float, ...]
     behavior_mood_offsets: tuple[float, ...]
-    mode_temperature: float
-    mode_offsets: tuple[tuple[tuple[float, float], tuple[float, float]], ...]
+    mode_temperature: float | None
+    mode_offsets: tuple[tuple[tuple[float, float], tuple[float, float]], ...] | None
     weights_sha256: str
     windows: int
     sources: tuple[str, ...] = ()
     report: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
+        if (self.mode_temperature is None) != (self.mode_offsets is None):
+            raise ValueError("calibration: mode_temperature and mode_offsets are given together or not at all")
         for name in ("behavior_temperature", "mode_temperature"):
             v = getattr(self, name)
+            if v is None and name == "mode_temperature":
+                continue
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
                 raise ValueError(f"calibration {name}: expected a positive finite number, got {v!r}")
         b = np.asarray(self.behavior_offsets, dtype=np.float64)
@@ -95,7 +102,8 @@ class HeadCalibration:
         if u.shape != (len(MOODS),) or not np.isfinite(u).all():
             raise ValueError(f"calibration behavior_mood_offsets: expected {len(MOODS)} finite numbers, got shape "
                              f"{u.shape}")
-        m = np.asarray(self.mode_offsets, dtype=np.float64)
+        m = np.zeros((len(MOODS), len(MODES), len(MODES))) if self.mode_offsets is None else \
+            np.asarray(self.mode_offsets, dtype=np.float64)
         shape = (len(MOODS), len(MODES), len(MODES))
         if m.shape != shape or not np.isfinite(m).all():
             raise ValueError(f"calibration mode_offsets: expected a finite {'x'.join(map(str, shape))} table, "
@@ -104,7 +112,8 @@ class HeadCalibration:
             raise ValueError(f"calibration windows: expected a positive count, got {self.windows!r}")
         object.__setattr__(self, "behavior_offsets", tuple(float(x) for x in b))
         object.__setattr__(self, "behavior_mood_offsets", tuple(float(x) for x in u))
-        object.__setattr__(self, "mode_offsets", tuple(tuple(tuple(float(x) for x in r) for r in t) for t in m))
+        if self.mode_offsets is not None:
+            object.__setattr__(self, "mode_offsets", tuple(tuple(tuple(float(x) for x in r) for r in t) for t in m))
         object.__setattr__(self, "sources", tuple(str(s) for s in self.sources))
 
     # ------------------------------------------------------------------------------------ probabilities
@@ -116,9 +125,16 @@ class HeadCalibration:
         o[0] += self.behavior_mood_offsets[MOODS.index(mood)]
         return _softmax(np.asarray(logits, dtype=np.float64) / self.behavior_temperature, o)
 
+    @property
+    def calibrates_mode(self) -> bool:
+        """Whether the mode head is calibrated too (else only the behavior head)."""
+        return self.mode_temperature is not None
+
     def mode_probabilities(self, logits: np.ndarray, mood: str, sent_mode: str) -> np.ndarray | None:
         """Calibrated ``(2,)`` mode probabilities (:data:`interface.MODES` order) of one window's logits in
-        ``mood``, the last frame sent being in ``sent_mode``."""
+        ``mood``, the last frame sent being in ``sent_mode``; ValueError if the mode is not calibrated."""
+        if self.mode_offsets is None or self.mode_temperature is None:
+            raise ValueError("calibration: the mode head is not calibrated (fitted with --heads behavior)")
         row = np.asarray(self.mode_offsets[MOODS.index(mood)][MODES.index(sent_mode)])
         return _softmax(np.asarray(logits, dtype=np.float64) / self.mode_temperature, row)
 
@@ -129,7 +145,8 @@ class HeadCalibration:
                 "behavior_temperature": self.behavior_temperature,
                 "behavior_offsets": list(self.behavior_offsets),
                 "behavior_mood_offsets": list(self.behavior_mood_offsets), "mode_temperature": self.mode_temperature,
-                "mode_offsets": [[list(r) for r in t] for t in self.mode_offsets], "weights_sha256": self.weights_sha256,
+                "mode_offsets": None if self.mode_offsets is None else [[list(r) for r in t] for t in self.mode_offsets],
+                "weights_sha256": self.weights_sha256,
                 "windows": self.windows, "sources": list(self.sources), "report": self.report}
 
     @classmethod
@@ -148,7 +165,9 @@ class HeadCalibration:
         try:
             return cls(doc["behavior_temperature"], tuple(doc["behavior_offsets"]),
                        tuple(doc["behavior_mood_offsets"]), doc["mode_temperature"],
-                       tuple(tuple(tuple(r) for r in t) for t in doc["mode_offsets"]), str(doc["weights_sha256"]),
+                       None if doc["mode_offsets"] is None else tuple(tuple(tuple(r) for r in t)
+                                                                      for t in doc["mode_offsets"]),
+                       str(doc["weights_sha256"]),
                        doc["windows"], tuple(doc.get("sources") or ()), doc.get("report"))
         except (TypeError, ValueError) as e:
             raise CheckpointError(where, str(e)) from None
@@ -204,7 +223,7 @@ def _readout(rows: Sequence[np.ndarray | None], n: int) -> np.ndarray:
 def fit_calibration(behavior_logits: np.ndarray, behavior: np.ndarray, mode_logits: np.ndarray,
                     mode: np.ndarray, sent_walk: np.ndarray, mood: np.ndarray, *, weights_sha256: str,
                     weighted: tuple[np.ndarray, np.ndarray, float] | None = None,
-                    sources: Sequence[str] = ()) -> HeadCalibration:
+                    sources: Sequence[str] = (), heads: Sequence[str] = HEADS) -> HeadCalibration:
     """Fit a :class:`HeadCalibration` on labelled windows.
 
     Args:
@@ -218,6 +237,9 @@ def fit_calibration(behavior_logits: np.ndarray, behavior: np.ndarray, mode_logi
         weighted: the model's ``(behavior_weights, mode_weights, switch_weight)``, to report the ``sample``
             read-out (training weights divided out) beside the calibrated one; None skips it.
         sources: what the windows are, for the record.
+        heads: which heads to calibrate, of :data:`HEADS`; the behavior head always. Without ``"mode"`` the
+            ``calibrated`` read-out draws the mode as ``sample`` does (the report's calibrated mode rates are
+            then those of ``weighted``, or of the raw head without it).
 
     Raises:
         ValueError: shapes that disagree, non-finite mode logits, labels out of range, a label the mood's
@@ -241,6 +263,9 @@ def fit_calibration(behavior_logits: np.ndarray, behavior: np.ndarray, mode_logi
     if (yb.min() < 0 or yb.max() >= NUM_BEHAVIOR_CLASSES or ym.min() < 0 or ym.max() >= len(MODES)
             or md.min() < 0 or md.max() >= len(MOODS)):
         raise ValueError("calibration: a label or mood index is out of range")
+    if "behavior" not in heads or any(h not in HEADS for h in heads):
+        raise ValueError(f"calibration heads: expected the behavior head and optionally the mode head, got "
+                         f"{', '.join(heads) or 'none'}")
     if not np.isfinite(bl[np.arange(s), yb]).all():
         bad = int(np.flatnonzero(~np.isfinite(bl[np.arange(s), yb]))[0])
         raise ValueError(f"calibration: window {bad}'s behavior label {int(yb[bad])} is masked out for its mood")
@@ -252,13 +277,14 @@ def fit_calibration(behavior_logits: np.ndarray, behavior: np.ndarray, mode_logi
     # behavior: offsets[:16] per class, offsets[16:] per mood on 'none'
     l2 = torch.tensor([OFFSET_L2] * n_b + [MOOD_OFFSET_L2] * len(MOODS), dtype=torch.float64)
     tb, ob = _fit(bl, yb, (n_b + len(MOODS),), lambda o: o[:n_b][None, :] + o[n_b:][md_t][:, None] * none, l2)
-    tm, om = _fit(ml, ym, (len(MOODS), len(MODES), len(MODES)), lambda o: o[md_t, sent_t], OFFSET_L2)
-    cal = HeadCalibration(tb, tuple(ob[:n_b]), tuple(ob[n_b:]), tm, tuple(_table(t) for t in om),
-                          weights_sha256, s, tuple(sources))
+    tm: float | None = None
+    om_t: tuple | None = None
+    if "mode" in heads:
+        tm, om = _fit(ml, ym, (len(MOODS), len(MODES), len(MODES)), lambda o: o[md_t, sent_t], OFFSET_L2)
+        om_t = tuple(_table(t) for t in om)
+    cal = HeadCalibration(tb, tuple(ob[:n_b]), tuple(ob[n_b:]), tm, om_t, weights_sha256, s, tuple(sources))
     names = [MOODS[k] for k in md]
     pb = _readout([cal.behavior_probabilities(x, n) for x, n in zip(bl, names, strict=True)], n_b)
-    pm = _readout([cal.mode_probabilities(x, n, MODES[k]) for x, n, k in zip(ml, names, sent, strict=True)],
-                  len(MODES))
     read = {"argmax_probabilities": (_readout([_softmax(x, np.zeros(n_b)) for x in bl], n_b),
                                      _readout([_softmax(x, np.zeros(len(MODES))) for x in ml], len(MODES)))}
     if weighted is not None:
@@ -269,6 +295,11 @@ def fit_calibration(behavior_logits: np.ndarray, behavior: np.ndarray, mode_logi
         qm = read["argmax_probabilities"][1] / wrow
         qm /= qm.sum(axis=1, keepdims=True)
         read["sample_weights_divided"] = (qb, qm)
+    if cal.calibrates_mode:
+        pm = _readout([cal.mode_probabilities(x, n, MODES[k]) for x, n, k in zip(ml, names, sent, strict=True)],
+                      len(MODES))
+    else:
+        pm = read.get("sample_weights_divided", read["argmax_probabilities"])[1]
     read["calibrated"] = (pb, pm)
     report: dict[str, Any] = {"per_mood": {}}
     for k, name in [(-1, "all"), *enumerate(MOODS)]:

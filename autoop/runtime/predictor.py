@@ -314,7 +314,7 @@ class StreamingPredictor:
             return
         self._plan = plan.commands
         self._cursor = offset
-        if self.discrete == "sample":
+        if self.discrete == "sample" or (self.discrete == "calibrated" and not self._calibration.calibrates_mode):
             self._plan_mode = MODES[self._draw(_probabilities(plan.mode_logits, mode_read_weights(
                 self._mode_w, self._mode, self._switch_w)))]
         elif self.discrete == "calibrated":

@@ -18,7 +18,7 @@ from typing import Any
 
 from autoop.data.store import Dataset
 from autoop.errors import AutoOpError
-from autoop.model.calibration import HeadCalibration, fit_calibration, head_logits, save_calibration
+from autoop.model.calibration import HEADS, HeadCalibration, fit_calibration, head_logits, save_calibration
 from autoop.model.checkpoint import load_checkpoint
 from autoop.train.windows import WindowSet, concat_windows, data_fingerprint, dataset_windows
 from interface import NUM_CHANNELS
@@ -59,7 +59,8 @@ def _dataset_windows(ds: Dataset, doc: dict[str, Any], m: int, n: int) -> tuple[
 
 
 def calibrate_checkpoint(checkpoint: str | Path, *, windows: Sequence[str | Path] = (),
-                         datasets: Sequence[str | Path] = (), seed: int = 0) -> CalibrationResult:
+                         datasets: Sequence[str | Path] = (), seed: int = 0,
+                         heads: Sequence[str] = HEADS) -> CalibrationResult:
     """Fit and write ``checkpoint/calibration.json`` (replacing one already there).
 
     Args:
@@ -67,6 +68,7 @@ def calibrate_checkpoint(checkpoint: str | Path, *, windows: Sequence[str | Path
         windows: DAgger round files (``.npz``) the checkpoint did not train on.
         datasets: dataset directories (episodes the checkpoint trained on are left out).
         seed: seeds the diffusion noise of the heads' forward passes.
+        heads: the heads to calibrate (:data:`autoop.model.calibration.HEADS`; the behavior head always).
 
     Raises:
         AutoOpError (or a subclass): no source, a source the checkpoint trained on, no window at all, a
@@ -107,7 +109,8 @@ def calibrate_checkpoint(checkpoint: str | Path, *, windows: Sequence[str | Path
     weighted = (model.behavior_weights.numpy(), model.mode_weights.numpy(), float(model.config.mode_switch_weight))
     try:
         cal = fit_calibration(bl, data.behavior, ml, data.mode, data.past[:, -1, NUM_CHANNELS] > 0.5, data.mood,
-                              weights_sha256=str(doc["weights_sha256"]), weighted=weighted, sources=sources)
+                              weights_sha256=str(doc["weights_sha256"]), weighted=weighted, sources=sources,
+                              heads=tuple(heads))
     except ValueError as e:
         raise AutoOpError(f"{run_dir}: {e}") from None
     path = save_calibration(run_dir, cal)
@@ -120,7 +123,8 @@ def calibration_lines(result: CalibrationResult) -> list[str]:
     cal, rep = result.calibration, result.calibration.report or {}
     sources = ", ".join(f"{k}: {v}" for k, v in result.windows_per_source.items())
     lines = [f"{result.path}: fitted on {cal.windows} windows ({sources})",
-             f"temperatures: behavior {cal.behavior_temperature:.3f}, mode {cal.mode_temperature:.3f}",
+             f"temperatures: behavior {cal.behavior_temperature:.3f}, mode "
+             + (f"{cal.mode_temperature:.3f}" if cal.mode_temperature is not None else "not calibrated (as sample)"),
              (f"{'mood':<8} {'read-out':<22} {'press rate':>10} {'walk rate':>10} {'switch rate':>11} "
               f"{'behavior NLL':>12} {'mode NLL':>9}")]
     for mood, entry in [("all", rep), *(rep.get("per_mood") or {}).items()]:

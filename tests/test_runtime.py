@@ -332,3 +332,14 @@ def test_sampled_behaviors_fire_where_argmax_never_does_and_repeat_with_the_seed
     assert a and a == fired("sample", 0) and a != fired("sample", 1)
     with pytest.raises(ValueError, match="discrete"):
         RuntimeConfig(discrete="threshold")
+
+
+def test_a_behavior_the_robot_does_not_play_is_dropped_and_counted():
+    # zero-shot on g1 the model pressed 'spin', which g1 does not play: the adapter refuses such a frame
+    model = _force_behavior(make_model(), "nod", "stand")
+    human = _pose(1.5, 0.0, 1.7, np.pi)
+    for playable, fired in ((None, True), (("wave",), False)):
+        rt = StreamingPredictor(model, "default", playable=playable)
+        frames = [rt.step(i * DT, _pose(0, 0, 0.3, 0.0), human) for i in range(60)]
+        assert any(f.behavior == "nod" for f in frames) is fired
+        assert rt.stats.behaviors_dropped_for_robot == (0 if fired else rt.stats.plans)

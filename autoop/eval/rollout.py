@@ -56,7 +56,8 @@ class ModelPolicy:
 
         from autoop.runtime import StreamingPredictor
 
-        self.predictor = StreamingPredictor(self.model, mood, replace(self.runtime, seed=seed))
+        self.predictor = StreamingPredictor(self.model, mood, replace(self.runtime, seed=seed),
+                                            playable=robot.capabilities().behaviors)
 
     def act(self, t: float, robot_pose: np.ndarray, human_pose: np.ndarray | None, obs: Any) -> CommandFrame | None:
         return self.predictor.step(t, robot_pose, human_pose)

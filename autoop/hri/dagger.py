@@ -95,7 +95,8 @@ def run_episode(job: Job, cfg: DaggerConfig, model: Any) -> tuple[dict[str, np.n
     # how the labels are made, so two labelling rules compare on the same episodes
     shadow.rng = np.random.default_rng([job.seed, 0x5AD0])
     try:
-        predictor = StreamingPredictor(model, job.mood, RuntimeConfig(**{**dict(cfg.runtime), "seed": job.seed}))
+        predictor = StreamingPredictor(model, job.mood, RuntimeConfig(**{**dict(cfg.runtime), "seed": job.seed}),
+                                       playable=robot.capabilities().behaviors)
         steps = round(job.seconds / DT)
         humans, robots, tracked, axes, walk = [], [], [], [], []
         last_tracked = head.copy()

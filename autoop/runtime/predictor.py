@@ -20,7 +20,8 @@ frame**, ``x, y, z, qw, qx, qy, qz``), and returns one validated :class:`interfa
   when its probability is at least ``behavior_threshold``; the same behavior does not fire again until its
   clip and the window that predicted it are over (overlapping windows would otherwise re-trigger it), and
   no behavior starts while another is still playing. A behavior the mode does not allow (a stand-only clip
-  in a walking window) is dropped, and counted.
+  in a walking window) is dropped, and counted; so is a behavior the robot does not play (``playable``: a
+  zero-shot robot's clips are not the training robot's).
 - **Lost tracking and bad frames.** ``human_pose=None`` means the human is not tracked: the last tracked pose
   is held with ``tracked = 0``, as the recordings do. A human pose that is NaN, of the wrong shape or with a
   non-unit quaternion is treated as untracked and counted. A bad robot pose reuses the last good one and is
@@ -160,6 +161,7 @@ class RuntimeStats:
     behaviors: dict[str, int] = field(default_factory=dict)
     behaviors_debounced: int = 0
     behaviors_dropped_for_mode: int = 0
+    behaviors_dropped_for_robot: int = 0
     mode_switches: int = 0
     no_command_ticks: int = 0
     late_plans: int = 0
@@ -173,7 +175,8 @@ class RuntimeStats:
             "untracked": self.untracked, "bad_human": self.bad_human, "bad_robot": self.bad_robot,
             "nonfinite_plans": self.nonfinite_plans, "clamped_values": self.clamped_values,
             "behaviors": dict(self.behaviors), "behaviors_debounced": self.behaviors_debounced,
-            "behaviors_dropped_for_mode": self.behaviors_dropped_for_mode, "mode_switches": self.mode_switches,
+            "behaviors_dropped_for_mode": self.behaviors_dropped_for_mode,
+            "behaviors_dropped_for_robot": self.behaviors_dropped_for_robot, "mode_switches": self.mode_switches,
             "no_command_ticks": self.no_command_ticks, "late_plans": self.late_plans,
             "untracked_stand_ticks": self.untracked_stand_ticks,
         }
@@ -186,12 +189,17 @@ class StreamingPredictor:
         model: a trained model (put in eval mode here).
         mood: the mood to express (one of ``interface.MOODS``).
         config: :class:`RuntimeConfig`.
+        playable: the behaviors the robot plays (its ``capabilities().behaviors``); a behavior the model picks
+            outside them is dropped and counted (``behaviors_dropped_for_robot``), as the scripted operator
+            never presses one. None: every behavior of the catalog.
     """
 
-    def __init__(self, model: CommandModel, mood: str, config: RuntimeConfig = RuntimeConfig()) -> None:
+    def __init__(self, model: CommandModel, mood: str, config: RuntimeConfig = RuntimeConfig(),
+                 playable: Sequence[str] | None = None) -> None:
         self.model = model.eval()
         self.config = config
         self.mood = mood
+        self.playable = None if playable is None else frozenset(playable)
         self._mood = torch.tensor([mood_index(mood)], dtype=torch.int64)
         mc = model.config
         self.past_frames = mc.past_frames
@@ -378,6 +386,9 @@ class StreamingPredictor:
             return None
         if self._plan_mode not in behavior(name).modes:
             self.stats.behaviors_dropped_for_mode += 1
+            return None
+        if self.playable is not None and name not in self.playable:
+            self.stats.behaviors_dropped_for_robot += 1
             return None
         return name
 

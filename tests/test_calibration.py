@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+import torch
 
 from autoop.cli.main import main
 from autoop.errors import AutoOpError, CheckpointError
@@ -246,3 +247,16 @@ def test_a_behavior_only_calibration_leaves_the_mode_to_the_sample_read_out(tmp_
         p = StreamingPredictor(model, "default", RuntimeConfig(discrete=discrete, seed=4, replan_every=5))
         modes[discrete] = [p.step(i * DT, robot, human).mode for i in range(400)]
     assert modes["sample"] == modes["calibrated"] and len(set(modes["sample"])) == 2
+
+
+def test_saving_other_weights_never_leaves_a_stale_calibration(tmp_path):
+    run = _tiny_run(tmp_path)
+    calibrate_checkpoint(run, windows=[_window_file(tmp_path / "round.npz", 6)])
+    model = load_checkpoint(run)[0]
+    assert model.calibration is not None
+    save_checkpoint(run, model, extra={"data_fingerprint": "sha256:abc", "seed": 0, "steps": 1})  # same weights
+    assert load_checkpoint(run)[0].calibration == model.calibration
+    with torch.no_grad():
+        next(model.parameters()).add_(1.0)  # other weights, the old calibration still attached
+    save_checkpoint(run, model, extra={"data_fingerprint": "sha256:abc", "seed": 0, "steps": 2})
+    assert not (run / CALIBRATION_FILE).exists() and load_checkpoint(run)[0].calibration is None

@@ -173,6 +173,21 @@ class HeadCalibration:
             raise CheckpointError(where, str(e)) from None
 
 
+def mode_read_weights(class_weights: np.ndarray, sent_mode: str, switch_weight: float) -> np.ndarray:
+    """The training weight of each mode class (:data:`interface.MODES` order) for a window whose last sent
+    frame is in ``sent_mode``: its class weight, times ``switch_weight`` for the class that would switch
+    (``ModelConfig.mode_switch_weight``). The ``sample`` read-out divides these out of the head's
+    probabilities."""
+    return np.where(np.array(MODES) == sent_mode, 1.0, switch_weight) * np.asarray(class_weights, dtype=np.float64)
+
+
+def probabilities(logits: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray | None:
+    """Class probabilities of a head's logits (non-finite ones count as -inf), corrected for its training
+    class weights when given (``p_c ~ q_c / w_c``: the ``sample`` read-out); None when no logit is finite."""
+    offsets = np.zeros(np.shape(logits)) if weights is None else -np.log(np.asarray(weights, dtype=np.float64))
+    return _softmax(np.asarray(logits, dtype=np.float64), offsets)
+
+
 def _softmax(scaled: np.ndarray, offsets: np.ndarray) -> np.ndarray | None:
     z = np.where(np.isfinite(scaled), scaled + offsets, -np.inf)
     if not np.isfinite(z).any():
@@ -285,16 +300,14 @@ def fit_calibration(behavior_logits: np.ndarray, behavior: np.ndarray, mode_logi
     cal = HeadCalibration(tb, tuple(ob[:n_b]), tuple(ob[n_b:]), tm, om_t, weights_sha256, s, tuple(sources))
     names = [MOODS[k] for k in md]
     pb = _readout([cal.behavior_probabilities(x, n) for x, n in zip(bl, names, strict=True)], n_b)
-    read = {"argmax_probabilities": (_readout([_softmax(x, np.zeros(n_b)) for x in bl], n_b),
-                                     _readout([_softmax(x, np.zeros(len(MODES))) for x in ml], len(MODES)))}
-    if weighted is not None:
-        wb, wm, sw = (np.asarray(weighted[0], np.float64), np.asarray(weighted[1], np.float64), float(weighted[2]))
-        qb = read["argmax_probabilities"][0] / wb
-        qb /= qb.sum(axis=1, keepdims=True)
-        wrow = np.where(np.arange(len(MODES))[None, :] == sent[:, None], 1.0, sw) * wm[None, :]
-        qm = read["argmax_probabilities"][1] / wrow
-        qm /= qm.sum(axis=1, keepdims=True)
-        read["sample_weights_divided"] = (qb, qm)
+    read = {"argmax_probabilities": (_readout([probabilities(x) for x in bl], n_b),
+                                     _readout([probabilities(x) for x in ml], len(MODES)))}
+    if weighted is not None:  # the runtime's sample read-out, window by window
+        wb, wm, sw = weighted
+        read["sample_weights_divided"] = (
+            _readout([probabilities(x, wb) for x in bl], n_b),
+            _readout([probabilities(x, mode_read_weights(wm, MODES[k], sw)) for x, k in zip(ml, sent, strict=True)],
+                     len(MODES)))
     if cal.calibrates_mode:
         pm = _readout([cal.mode_probabilities(x, n, MODES[k]) for x, n, k in zip(ml, names, sent, strict=True)],
                       len(MODES))

@@ -89,10 +89,10 @@ def save_checkpoint(run_dir: str | Path, model: CommandModel, *, extra: dict[str
         "extra": rest,
     }
     write_json(run_dir / CONFIG_FILE, doc)
-    if (run_dir / CALIBRATION_FILE).exists() and model.calibration is None:
-        (run_dir / CALIBRATION_FILE).unlink()  # fitted for the weights just replaced
-    elif model.calibration is not None and model.calibration.weights_sha256 == digest:
+    if model.calibration is not None and model.calibration.weights_sha256 == digest:
         save_calibration(run_dir, model.calibration)
+    elif (run_dir / CALIBRATION_FILE).exists():
+        (run_dir / CALIBRATION_FILE).unlink()  # fitted for the weights just replaced
     return run_dir
 
 

@@ -49,6 +49,8 @@ import torch
 from scipy.ndimage import gaussian_filter1d
 
 from autoop.model import CommandModel
+from autoop.model.calibration import mode_read_weights
+from autoop.model.calibration import probabilities as _probabilities
 from autoop.model.config import DISCRETE
 from autoop.model.inputs import human_rows, past_rows
 from interface import (
@@ -66,26 +68,6 @@ from interface import (
 )
 from interface.errors import InterfaceError
 from interface.timing import DT
-
-
-def mode_read_weights(class_weights: np.ndarray, sent_mode: str, switch_weight: float) -> np.ndarray:
-    """The training weight of each mode class (:data:`interface.MODES` order) for a window whose last sent
-    frame is in ``sent_mode``: its class weight, times ``switch_weight`` for the class that would switch
-    (``ModelConfig.mode_switch_weight``). The ``sample`` read-out divides these out of the head's
-    probabilities."""
-    return np.where(np.array(MODES) == sent_mode, 1.0, switch_weight) * np.asarray(class_weights, dtype=np.float64)
-
-
-def _probabilities(logits: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray | None:
-    """Class probabilities of a head's logits (non-finite ones count as -inf), corrected for its training
-    class weights when given (``p_c ~ q_c / w_c``); None when no logit is finite."""
-    finite = np.where(np.isfinite(logits), logits, -np.inf)
-    if not np.isfinite(finite).any():
-        return None
-    p = np.exp(finite - finite.max())
-    if weights is not None:
-        p = p / weights
-    return p / p.sum()
 
 
 @dataclass(frozen=True)

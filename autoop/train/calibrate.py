@@ -42,11 +42,11 @@ class CalibrationResult:
     windows_per_source: dict[str, int]
 
 
-def _dataset_windows(ds: Dataset, doc: dict[str, Any], m: int, n: int) -> tuple[WindowSet, str]:
-    fp = data_fingerprint(ds)
+def _dataset_windows(ds: Dataset, doc: dict[str, Any], trained: set[str], m: int, n: int
+                     ) -> tuple[WindowSet, str]:
     episodes = list(range(len(ds)))
     label = str(ds.root)
-    if fp in str(doc.get("data_fingerprint", "")).split("+"):
+    if data_fingerprint(ds) in trained:
         split = (doc.get("extra") or {}).get("split") or {}
         if "train" not in split:
             raise AutoOpError(f"{ds.root}: the checkpoint trained on this dataset and does not record its split; "
@@ -97,7 +97,7 @@ def calibrate_checkpoint(checkpoint: str | Path, *, windows: Sequence[str | Path
         counts[str(f)] = len(w)
         sources.append(f"{f} {fp}")
     for d in datasets:
-        w, label = _dataset_windows(Dataset.open(d), doc, m, n)
+        w, label = _dataset_windows(Dataset.open(d), doc, trained, m, n)
         sets.append(w)
         counts[label] = len(w)
         sources.append(label)

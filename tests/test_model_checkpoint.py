@@ -66,6 +66,15 @@ def test_weights_file_holds_no_pickle(saved):
     assert all(v["dtype"] == "F32" for k, v in header.items() if k != "__metadata__")
 
 
+def test_the_same_weights_give_the_same_file_bytes(tmp_path, saved):
+    """The weights digest binds calibration.json; re-saving identical weights must not change it."""
+    model, run = saved
+    first = (run / "model.safetensors").read_bytes()
+    for i in range(12):  # a hash-ordered header would differ on about every other save
+        save_checkpoint(tmp_path / f"again{i}", model, extra=EXTRA)
+        assert (tmp_path / f"again{i}" / "model.safetensors").read_bytes() == first
+
+
 def _edit_config(run, change):
     doc = json.loads((run / "config.json").read_text())
     change(doc)

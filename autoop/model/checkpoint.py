@@ -69,7 +69,9 @@ def save_checkpoint(run_dir: str | Path, model: CommandModel, *, extra: dict[str
     cfg = model.config
     weights_path = run_dir / WEIGHTS_FILE
     with atomic_path(weights_path) as tmp:
-        save_file(_weights(model), str(tmp), metadata={"format": "pt", "autoop_format": str(FORMAT_VERSION)})
+        # One metadata key: safetensors writes the metadata map in hash order, so a second key would make
+        # the same weights give files of other bytes (and another weights_sha256) on every other save.
+        save_file(_weights(model), str(tmp), metadata={"format": "pt"})
     digest = hashlib.sha256(weights_path.read_bytes()).hexdigest()
     doc = {
         "format_version": FORMAT_VERSION,

@@ -191,6 +191,14 @@ def test_cli_calibrate(tmp_path, capsys):
     assert main(["calibrate", "--checkpoint", str(run), "--windows", str(f), "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["windows"] == 400 and len(doc["behavior_offsets"]) == NUM_BEHAVIOR_CLASSES
+    assert main(["calibrate", "--checkpoint", str(run), "--windows", str(f), "--mode-temperature", "1", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["mode_temperature"] == 1.0
+    for bad_t in ("0", "-1", "nan"):
+        assert main(["calibrate", "--checkpoint", str(run), "--windows", str(f), "--mode-temperature", bad_t]) == 2
+        assert "--mode-temperature" in capsys.readouterr().err
+    assert main(["calibrate", "--checkpoint", str(run), "--windows", str(f), "--heads", "behavior",
+                 "--mode-temperature", "1"]) == 2
+    assert "mode head is not calibrated" in capsys.readouterr().err
     assert main(["calibrate", "--checkpoint", str(run)]) == 2
     assert "at least one --windows" in capsys.readouterr().err
     bad = tmp_path / "bad.npz"
@@ -224,6 +232,46 @@ def test_moods_get_their_own_press_and_switch_rates():
         p = cal.behavior_probabilities(bl[0], name)
         assert 1 - p[0] == pytest.approx((0.04, 0.01)[k], rel=0.4)
     assert set(cal.report["per_mood"]) == {"default", "happy"}  # moods without windows are not reported
+
+
+def test_a_held_mode_temperature_keeps_the_heads_ranking_and_still_matches_the_switch_rates():
+    """Windows where the head knows *where* switches come (its switch margin tracks the true log-odds) but is
+    also often confidently wrong: a free temperature flattens the head toward a per-cell constant rate; held
+    at 1, the offsets alone bring each cell's switch rate to the labels' and the ranking of windows stays."""
+    rng = np.random.default_rng(11)
+    s = 8000
+    walk = rng.random(s) < 0.5
+    sent = np.where(walk, WALK, STAND)
+    x = rng.normal(0.0, 1.5, s)  # the state's true switch log-odds, minus 3
+    switch = rng.random(s) < 1.0 / (1.0 + np.exp(-(x - 3.0)))
+    ym = np.where(switch, 1 - sent, sent)
+    margin = np.where(rng.random(s) < 0.3, rng.normal(0.0, 8.0, s), x - 6.0)  # 30 % confidently wrong
+    ml = np.zeros((s, 2))
+    ml[np.arange(s), 1 - sent] = margin
+    bl, yb = _synthetic(3, s)[:2]
+    free = fit_calibration(bl, yb, ml, ym, walk, np.zeros(s, dtype=np.int64), weights_sha256="x")
+    held = fit_calibration(bl, yb, ml, ym, walk, np.zeros(s, dtype=np.int64), weights_sha256="x",
+                           mode_temperature=1.0)
+    assert held.mode_temperature == 1.0 and free.mode_temperature > 2.0
+    assert held.report["calibrated"]["switch_rate"] == pytest.approx(held.report["label"]["switch_rate"], abs=0.004)
+    p_held = np.array([held.mode_probabilities(m, "default", MODES[k])[1 - k] for m, k in zip(ml, sent)])
+    p_free = np.array([free.mode_probabilities(m, "default", MODES[k])[1 - k] for m, k in zip(ml, sent)])
+    for k in (WALK, STAND):  # within a cell the held read-out is a monotone map of the raw margin
+        rows = np.flatnonzero(sent == k)
+        order = rows[np.argsort(margin[rows])]
+        assert (np.diff(p_held[order]) >= -1e-12).all()
+    # the held read-out keeps the head's contrast between windows (log-odds spread = the margin's); the free
+    # fit divides it by its temperature, toward one switch rate for all windows of a cell
+    def spread(p):
+        return np.std(np.log(p / (1 - p))[sent == STAND])
+
+    assert spread(p_held) == pytest.approx(np.std(margin[sent == STAND]), rel=1e-6)
+    assert spread(p_free) < 0.5 * spread(p_held)
+    with pytest.raises(ValueError, match="mode_temperature must be a positive number"):
+        fit_calibration(bl, yb, ml, ym, walk, np.zeros(s, dtype=np.int64), weights_sha256="x", mode_temperature=0.0)
+    with pytest.raises(ValueError, match="mode head is not calibrated"):
+        fit_calibration(bl, yb, ml, ym, walk, np.zeros(s, dtype=np.int64), weights_sha256="x",
+                        heads=("behavior",), mode_temperature=1.0)
 
 
 def test_a_behavior_only_calibration_leaves_the_mode_to_the_sample_read_out(tmp_path):

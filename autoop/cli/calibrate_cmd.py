@@ -28,6 +28,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--heads", choices=["behavior,mode", "behavior"], default="behavior,mode",
                    help="the heads to calibrate (default both); with 'behavior' the calibrated read-out draws the "
                         "mode as --discrete sample does")
+    p.add_argument("--mode-temperature", type=a.TEMPERATURE, default=None, metavar="T",
+                   help="hold the mode head's temperature at T and fit only its offsets (1 keeps the head's "
+                        "ranking of states; default: fit the temperature too)")
     p.add_argument("--seed", type=a.SEED, default=0, help="seeds the diffusion noise of the heads' passes")
     p.add_argument("--json", action="store_true", help="print the calibration as JSON")
     p.set_defaults(func=run_calibrate)
@@ -37,7 +40,8 @@ def run_calibrate(args: argparse.Namespace) -> int:
     from autoop.train.calibrate import calibrate_checkpoint, calibration_lines
 
     result = calibrate_checkpoint(args.checkpoint, windows=args.windows or (), datasets=args.data or (),
-                                  seed=args.seed, heads=tuple(args.heads.split(",")))
+                                  seed=args.seed, heads=tuple(args.heads.split(",")),
+                                  mode_temperature=args.mode_temperature)
     if args.json:
         print_json({"path": result.path, "windows_per_source": result.windows_per_source,
                     **result.calibration.to_dict()})

@@ -200,16 +200,18 @@ def _softmax(scaled: np.ndarray, offsets: np.ndarray) -> np.ndarray | None:
 
 
 def _fit(logits: np.ndarray, labels: np.ndarray, offsets_shape: tuple[int, ...], pick, l2: torch.Tensor | float,
-         steps: int = 300) -> tuple[float, np.ndarray]:
+         steps: int = 300, temperature: float | None = None) -> tuple[float, np.ndarray]:
     """Maximum-likelihood temperature and offsets of one head: ``pick(offsets)`` gives each window's
-    ``(S, C)`` offsets; logits may hold -inf for classes a window cannot take."""
+    ``(S, C)`` offsets; logits may hold -inf for classes a window cannot take. A given ``temperature`` is held
+    (only the offsets are fitted)."""
     logits_t = torch.as_tensor(logits, dtype=torch.float64)
     mask = torch.isfinite(logits_t)
     base = torch.where(mask, logits_t, torch.zeros((), dtype=torch.float64))
     y = torch.as_tensor(labels, dtype=torch.int64)
-    log_t = torch.zeros((), dtype=torch.float64, requires_grad=True)
+    log_t = torch.tensor(0.0 if temperature is None else math.log(temperature), dtype=torch.float64,
+                         requires_grad=temperature is None)
     offsets = torch.zeros(offsets_shape, dtype=torch.float64, requires_grad=True)
-    opt = torch.optim.LBFGS([log_t, offsets], lr=0.5, max_iter=steps, line_search_fn="strong_wolfe")
+    opt = torch.optim.LBFGS([log_t, offsets] if temperature is None else [offsets], lr=0.5, max_iter=steps, line_search_fn="strong_wolfe")
     neg = torch.tensor(-1e9, dtype=torch.float64)
 
     def objective() -> torch.Tensor:
@@ -238,7 +240,8 @@ def _readout(rows: Sequence[np.ndarray | None], n: int) -> np.ndarray:
 def fit_calibration(behavior_logits: np.ndarray, behavior: np.ndarray, mode_logits: np.ndarray,
                     mode: np.ndarray, sent_walk: np.ndarray, mood: np.ndarray, *, weights_sha256: str,
                     weighted: tuple[np.ndarray, np.ndarray, float] | None = None,
-                    sources: Sequence[str] = (), heads: Sequence[str] = HEADS) -> HeadCalibration:
+                    sources: Sequence[str] = (), heads: Sequence[str] = HEADS,
+                    mode_temperature: float | None = None) -> HeadCalibration:
     """Fit a :class:`HeadCalibration` on labelled windows.
 
     Args:
@@ -255,6 +258,11 @@ def fit_calibration(behavior_logits: np.ndarray, behavior: np.ndarray, mode_logi
         heads: which heads to calibrate, of :data:`HEADS`; the behavior head always. Without ``"mode"`` the
             ``calibrated`` read-out draws the mode as ``sample`` does (the report's calibrated mode rates are
             then those of ``weighted``, or of the raw head without it).
+        mode_temperature: hold the mode head's temperature at this value and fit its offsets alone (None:
+            fit both). 1 keeps the head's ranking of states: the offsets move each (mood, mode sent) cell's
+            switch rate to the labels' and the head still decides *where* to switch. A free temperature on
+            windows where the head is often confidently wrong comes out near 9 and makes the mode a
+            per-mood Markov chain (docs/model.md).
 
     Raises:
         ValueError: shapes that disagree, non-finite mode logits, labels out of range, a label the mood's
@@ -281,6 +289,10 @@ def fit_calibration(behavior_logits: np.ndarray, behavior: np.ndarray, mode_logi
     if "behavior" not in heads or any(h not in HEADS for h in heads):
         raise ValueError(f"calibration heads: expected the behavior head and optionally the mode head, got "
                          f"{', '.join(heads) or 'none'}")
+    if mode_temperature is not None and not (math.isfinite(mode_temperature) and mode_temperature > 0):
+        raise ValueError(f"calibration: mode_temperature must be a positive number, got {mode_temperature}")
+    if mode_temperature is not None and "mode" not in heads:
+        raise ValueError("calibration: mode_temperature is given but the mode head is not calibrated")
     if not np.isfinite(bl[np.arange(s), yb]).all():
         bad = int(np.flatnonzero(~np.isfinite(bl[np.arange(s), yb]))[0])
         raise ValueError(f"calibration: window {bad}'s behavior label {int(yb[bad])} is masked out for its mood")
@@ -295,7 +307,8 @@ def fit_calibration(behavior_logits: np.ndarray, behavior: np.ndarray, mode_logi
     tm: float | None = None
     om_t: tuple | None = None
     if "mode" in heads:
-        tm, om = _fit(ml, ym, (len(MOODS), len(MODES), len(MODES)), lambda o: o[md_t, sent_t], OFFSET_L2)
+        tm, om = _fit(ml, ym, (len(MOODS), len(MODES), len(MODES)), lambda o: o[md_t, sent_t], OFFSET_L2,
+                      temperature=mode_temperature)
         om_t = tuple(_table(t) for t in om)
     cal = HeadCalibration(tb, tuple(ob[:n_b]), tuple(ob[n_b:]), tm, om_t, weights_sha256, s, tuple(sources))
     names = [MOODS[k] for k in md]

@@ -60,7 +60,7 @@ def _dataset_windows(ds: Dataset, doc: dict[str, Any], trained: set[str], m: int
 
 def calibrate_checkpoint(checkpoint: str | Path, *, windows: Sequence[str | Path] = (),
                          datasets: Sequence[str | Path] = (), seed: int = 0,
-                         heads: Sequence[str] = HEADS) -> CalibrationResult:
+                         heads: Sequence[str] = HEADS, mode_temperature: float | None = None) -> CalibrationResult:
     """Fit and write ``checkpoint/calibration.json`` (replacing one already there).
 
     Args:
@@ -69,6 +69,8 @@ def calibrate_checkpoint(checkpoint: str | Path, *, windows: Sequence[str | Path
         datasets: dataset directories (episodes the checkpoint trained on are left out).
         seed: seeds the diffusion noise of the heads' forward passes.
         heads: the heads to calibrate (:data:`autoop.model.calibration.HEADS`; the behavior head always).
+        mode_temperature: hold the mode head's temperature (1: keep its ranking of states) and fit only its
+            offsets; None fits both (:func:`~autoop.model.calibration.fit_calibration`).
 
     Raises:
         AutoOpError (or a subclass): no source, a source the checkpoint trained on, no window at all, a
@@ -110,7 +112,7 @@ def calibrate_checkpoint(checkpoint: str | Path, *, windows: Sequence[str | Path
     try:
         cal = fit_calibration(bl, data.behavior, ml, data.mode, data.past[:, -1, NUM_CHANNELS] > 0.5, data.mood,
                               weights_sha256=str(doc["weights_sha256"]), weighted=weighted, sources=sources,
-                              heads=tuple(heads))
+                              heads=tuple(heads), mode_temperature=mode_temperature)
     except ValueError as e:
         raise AutoOpError(f"{run_dir}: {e}") from None
     path = save_calibration(run_dir, cal)

@@ -144,6 +144,21 @@ def test_nan_or_inf_in_poses_names_the_field(name, col, comp):
 
 
 @pytest.mark.parametrize("name", ["human_pose", "robot_pose"])
+@pytest.mark.parametrize(("col", "comp", "value"), [(0, "x", 1e39), (1, "y", -1e30), (2, "z", 50.5)])
+def test_implausible_position_names_the_field_and_frame(name, col, comp, value):
+    """Issue 21: a position beyond a capture volume's tens of metres (1e39 became float32 inf, 1e30 a
+    normalization std of 1e28) is refused when the episode is made, before a writer sees it."""
+    ep = make_episode(10, n=40)
+    arr = np.array(getattr(ep, name), dtype=np.float64)
+    arr[23, col] = value
+    with pytest.raises(ValidationError, match=r"outside the plausible range \[-50, 50\] m") as ei:
+        _with(ep, **{name: arr})
+    assert ei.value.field == f"{name}.{comp}" and ei.value.where == "frame 23" and ei.value.value == value
+    arr[23, col] = 49.9 if value > 0 else -49.9  # tens of metres: accepted
+    assert _with(ep, **{name: arr})
+
+
+@pytest.mark.parametrize("name", ["human_pose", "robot_pose"])
 @pytest.mark.parametrize("scale", [1.01, 0.99, 0.0])
 def test_non_unit_quaternion_beyond_tolerance(name, scale):
     ep = make_episode(11, n=40)

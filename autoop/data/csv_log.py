@@ -17,12 +17,14 @@ slerp (scipy), the mode is held from the last sample at or before the frame, a b
 the nearest frame (to the next free one if two land on the same frame, which the report counts), and a
 frame is tracked only if both samples around it are. The episode clock starts at 0 on the first row; the
 log's time of that row is kept as ``meta.extra["time_origin"]``. Any bad cell (NaN, inf, unparseable, out of range,
-non-unit quaternion, unknown name) fails with the file, line and column named.
+a position beyond ``POSITION_LIMIT_M``, non-unit quaternion, unknown name) fails with the file, line and column
+named.
 """
 
 from __future__ import annotations
 
 import csv
+import hashlib
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,7 +33,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
-from autoop.data.episode import Episode, EpisodeMeta, frames_in, grid_times
+from autoop.data.episode import POSITION_LIMIT_M, Episode, EpisodeMeta, frames_in, grid_times
 from autoop.errors import AutoOpError, CsvImportError
 from interface import (
     BEHAVIOR_NAMES,
@@ -93,6 +95,7 @@ class CsvImportReport:
     behavior_events_shifted: int = 0
     untracked_frames: int = 0
     largest_gap_s: float = 0.0
+    sha256: str = ""
 
     def to_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -108,12 +111,23 @@ def _parse_float(path: Path, text: str, line: int, column: str) -> float:
     return value
 
 
+def file_sha256(path: str | Path) -> str:
+    """``sha256:<hex>`` of a file's bytes (an import records it: the same file imported twice is found)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return "sha256:" + h.hexdigest()
+
+
 def read_csv_log(path: str | Path, options: CsvImportOptions | None = None) -> tuple[Episode, CsvImportReport]:
-    """Read and resample one CSV log; returns the episode and an import report."""
+    """Read and resample one CSV log; returns the episode and an import report. The episode's
+    ``meta.extra["source_sha256"]`` is the content hash of the file (:func:`file_sha256`)."""
     opts = options or CsvImportOptions()
     path = Path(path)
     try:
         handle = open(path, newline="", encoding="utf-8")  # noqa: SIM115 - the `with` below; open's OSError reported alone
+        digest = file_sha256(path)
     except OSError as e:
         raise CsvImportError(path, f"cannot open ({e.strerror})") from None
     with handle:
@@ -169,6 +183,11 @@ def read_csv_log(path: str | Path, options: CsvImportOptions | None = None) -> t
                 continue
             for k, c in enumerate(names):
                 out[r, k] = _parse_float(path, cells[k], line, c)
+                if k < 3 and abs(out[r, k]) > POSITION_LIMIT_M:
+                    raise CsvImportError(path, f"value {cells[k]} m is outside the plausible range "
+                                               f"[-{POSITION_LIMIT_M:g}, {POSITION_LIMIT_M:g}] m of a position in "
+                                               "the capture volume (metres expected; a unit or mocap error?)",
+                                         line, c)
             q = out[r, 3:]
             norm = float(np.linalg.norm(q))
             if abs(norm - 1.0) > opts.quat_tol:
@@ -243,13 +262,15 @@ def read_csv_log(path: str | Path, options: CsvImportOptions | None = None) -> t
 
     meta = EpisodeMeta(mood=mood, embodiment=opts.embodiment, operator=opts.operator,
                        participant=opts.participant, source=f"csv:{path.name}",
-                       extra={"csv_rows": n, "time_origin": origin, "clamped": clamped, "behavior_events_shifted": shifted})
+                       extra={"csv_rows": n, "time_origin": origin, "clamped": clamped, "behavior_events_shifted": shifted,
+                              "source_sha256": digest})
     episode = Episode(meta, res_human, res_robot, res_tracked,
                       CommandBatch(grid, res_axes.astype(np.float32), res_mode, res_beh))
     report = CsvImportReport(
         file=str(path), rows=n, frames=len(grid), source_rate_hz=float((n - 1) / (t[-1] - t[0])),
         duration_s=float(t[-1] - t[0]), clamped=clamped, behavior_events=len(events),
         behavior_events_shifted=shifted, untracked_frames=int((~res_tracked).sum()), largest_gap_s=largest_gap,
+        sha256=digest,
     )
     return episode, report
 

@@ -17,11 +17,15 @@ import numpy as np
 
 from interface import MOODS, POSE_DIM, SCHEMA_VERSION, CommandBatch, ValidationError, check_poses
 from interface.errors import UnknownNameError
-from interface.poses import canonical_quat
+from interface.poses import POSE_FIELDS, canonical_quat
 from interface.timing import CONTROL_HZ
 
 #: Tolerance (s) on the spacing of the frame grid.
 GRID_TOL: float = 1e-6
+#: Largest plausible |x|, |y| or |z| (m) of a recorded pose, world frame: a capture volume and the studio
+#: around it span tens of metres; a value beyond it is a unit or mocap error (1e30 from a bad cell made a
+#: normalization std of 1e28, issue 21), refused before anything is written.
+POSITION_LIMIT_M: float = 50.0
 #: A float32 quaternion whose norm is this close to 1 is unit already (float32 rounding of a unit one).
 _F32_UNIT_TOL: float = 4 * float(np.finfo(np.float32).eps)
 
@@ -104,7 +108,14 @@ class Episode:
             arr = np.asarray(getattr(self, name))
             if arr.shape != (n, POSE_DIM):
                 raise ValidationError(name, f"array of shape {arr.shape}", f"expected ({n}, {POSE_DIM})")
-            checked = check_poses(arr, name).astype(np.float32)
+            checked = check_poses(arr, name)
+            far = np.abs(checked[:, :3]) > POSITION_LIMIT_M
+            if far.any():
+                i, k = (int(v) for v in np.argwhere(far)[0])
+                raise ValidationError(f"{name}.{POSE_FIELDS[k]}", float(checked[i, k]),
+                                      f"outside the plausible range [-{POSITION_LIMIT_M:g}, {POSITION_LIMIT_M:g}] m "
+                                      "of a position in the capture volume", f"frame {i}")
+            checked = checked.astype(np.float32)
             # Keep float32 poses that are unit and canonical already (e.g. read back from a dataset) bit for
             # bit: normalizing them again in float64 would move some components by one ulp.
             raw = np.asarray(arr, dtype=np.float64).astype(np.float32)

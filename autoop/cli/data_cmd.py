@@ -11,7 +11,8 @@ from autoop import scale
 from autoop.cli import args as a
 from autoop.cli.output import print_json, progress, table
 from autoop.data.csv_log import CsvImportOptions, read_csv_log
-from autoop.data.store import Dataset, DatasetWriter
+from autoop.data.store import Dataset, DatasetWriter, set_quarantine
+from autoop.errors import AutoOpError
 from interface import BEHAVIOR_NAMES, CHANNEL_NAMES, MODES, MOODS
 
 #: autoop.hri.collect.MIN_EPISODE_SECONDS, restated so that building the parser does not import the simulation.
@@ -106,6 +107,20 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     info.add_argument("--json", action="store_true", help="print one JSON object")
     info.set_defaults(func=run_info)
 
+    qua = dsub.add_parser(
+        "quarantine", help="set an episode aside (or release it) without touching the rest",
+        description="Put an episode of a dataset in quarantine, or release it (--release): training, evaluation, "
+                    "`data info`, `data plot` and the dataset's stats leave it out. Nothing is removed or rewritten: "
+                    "the event, with its reason, is appended to meta/quarantine.json (docs/robustness.md). "
+                    "Without --episode: list the episodes in quarantine and the log.",
+    )
+    qua.add_argument("--data", type=a.InPath("dir", "dataset directory"), required=True, help="dataset directory")
+    qua.add_argument("--episode", type=a.NON_NEGATIVE_COUNT, default=None, help="episode index (see `data info`)")
+    qua.add_argument("--why", default=None, help="the reason, kept with the event (required with --episode)")
+    qua.add_argument("--release", action="store_true", help="take the episode out of quarantine")
+    qua.add_argument("--json", action="store_true", help="print the result as JSON")
+    qua.set_defaults(func=run_quarantine)
+
 
 def run_import(args: argparse.Namespace) -> int:
     opts = CsvImportOptions(mood=args.mood, embodiment=args.embodiment, operator=args.operator,
@@ -136,7 +151,6 @@ def run_import(args: argparse.Namespace) -> int:
 def run_collect(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from autoop.errors import AutoOpError
     from autoop.eval.fidelity_set import reserved_seed
     from autoop.hri.collect import CollectConfig, collect
 
@@ -213,41 +227,46 @@ def run_plot(args: argparse.Namespace) -> int:
 
 
 def dataset_summary(ds: Dataset) -> dict[str, Any]:
-    """Everything ``autoop data info`` reports, as one dict."""
+    """Everything ``autoop data info`` reports, as one dict: over the usable episodes (those in quarantine
+    are listed under ``quarantined`` and counted nowhere else)."""
     fps = ds.fps
     minutes = dict.fromkeys(MOODS, 0.0)
     counts = dict.fromkeys(MOODS, 0)
-    for e in ds.episodes:
+    usable = [ds.episodes[i] for i in ds.usable]
+    frames = sum(e.length for e in usable)
+    for e in usable:
         minutes[e.meta.mood] += e.length / fps / 60.0
         counts[e.meta.mood] += 1
     summary: dict[str, Any] = {
         "dataset": str(ds.root),
         "codebase_version": ds.info["codebase_version"],
         "fps": fps,
-        "episodes": len(ds),
-        "frames": ds.total_frames,
-        "minutes": ds.total_frames / fps / 60.0,
+        "episodes": len(usable),
+        "frames": frames,
+        "minutes": frames / fps / 60.0,
         "minutes_per_mood": minutes,
         "episodes_per_mood": counts,
-        "embodiments": sorted({e.meta.embodiment for e in ds.episodes}),
-        "operators": sorted({e.meta.operator for e in ds.episodes}),
-        "participants": sorted({e.meta.participant for e in ds.episodes}),
+        "embodiments": sorted({e.meta.embodiment for e in usable}),
+        "operators": sorted({e.meta.operator for e in usable}),
+        "participants": sorted({e.meta.participant for e in usable}),
         "channels": {},
         "behavior_counts": dict.fromkeys(BEHAVIOR_NAMES[1:], 0),
         "mode_fraction": dict.fromkeys(MODES, 0.0),
         "human_tracked_fraction": None,
         "uncommitted_files": ds.uncommitted,
-        "falls": sum(1 for e in ds.episodes if e.meta.extra.get("fell")),
-        "falls_per_mood": {m: sum(1 for e in ds.episodes if e.meta.mood == m and e.meta.extra.get("fell")) for m in MOODS},
-        "splits": {s: sum(1 for e in ds.episodes if e.meta.extra.get("split") == s) for s in ("train", "test")},
-        "top_up_episodes": sum(1 for e in ds.episodes if e.meta.extra.get("top_up", 0)),
+        "quarantined": [{"episode": i, "source": ds.episodes[i].meta.source, "why": ev["why"], "time": ev["time"]}
+                        for i, ev in ds.quarantine.items()],
+        "falls": sum(1 for e in usable if e.meta.extra.get("fell")),
+        "falls_per_mood": {m: sum(1 for e in usable if e.meta.mood == m and e.meta.extra.get("fell")) for m in MOODS},
+        "splits": {s: sum(1 for e in usable if e.meta.extra.get("split") == s) for s in ("train", "test")},
+        "top_up_episodes": sum(1 for e in usable if e.meta.extra.get("top_up", 0)),
     }
-    if len(ds) == 0:
+    if not usable:
         return summary
     stats = ds.stats().get("action.axes", {})
     for i, name in enumerate(CHANNEL_NAMES):
         summary["channels"][name] = {k: stats[k][i] for k in ("mean", "std", "min", "max", "q01", "q99")}
-    cols = ds.columns(["action.behavior", "action.mode", "observation.human_tracked"])
+    cols = ds.columns(["action.behavior", "action.mode", "observation.human_tracked"], episodes=ds.usable)
     ids, n = np.unique(cols["action.behavior"], return_counts=True)
     for b, c in zip(ids, n):
         if b:
@@ -281,7 +300,39 @@ def run_info(args: argparse.Namespace) -> int:
               + (f" ({s['top_up_episodes']} top-up episodes replace what falls cut short)" if s["top_up_episodes"] else ""))
     print(f"robot falls: {s['falls']}" + (f" ({', '.join(f'{m} {n}' for m, n in s['falls_per_mood'].items() if n)})"
                                          if s["falls"] else ""))
+    if s["quarantined"]:
+        print("\nin quarantine (left out of everything above, of training and of evaluation): "
+              + "; ".join(f"episode {q['episode']} ({q['source']}): {q['why']}" for q in s["quarantined"]))
     if s["uncommitted_files"]:
         print(f"\nnote: {len(s['uncommitted_files'])} file(s) from an interrupted write are ignored "
               f"(the next write removes them): {', '.join(s['uncommitted_files'])}")
+    return 0
+
+
+def run_quarantine(args: argparse.Namespace) -> int:
+    if args.episode is None:
+        if args.why is not None or args.release:
+            raise AutoOpError("--why and --release need --episode N (without --episode the command lists the "
+                              "quarantine)")
+        ds = Dataset.open(args.data)
+        held = [{"episode": i, "source": ds.episodes[i].meta.source, "why": ev["why"], "time": ev["time"]}
+                for i, ev in ds.quarantine.items()]
+        if args.json:
+            print_json({"dataset": str(args.data), "quarantined": held, "events": ds.quarantine_log})
+        elif held:
+            print(table(["episode", "source", "since", "why"], [[q["episode"], q["source"], q["time"], q["why"]]
+                                                                for q in held]))
+        else:
+            print(f"{args.data}: no episode in quarantine ({len(ds.quarantine_log)} event(s) in the log)")
+        return 0
+    if args.why is None:
+        raise AutoOpError(f"--why: say why episode {args.episode} is {'released' if args.release else 'set aside'} "
+                          "(the reason is kept with the event)")
+    event = set_quarantine(args.data, args.episode, not args.release, args.why)
+    if args.json:
+        print_json({"dataset": str(args.data), "event": event})
+    else:
+        verb = "released from quarantine" if args.release else "in quarantine"
+        print(f"{args.data}: episode {args.episode} {verb} ({event['why']}); meta/quarantine.json holds the log, "
+              "no episode was changed")
     return 0

@@ -20,10 +20,11 @@ from interface import BEHAVIOR_NAMES, CHANNEL_NAMES, MOODS, to_heading_frame
 
 
 def episodes_by_mood(ds: Dataset) -> dict[str, list[Episode]]:
-    """Every episode of the dataset, loaded once, grouped by mood (moods without episodes left out)."""
+    """Every episode of the dataset outside quarantine, loaded once, grouped by mood (moods without episodes
+    left out)."""
     out: dict[str, list[Episode]] = {}
-    for i, e in enumerate(ds.episodes):
-        out.setdefault(e.meta.mood, []).append(ds.episode(i))
+    for i in ds.usable:
+        out.setdefault(ds.episodes[i].meta.mood, []).append(ds.episode(i))
     return {m: out[m] for m in MOODS if m in out}
 
 

@@ -8,19 +8,29 @@ Layout under the dataset root::
     meta/tasks.parquet                       the five moods as tasks (task_index = index in MOODS)
     meta/episodes/chunk-000/file-000.parquet one row per episode, with our metadata columns
     meta/autoop.json                         schema version and the interface it was recorded with
+    meta/quarantine.json                     (optional) episodes set aside, with why: an event log
 
 Writes are atomic (:mod:`autoop.atomic`) and ordered so that ``meta/info.json`` is written last: an
 append that crashes leaves new files that ``info.json`` does not count, which the reader ignores and
 the next writer removes. Each flush writes *new* data and episode files; files already there are never
 rewritten. Only the small aggregates (info, stats, tasks) are replaced.
+
+Quarantine (issue 21): an episode is never removed. ``meta/quarantine.json`` is a log of events
+(quarantine or release, with the reason and time), only ever extended; the episodes it holds in quarantine
+stay on disk, untouched, and the readers (training, evaluation, ``autoop data info``/``plot``, the
+dataset's stats) leave them out (:attr:`Dataset.usable`). Statistics are refused when not finite: a
+writer never commits ``stats.json`` (or an episode) with a NaN or an infinity in it.
 """
 
 from __future__ import annotations
 
 import fcntl
 import json
+import math
 import os
+import time
 from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Self
@@ -53,6 +63,8 @@ EPISODES_PATH = "meta/episodes/chunk-{chunk_index:03d}/file-{file_index:03d}.par
 _BYTES_PER_FRAME = 4 * (7 + 7 + 10) + 8 * 7 + 2
 
 _META_COLUMNS = ("mood", "embodiment", "operator", "participant", "source")
+QUARANTINE_PATH = "meta/quarantine.json"
+_QUARANTINE_ACTIONS = ("quarantine", "release")
 
 
 @dataclass(frozen=True)
@@ -93,14 +105,19 @@ class Dataset:
     """A committed AutoOp dataset, read back exactly as it was written.
 
     Use :meth:`open`. ``episodes`` lists :class:`EpisodeInfo` in index order; :meth:`episode` loads one.
-    ``uncommitted`` lists files an interrupted append left behind (ignored here).
+    ``uncommitted`` lists files an interrupted append left behind (ignored here). ``quarantine`` maps the
+    episodes held in quarantine to their event (``why``, ``time``); ``usable`` lists the others, which is
+    what training, evaluation and ``autoop data info`` read.
     """
 
-    def __init__(self, root: Path, info: dict[str, Any], episodes: list[EpisodeInfo], uncommitted: list[str]) -> None:
+    def __init__(self, root: Path, info: dict[str, Any], episodes: list[EpisodeInfo], uncommitted: list[str],
+                 quarantine_log: list[dict[str, Any]] | None = None) -> None:
         self.root = root
         self.info = info
         self.episodes = episodes
         self.uncommitted = uncommitted
+        self.quarantine_log = list(quarantine_log or [])
+        self.quarantine = _quarantine_state(self.quarantine_log)
         self._file_cache: tuple[str, pa.Table] | None = None
 
     @classmethod
@@ -111,7 +128,12 @@ class Dataset:
         info = _read_info(root)
         _check_autoop_meta(root)
         episodes, uncommitted = _read_episodes(root, info)
-        return cls(root, info, episodes, uncommitted)
+        return cls(root, info, episodes, uncommitted, _read_quarantine(root, len(episodes)))
+
+    @property
+    def usable(self) -> list[int]:
+        """Indices of the episodes not in quarantine, ascending."""
+        return [e.index for e in self.episodes if e.index not in self.quarantine]
 
     @property
     def fps(self) -> int:
@@ -132,8 +154,9 @@ class Dataset:
 
         Computed from the per-episode stats in ``meta/episodes``, the source of truth, so that a
         ``stats.json`` left ahead of ``info.json`` by an interrupted append can never leak into a result.
+        Episodes in quarantine are left out.
         """
-        return _dataset_stats(self.episodes)
+        return _dataset_stats([e for e in self.episodes if e.index not in self.quarantine])
 
     def _table(self, rel: str) -> pa.Table:
         if self._file_cache is not None and self._file_cache[0] == rel:
@@ -154,13 +177,20 @@ class Dataset:
         self._file_cache = (rel, table)
         return table
 
-    def columns(self, names: Iterable[str], episode: int | None = None) -> dict[str, np.ndarray]:
-        """Raw columns as numpy arrays (vectors as ``(n, d)``), for one episode or the whole dataset."""
+    def columns(self, names: Iterable[str], episode: int | None = None,
+                episodes: Iterable[int] | None = None) -> dict[str, np.ndarray]:
+        """Raw columns as numpy arrays (vectors as ``(n, d)``), for one episode, the given ``episodes`` (e.g.
+        :attr:`usable`) or the whole dataset."""
         names = list(names)
         for n in names:
             if n not in FEATURES_BY_NAME:
                 raise DatasetError(self.root, f"unknown feature {n!r}; known: {', '.join(FEATURES_BY_NAME)}")
-        infos = self.episodes if episode is None else [self.episodes[episode]]
+        if episode is not None:
+            infos = [self.episodes[episode]]
+        elif episodes is not None:
+            infos = [self.episodes[i] for i in episodes]
+        else:
+            infos = self.episodes
         parts: dict[str, list[np.ndarray]] = {n: [] for n in names}
         for rel in dict.fromkeys(e.data_path for e in infos):
             table = self._table(rel)
@@ -248,6 +278,55 @@ def _check_autoop_meta(root: Path) -> None:
                                  f"reads version {SCHEMA_VERSION}")
 
 
+def _read_quarantine(root: Path, total: int) -> list[dict[str, Any]]:
+    """The events of ``meta/quarantine.json`` (none when absent), each checked: it is a source of truth (a
+    damaged one would silently put poisoned episodes back into training), so a bad one is refused."""
+    path = root / QUARANTINE_PATH
+    if not path.exists():
+        return []
+    doc = _read_json(path)
+    events = doc.get("events")
+    if not isinstance(events, list):
+        raise DatasetError(path, "expected an object with a list 'events'")
+    held: set[int] = set()
+    for k, ev in enumerate(events):
+        if not isinstance(ev, dict):
+            raise DatasetError(path, f"event {k}: expected an object, got {ev!r}")
+        ep, action, why = ev.get("episode"), ev.get("action"), ev.get("why")
+        if isinstance(ep, bool) or not isinstance(ep, int) or not 0 <= ep < total:
+            raise DatasetError(path, f"event {k}: episode {ep!r} is not one of the dataset's episodes 0..{total - 1}")
+        if action not in _QUARANTINE_ACTIONS:
+            raise DatasetError(path, f"event {k}: action {action!r}, expected one of {', '.join(_QUARANTINE_ACTIONS)}")
+        if not isinstance(why, str):
+            raise DatasetError(path, f"event {k}: 'why' must be a string, got {why!r}")
+        if (action == "quarantine") == (ep in held):
+            raise DatasetError(path, f"event {k}: {action} of episode {ep}, which is "
+                                     f"{'already' if ep in held else 'not'} in quarantine")
+        (held.add if action == "quarantine" else held.discard)(ep)
+    return events
+
+
+def _quarantine_state(events: list[dict[str, Any]]) -> dict[int, dict[str, Any]]:
+    """Episode -> its quarantine event, for the episodes the log leaves in quarantine."""
+    state: dict[int, dict[str, Any]] = {}
+    for ev in events:
+        if ev["action"] == "quarantine":
+            state[ev["episode"]] = ev
+        else:
+            state.pop(ev["episode"], None)
+    return dict(sorted(state.items()))
+
+
+def nonfinite_stats(stats: dict[str, dict[str, list[float]]]) -> str | None:
+    """The first non-finite entry of per-feature stats, as ``feature stat[dim] = value`` (None: all finite)."""
+    for feat, per in stats.items():
+        for stat, values in per.items():
+            for d, v in enumerate(values):
+                if not math.isfinite(v):
+                    return f"{feat} {stat}[{d}] = {v}"
+    return None
+
+
 def _episode_files(root: Path) -> list[Path]:
     return sorted((root / "meta" / "episodes").glob("chunk-*/file-*.parquet"))
 
@@ -320,6 +399,30 @@ def _episode_info(r: dict[str, Any]) -> EpisodeInfo:
 # --------------------------------------------------------------------------------------------- writing
 
 
+def _lock(root: Path) -> int:
+    fd = os.open(root / "meta" / ".write.lock", os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        raise DatasetError(root, "another writer holds this dataset (meta/.write.lock)") from None
+    return fd
+
+
+def _unlock(fd: int) -> None:
+    fcntl.flock(fd, fcntl.LOCK_UN)
+    os.close(fd)
+
+
+@contextmanager
+def _locked(root: Path) -> Iterator[None]:
+    fd = _lock(root)
+    try:
+        yield
+    finally:
+        _unlock(fd)
+
+
 class DatasetWriter:
     """Appends episodes to a dataset (created if absent). Use as a context manager.
 
@@ -345,6 +448,7 @@ class DatasetWriter:
             if (self.root / "meta" / "info.json").exists():
                 ds = Dataset.open(self.root)
                 self._episodes = list(ds.episodes)
+                self._quarantine = set(ds.quarantine)
                 self._robot_type = ds.info.get("robot_type", "unknown")
                 for rel in ds.uncommitted:  # left by an interrupted append: never counted, safe to remove
                     (self.root / rel).unlink(missing_ok=True)
@@ -352,6 +456,7 @@ class DatasetWriter:
                     self._commit()
             else:
                 self._episodes = []
+                self._quarantine = set()
                 self._robot_type = robot_type or "unknown"
                 self._commit()  # an empty, valid dataset
         except BaseException:
@@ -359,19 +464,17 @@ class DatasetWriter:
             raise
 
     def _lock(self) -> None:
-        fd = os.open(self.root / "meta" / ".write.lock", os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            os.close(fd)
-            raise DatasetError(self.root, "another writer holds this dataset (meta/.write.lock)") from None
-        self._lock_fd = fd
+        self._lock_fd = _lock(self.root)
 
     def _unlock(self) -> None:
         if self._lock_fd is not None:
-            fcntl.flock(self._lock_fd, fcntl.LOCK_UN)
-            os.close(self._lock_fd)
+            _unlock(self._lock_fd)
             self._lock_fd = None
+
+    @property
+    def committed(self) -> list[EpisodeInfo]:
+        """The episodes committed so far (what the dataset held when the writer opened it, plus flushes)."""
+        return list(self._episodes)
 
     @property
     def num_episodes(self) -> int:
@@ -413,6 +516,13 @@ class DatasetWriter:
                 stats=stats, meta=ep.meta,
             ))
             start += len(ep)
+        for r, ep in zip(rows, self._buffer):  # before any file is written (issue 21)
+            if (what := nonfinite_stats(r["stats"])) is not None:
+                self._buffer.clear()
+                raise DatasetError(self.root, f"refusing to write episode {r['episode_index']} (source "
+                                              f"{ep.meta.source}): its statistics are not finite ({what}); "
+                                              "nothing of this append was written")
+        self._check_committed_stats()
         data_path = self.root / DATA_PATH.format(chunk_index=data_slot[0], file_index=data_slot[1])
         with atomic_path(data_path) as tmp:
             pq.write_table(pa.concat_tables(tables), tmp)
@@ -428,7 +538,20 @@ class DatasetWriter:
         self._buffer.clear()
         self._commit()
 
+    def _check_committed_stats(self) -> None:
+        """DatasetError if a committed episode outside quarantine has non-finite statistics (a dataset
+        poisoned before issue 21's checks): ``stats.json`` would not be finite."""
+        bad = [(e.index, what) for e in self._episodes
+               if e.index not in self._quarantine and (what := nonfinite_stats(e.stats)) is not None]
+        if bad:
+            listed = ", ".join(str(i) for i, _ in bad[:10]) + (", ..." if len(bad) > 10 else "")
+            raise DatasetError(self.root, f"episode(s) {listed} have non-finite statistics (episode {bad[0][0]}: "
+                                          f"{bad[0][1]}); refusing to write; set them aside first with "
+                                          f"`autoop data quarantine --data {self.root} --episode {bad[0][0]} "
+                                          "--why ...`")
+
     def _commit(self) -> None:
+        self._check_committed_stats()
         meta = self.root / "meta"
         write_json(meta / "autoop.json", {
             "schema_version": SCHEMA_VERSION,
@@ -436,7 +559,7 @@ class DatasetWriter:
             "interface": schema_dict(),
         })
         _write_tasks(meta / "tasks.parquet")
-        write_json(meta / "stats.json", _dataset_stats(self._episodes))
+        write_json(meta / "stats.json", _dataset_stats([e for e in self._episodes if e.index not in self._quarantine]))
         total = len(self._episodes)
         embodiments = sorted({e.meta.embodiment for e in self._episodes})
         write_json(meta / "info.json", {
@@ -470,6 +593,41 @@ class DatasetWriter:
         self.close()
 
 
+def set_quarantine(root: str | Path, episode: int, quarantined: bool, why: str) -> dict[str, Any]:
+    """Put episode ``episode`` of the dataset at ``root`` in quarantine (``quarantined``) or release it,
+    with the reason ``why``; returns the event appended to ``meta/quarantine.json``.
+
+    Under the writer's lock; no episode, data or episodes file is touched: the event is appended to the
+    log (written atomically) and ``stats.json``, a derived aggregate, is rewritten over the episodes left
+    usable when they are all finite (else left as it was until the last poisoned episode is set aside).
+    """
+    root = Path(root)
+    if not (root / "meta" / "info.json").is_file():
+        raise DatasetError(root, "holds no dataset (no meta/info.json)")
+    if not why.strip():
+        raise DatasetError(root, "say why (--why TEXT): the reason is kept with the event")
+    with _locked(root):
+        ds = Dataset.open(root)
+        if isinstance(episode, bool) or not isinstance(episode, int) or not 0 <= episode < len(ds):
+            raise DatasetError(root, f"episode {episode!r} out of range (dataset has {len(ds)} episodes"
+                                     + (f", 0..{len(ds) - 1})" if len(ds) else ")"))
+        held = ds.quarantine.get(episode)
+        if quarantined and held is not None:
+            raise DatasetError(root, f"episode {episode} is already in quarantine (since {held['time']}: "
+                                     f"{held['why']})")
+        if not quarantined and held is None:
+            raise DatasetError(root, f"episode {episode} is not in quarantine")
+        event = {"episode": episode, "action": "quarantine" if quarantined else "release", "why": why.strip(),
+                 "time": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "autoop_version": __version__}
+        events = [*ds.quarantine_log, event]
+        write_json(root / QUARANTINE_PATH, {"events": events})
+        held_now = _quarantine_state(events)
+        usable = [e for e in ds.episodes if e.index not in held_now]
+        if all(nonfinite_stats(e.stats) is None for e in usable):
+            write_json(root / "meta" / "stats.json", _dataset_stats(usable))
+    return event
+
+
 def append_episodes(root: str | Path, episodes: Iterable[Episode]) -> list[int]:
     """Append episodes to the dataset at ``root`` (created if absent); returns their indices."""
     with DatasetWriter(root) as w:
@@ -501,7 +659,8 @@ def _episode_table(ep: Episode, episode_index: int, first_index: int) -> tuple[p
             arrays.append(pa.FixedSizeListArray.from_arrays(pa.array(v.reshape(-1)), f.shape[0]))
         else:
             arrays.append(pa.array(v))
-    stats = {f.name: feature_stats(cols[f.name].reshape(n, -1)) for f in FEATURES}
+    with np.errstate(invalid="ignore", over="ignore"):  # a non-finite value is reported by the caller
+        stats = {f.name: feature_stats(cols[f.name].reshape(n, -1)) for f in FEATURES}
     return pa.Table.from_arrays(arrays, schema=arrow_schema()), stats
 
 
@@ -554,4 +713,4 @@ def _write_tasks(path: Path) -> None:
         pq.write_table(table, tmp)
 
 
-__all__ = ["AUTOOP_FEATURES", "Dataset", "DatasetWriter", "EpisodeInfo", "append_episodes"]
+__all__ = ["AUTOOP_FEATURES", "Dataset", "DatasetWriter", "EpisodeInfo", "append_episodes", "set_quarantine"]

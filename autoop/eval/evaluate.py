@@ -84,12 +84,14 @@ class EvalReport:
 
 
 def select_episodes(dataset: Dataset, split: str, moods: Sequence[str]) -> list[int]:
-    """Indices of the episodes of ``split`` (``"all"``: every one) whose mood is in ``moods``."""
+    """Indices of the episodes of ``split`` (``"all"``: every one) whose mood is in ``moods``; episodes in
+    quarantine are left out."""
     for m in moods:
         if m not in MOODS:
             raise AutoOpError(f"unknown mood {m!r}; known: {', '.join(MOODS)}")
     out = []
-    for i, e in enumerate(dataset.episodes):
+    for i in dataset.usable:
+        e = dataset.episodes[i]
         s = e.meta.extra.get("split", "train")
         if (split == "all" or s == split) and e.meta.mood in moods:
             out.append(i)

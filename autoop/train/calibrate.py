@@ -44,7 +44,7 @@ class CalibrationResult:
 
 def _dataset_windows(ds: Dataset, doc: dict[str, Any], trained: set[str], m: int, n: int
                      ) -> tuple[WindowSet, str]:
-    episodes = list(range(len(ds)))
+    episodes = ds.usable  # episodes in quarantine are left out
     label = str(ds.root)
     if data_fingerprint(ds) in trained:
         split = (doc.get("extra") or {}).get("split") or {}

@@ -225,12 +225,16 @@ def split_episodes(source: Dataset | Sequence[Episode], seed: int, val_fraction:
     recorded, e.g. imported CSV logs) is cut by episode into train and validation: per mood, a seeded
     ``round(val_fraction * count)`` episodes (at least one where the mood has two or more episodes and
     ``val_fraction > 0``) go to validation. The same source, seed and fraction give the same split.
+    Episodes of a dataset in quarantine (:attr:`Dataset.quarantine`) are in none of the three.
     """
     if isinstance(val_fraction, bool) or not 0.0 <= float(val_fraction) < 1.0:
         raise ValueError(f"split: val_fraction must be in [0, 1), got {val_fraction!r}")
     where, metas = _metas(source)
+    held = set(source.quarantine) if isinstance(source, Dataset) else set()
     test, pool = [], []
     for i, m in enumerate(metas):
+        if i in held:  # in quarantine (autoop data quarantine): in no split
+            continue
         s = m.extra.get("split", "train")
         if s == "test":
             test.append(i)
@@ -297,8 +301,8 @@ def data_fingerprint(source: Dataset | Sequence[Episode]) -> str:
     """``sha256:<hex>`` of what the training data is.
 
     For a :class:`Dataset`: its ``meta/info.json`` content and every committed episode's row (index,
-    length, frame range, metadata and per-episode feature stats), so an appended, removed or re-recorded
-    episode changes it without reading any frame data. For a list of episodes: their metadata and arrays.
+    length, frame range, metadata and per-episode feature stats) and the episodes in quarantine, so an
+    appended, removed, re-recorded or quarantined episode changes it without reading any frame data. For a list of episodes: their metadata and arrays.
     """
     h = hashlib.sha256()
     if isinstance(source, Dataset):
@@ -306,6 +310,8 @@ def data_fingerprint(source: Dataset | Sequence[Episode]) -> str:
         for e in source.episodes:
             h.update(_canonical({"index": e.index, "length": e.length, "from": e.from_index, "to": e.to_index,
                                  "meta": e.meta.to_dict(), "stats": e.stats}))
+        if source.quarantine:  # what is set aside changes the data (a dataset without quarantine: as before)
+            h.update(_canonical({"quarantine": sorted(source.quarantine)}))
     else:
         for ep in source:
             h.update(_canonical({"meta": ep.meta.to_dict(), "length": len(ep)}))

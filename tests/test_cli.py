@@ -92,7 +92,9 @@ def test_import_appends_and_one_bad_file_writes_nothing(capsys, tmp_path):
     assert sorted(p.relative_to(out_dir) for p in out_dir.rglob("*.parquet")) == before
     code, out, _ = run_cli(capsys, "data", "info", str(out_dir), "--json")
     assert json.loads(out)["episodes"] == 1
-    assert run_cli(capsys, "data", "import", str(good), str(out_dir), "--mood", "happy")[0] == 0
+    code, _, err = run_cli(capsys, "data", "import", str(good), str(out_dir), "--mood", "happy")
+    assert code == 2 and "already imported" in err  # the same file again (issue 21): asked for below
+    assert run_cli(capsys, "data", "import", str(good), str(out_dir), "--mood", "happy", "--allow-duplicate")[0] == 0
     code, out, _ = run_cli(capsys, "data", "info", str(out_dir))
     assert code == 0 and "2 episodes" in out
 

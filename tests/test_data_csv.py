@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import csv
+import hashlib
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from autoop.cli.main import main
 from autoop.data.csv_log import CsvImportOptions, read_csv_log
+from autoop.data.store import Dataset
 from autoop.errors import CsvImportError
 from factories import make_log
 from interface import yaw_of
@@ -188,6 +191,56 @@ def test_mood_option_conflicts_with_column(tmp_path):
     make_log(path)
     with pytest.raises(CsvImportError, match="says mood 'happy' but 'sad'"):
         read_csv_log(path, CsvImportOptions(mood="sad"))
+
+
+@pytest.mark.parametrize(("column", "value"), [("human_x", "1e39"), ("human_y", "1e30"), ("robot_z", "-51"),
+                                             ("robot_x", "1.2e4")])
+def test_implausible_position_names_file_line_column_and_value(tmp_path, column, value):
+    """Issue 21: `human_x=1e39` imported with exit 0 and poisoned the dataset's stats (float32 inf)."""
+    path = tmp_path / "far.csv"
+    make_log(path)
+    rewrite_cell(path, 57, column, value)
+    with pytest.raises(CsvImportError, match=rf"line 57, column '{column}': value {value} m is outside the "
+                                             r"plausible range \[-50, 50\] m") as err:
+        read_csv_log(path)
+    assert str(path) in str(err.value) and err.value.line == 57 and err.value.column == column
+
+
+def test_cli_import_of_an_implausible_row_writes_nothing(tmp_path, capsys):
+    path = tmp_path / "session.csv"
+    path.write_text(EXAMPLE.read_text())
+    rewrite_cell(path, 40, "human_x", "1e39")
+    out = tmp_path / "ds"
+    assert main(["data", "import", str(path), str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"{path}: line 40, column 'human_x': value 1e39 m is outside the plausible range" in err
+    assert not out.exists()
+
+
+def test_the_same_file_twice_is_refused_unless_allowed(tmp_path, capsys):
+    """Issue 21, item 5: the content hash of each imported file is kept with its episode."""
+    ds = tmp_path / "ds"
+    copy = tmp_path / "renamed.csv"
+    copy.write_bytes(EXAMPLE.read_bytes())
+    assert main(["data", "import", str(EXAMPLE), str(ds)]) == 0
+    capsys.readouterr()
+    digest = Dataset.open(ds).episodes[0].meta.extra["source_sha256"]
+    assert digest == "sha256:" + hashlib.sha256(EXAMPLE.read_bytes()).hexdigest()
+    before = {p: p.read_bytes() for p in ds.rglob("*") if p.is_file() and p.name != ".write.lock"}
+    for argv in ([str(EXAMPLE)], [str(copy)]):  # the same bytes under another name too
+        assert main(["data", "import", *argv, str(ds)]) == 2
+        err = capsys.readouterr().err
+        assert f"{argv[0]}: already imported into {ds} as episode 0 (csv:session.csv, the same content: sha256:" in err
+        assert "--allow-duplicate" in err
+    other = tmp_path / "other.csv"
+    make_log(other)
+    assert main(["data", "import", str(other), str(copy), str(ds)]) == 2  # one duplicate: nothing of the rest
+    capsys.readouterr()
+    assert {p: p.read_bytes() for p in ds.rglob("*") if p.is_file() and p.name != ".write.lock"} == before
+    assert main(["data", "import", str(other), str(other), str(ds)]) == 2
+    assert f"{other}: the same content as {other}" in capsys.readouterr().err
+    assert main(["data", "import", str(copy), str(ds), "--allow-duplicate"]) == 0
+    assert len(Dataset.open(ds)) == 2
 
 
 def test_shipped_example_imports():

@@ -115,6 +115,33 @@ def test_collection_round_trips_and_resumes(tmp_path):
         collect(out, CollectConfig({"default": 0.2}, seed=6, episode_seconds=6.0), workers=1)
 
 
+def test_an_import_does_not_lock_a_dataset_out_of_its_collection(tmp_path, capsys):
+    """Issue 21, item 5: a CSV log imported into a collected dataset made the resumed collection refuse it as
+    "episodes of another collection"; the import is part of no collection and is kept as it is."""
+    from pathlib import Path
+
+    out = tmp_path / "ds"
+    cfg = CollectConfig({"default": 0.2}, seed=5, episode_seconds=6.0, top_up_rounds=0)
+
+    def stop_after_one(results, total):
+        for k, r in enumerate(results):
+            if k == 1:
+                raise KeyboardInterrupt
+            yield r
+
+    with pytest.raises(KeyboardInterrupt):
+        collect(out, cfg, workers=1, progress=stop_after_one)
+    example = Path(__file__).resolve().parents[1] / "docs" / "examples" / "session.csv"
+    assert main(["data", "import", str(example), str(out)]) == 0
+    report = collect(out, cfg, workers=1)  # resumes: refused before the fix
+    assert report.already_done == 1 and report.collected == len(plan_jobs(cfg)) - 1
+    ds = Dataset.open(out)
+    assert [e.meta.source for e in ds.episodes] == ["sim", "csv:session.csv"] + ["sim"] * (len(plan_jobs(cfg)) - 1)
+    assert collect(out, cfg, workers=1).collected == 0  # done, the import still in place
+    with pytest.raises(AutoOpError, match="another collection"):  # another collection is still refused
+        collect(out, CollectConfig({"default": 0.2}, seed=6, episode_seconds=6.0), workers=1)
+
+
 def test_cli_collect_and_info_and_plot(tmp_path, capsys):
     out = tmp_path / "ds"
     code = main(["data", "collect", "--out", str(out), "--minutes", "default=0.1,sad=0.1", "--episode-seconds", "6",

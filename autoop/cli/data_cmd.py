@@ -46,6 +46,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     imp.add_argument("--participant", default="unknown", help="participant id")
     imp.add_argument("--clamp", action="store_true", help="clamp out-of-range channel values (and report counts)")
     imp.add_argument("--max-gap", type=a.SECONDS, default=0.5, help="largest allowed time gap between rows, s")
+    imp.add_argument("--allow-duplicate", action="store_true",
+                     help="import a file whose content (sha256) the dataset holds already, or that is given twice")
     imp.add_argument("--json", action="store_true", help="print the import report as JSON")
     imp.set_defaults(func=run_import)
 
@@ -130,7 +132,21 @@ def run_import(args: argparse.Namespace) -> int:
         ep, rep = read_csv_log(path, opts)
         episodes.append(ep)
         reports.append(rep)
+    if not args.allow_duplicate:
+        seen: dict[str, str] = {}
+        for r in reports:
+            if r.sha256 in seen:
+                raise AutoOpError(f"{r.file}: the same content as {seen[r.sha256]} ({r.sha256[:19]}...), given twice; "
+                                  "nothing written (--allow-duplicate imports it anyway)")
+            seen[r.sha256] = r.file
     with DatasetWriter(args.out, robot_type=args.embodiment) as writer:
+        if not args.allow_duplicate:  # under the writer's lock: no other import can slip in between
+            held = {e.meta.extra.get("source_sha256"): e for e in writer.committed}
+            for r in reports:
+                if (e := held.get(r.sha256)) is not None:
+                    raise AutoOpError(f"{r.file}: already imported into {args.out} as episode {e.index} ({e.meta.source}"
+                                      f", the same content: {r.sha256[:19]}...); nothing written (--allow-duplicate "
+                                      "imports it again)")
         indices = [writer.add(ep) for ep in episodes]
     result = {"dataset": str(args.out), "episodes": [dict(r.to_dict(), episode_index=i, mood=e.meta.mood)
                                                       for r, i, e in zip(reports, indices, episodes)]}

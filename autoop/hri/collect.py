@@ -310,6 +310,11 @@ def collect(out: str | Path, cfg: CollectConfig, workers: int | None = None,
     if (out / "meta" / "info.json").exists():
         ds = Dataset.open(out)
         for e in ds.episodes:
+            if "collection" not in e.meta.extra and e.meta.source != "sim":
+                # an imported log (`autoop data import`, source "csv:..."): part of no collection, so it does
+                # not lock the dataset out of the collection it was added to (issue 21)
+                continue
+            # an episode in quarantine still counts as done: its job, rerun, would give the same episode
             if e.meta.extra.get("collection") != cfg.fingerprint():
                 raise AutoOpError(f"{out} holds episodes of another collection (other minutes, seed or settings); "
                                   "collect into a new directory or repeat the same command to resume")

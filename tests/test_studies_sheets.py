@@ -163,6 +163,24 @@ def test_cli_schedule_analyze_and_errors(tmp_path, capsys):
     assert json.loads(capsys.readouterr().out)["rows"][0]["trials"] == 40
 
 
+def _no_constant(name):
+    raise AssertionError(f"bare {name} in the JSON output: not valid JSON")
+
+
+def test_analyze_json_of_a_block_without_answers_is_strict_json(tmp_path, capsys):
+    """Issue 21: `study analyze --json` printed bare NaN (a block's proportion and intervals with no
+    answers), which Python reads but JSON parsers refuse; now null."""
+    d = tmp_path / "empty"
+    assert main(["study", "schedule", "paper", "--participants", "12", "--out", str(d)]) == 0
+    capsys.readouterr()
+    assert main(["study", "analyze", str(d), "--json"]) == 0
+    out = capsys.readouterr().out
+    assert "NaN" not in out and "Infinity" not in out
+    result = json.loads(out, parse_constant=_no_constant)
+    block = result["blocks"]["operator"]
+    assert block["trials"] == 0 and block["accuracy"] is None  # was NaN
+
+
 def test_cli_simulate_refuses_a_missing_checkpoint_before_any_rollout(tmp_path, capsys):
     assert main(["study", "simulate", "--checkpoint", str(tmp_path / "none"), "--data", str(tmp_path),
                  "--out", str(tmp_path / "sim")]) == 2

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import sys
 from collections.abc import Iterable, Sequence
 from typing import Any, TypeVar
@@ -13,8 +14,21 @@ T = TypeVar("T")
 
 
 def print_json(obj: Any) -> None:
-    json.dump(obj, sys.stdout, indent=2)
+    """``obj`` as strict JSON: a NaN or an infinity (an empty block's proportion, a one-answer SD) is
+    written ``null``, never the bare ``NaN`` that JSON parsers other than Python's refuse (issue 21)."""
+    json.dump(json_safe(obj), sys.stdout, indent=2, allow_nan=False)
     sys.stdout.write("\n")
+
+
+def json_safe(obj: Any) -> Any:
+    """A copy of ``obj`` with every non-finite float replaced by None (tuples become lists)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    return obj
 
 
 def table(headers: Sequence[str], rows: Iterable[Sequence[Any]]) -> str:

@@ -8,7 +8,7 @@ Stages (each timed, every number computed in this run):
    episode of that set (split ``all``), then trajectory plots, the diversity figure and what does not
    transfer to each robot;
 3. **study**: the paper's protocol piloted with the scripted mood observer and operator discriminator
-   (:mod:`studies.simulate`), analysed and reported by :mod:`studies.analyze` and :mod:`studies.report`;
+   (:mod:`autoop.eval.simulated_study`), analysed and reported by :mod:`studies.analyze` and :mod:`studies.report`;
 4. **video**: a short MP4 of the model per embodiment;
 5. **report**: ``demo.json`` with every number, ``report.md`` and ``report.html`` rendered from it
    (:mod:`autoop.demo_report`).
@@ -185,9 +185,9 @@ def eval_stage(data: Path, checkpoint: Path, names: list[str], cfg: DemoConfig, 
 
 
 def study_stage(data: Path, checkpoint: Path, names: list[str], cfg: DemoConfig, out: Path) -> dict[str, Any]:
+    from autoop.eval.simulated_study import SimulationConfig, simulate
     from studies.analyze import analyze_dir
     from studies.report import write_report
-    from studies.simulate import SimulationConfig, simulate
 
     sc = SimulationConfig(str(checkpoint), str(data), tuple(names), participants=cfg.participants,
                           seconds=cfg.trial_seconds, window_seconds=cfg.window_seconds, seed=cfg.seed,

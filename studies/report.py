@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from autoop.atomic import atomic_path, write_text
+from studies.atomic import atomic_path, write_text
 
 
 def _pct(x: float) -> str:

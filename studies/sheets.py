@@ -18,7 +18,7 @@ from dataclasses import dataclass, replace
 from datetime import UTC, datetime
 from pathlib import Path
 
-from autoop.atomic import write_json, write_text
+from studies.atomic import write_json, write_text
 from studies.errors import StudyError
 from studies.protocol import Protocol, parse_protocol
 from studies.schedule import Schedule, Trial

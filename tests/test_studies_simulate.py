@@ -7,11 +7,11 @@ from pathlib import Path
 import pytest
 
 from autoop.cli.main import main
+from autoop.eval.simulated_study import SimulationConfig, simulate, with_trial_seconds
 from studies.analyze import analyze_dir
 from studies.errors import StudyError
 from studies.protocol import load_protocol
 from studies.sheets import load_study
-from studies.simulate import SimulationConfig, simulate, with_trial_seconds
 
 DATA = Path("/work/runs/ds37")
 

@@ -22,6 +22,7 @@ from autoop.cli.args import Parser, UsageError, check_args
 from autoop.cli.demo_cmd import add_parser as add_demo_parser
 from autoop.errors import AutoOpError
 from interface import InterfaceError
+from studies.errors import StudyError
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -61,7 +62,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         return int(args.func(args) or 0)
-    except (AutoOpError, InterfaceError) as e:
+    except (AutoOpError, InterfaceError, StudyError) as e:
         print(f"autoop: error: {e}", file=sys.stderr)
         return 2
     except BrokenPipeError:  # output piped into `head` and the like

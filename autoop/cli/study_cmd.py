@@ -160,8 +160,8 @@ def _simulate(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     import embodiments as emb_pkg
+    from autoop.eval.simulated_study import SimulationConfig, simulate
     from studies.observers import ObserverConfig
-    from studies.simulate import SimulationConfig, simulate
 
     if args.checkpoint is None:
         raise AutoOpError(f"give --checkpoint (no default model at {DEFAULT_CHECKPOINT})")

@@ -121,10 +121,10 @@ def observers(run: FidelityRun, emb: str, checkpoints: Sequence[str], seed: int 
     """Mood recognition of the operator's and the model's rollouts (cross-fitted by episode on the
     operator's rollouts, :func:`studies.observers.crossfit_mood_predictions`) and the operator-vs-model
     discriminator (:func:`studies.observers.two_sample`) per checkpoint, on the set's training part."""
+    from autoop.eval.simulated_study import visible_channels
     from studies import stats
     from studies.features import from_rollout, windows
     from studies.observers import ObserverConfig, crossfit_mood_predictions, two_sample
-    from studies.simulate import visible_channels
 
     visible = visible_channels(emb)
     keys = sorted(k for k in run.rollouts if k[1] == emb and k[2] == TRAINING)

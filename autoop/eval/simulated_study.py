@@ -1,4 +1,8 @@
-"""Pilot a study in simulation: the protocol's trials as closed-loop rollouts, answered by scripted observers.
+"""Pilot a study in simulation (``autoop study simulate``): the protocol's trials as closed-loop rollouts,
+answered by scripted observers.
+
+It lives in :mod:`autoop.eval` (it runs the evaluation's rollouts) and uses :mod:`studies` for the
+protocol, schedule, sheets and observers; ``studies/`` itself never imports ``autoop``.
 
 * Mood recognition: a :class:`~studies.observers.MoodObserver` is trained on the scripted operator's
   labelled recordings (train split, windows as long as a trial), then shown the model's rollouts of each

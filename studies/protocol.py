@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from interface import MOODS
-from studies.errors import StudyError
+from studies.errors import StudyError, decode_utf8
 
 #: Block kinds: who is shown what, and what the participant answers.
 OPERATOR_RECOGNITION = "operator_recognition"
@@ -93,9 +93,10 @@ def resolve(study: str | Path) -> Path:
 def load_protocol(study: str | Path) -> Protocol:
     path = resolve(study)
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
+        data = path.read_bytes()
+    except OSError as e:
         raise StudyError(path, f"cannot read protocol: {e}") from None
+    text = decode_utf8(path, data)
     return parse_protocol(text, path)
 
 

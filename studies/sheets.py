@@ -19,7 +19,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from studies.atomic import write_json, write_text
-from studies.errors import StudyError
+from studies.errors import StudyError, decode_utf8
 from studies.protocol import Protocol, parse_protocol
 from studies.schedule import Schedule, Trial
 
@@ -139,11 +139,10 @@ def append_rows(path: Path, columns: Sequence[str], rows: Sequence[Sequence[obje
 def read_csv(path: Path, required: Sequence[str], optional: Sequence[str] = ()) -> list[tuple[int, dict]]:
     """``(line, row)`` pairs of a CSV sheet whose header holds ``required`` (and maybe ``optional``)."""
     try:
-        text = path.read_bytes().decode("utf-8-sig")
+        data = path.read_bytes()
     except OSError as e:
         raise StudyError(path, f"cannot read: {e}") from None
-    except UnicodeDecodeError as e:
-        raise StudyError(path, f"corrupt file: not UTF-8 text ({e.reason} at byte {e.start})") from None
+    text = decode_utf8(path, data)
     reader = csv.reader(io.StringIO(text, newline=""))
     try:
         header = next(reader)
@@ -186,9 +185,10 @@ def load_study(root: str | Path) -> Study:
     if not (root / SCHEDULE).exists():
         raise StudyError(root, f"not a study directory: no {SCHEDULE} (run `autoop study schedule` first)")
     try:
-        text = (root / PROTOCOL).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
+        data = (root / PROTOCOL).read_bytes()
+    except OSError as e:
         raise StudyError(root / PROTOCOL, f"cannot read the protocol: {e}") from None
+    text = decode_utf8(root / PROTOCOL, data)
     protocol = parse_protocol(text, root / PROTOCOL)
     try:
         meta = json.loads((root / SCHEDULE_META).read_text(encoding="utf-8"))

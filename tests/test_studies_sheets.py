@@ -183,3 +183,41 @@ def test_the_interval_labels_follow_alpha(study, tmp_path, capsys):
     for bad in ("0.5", "0", "1.5", "nan"):
         assert main(["study", "analyze", str(study), "--alpha", bad]) == 2
         assert "--alpha: expected a finite number in (0, 0.5)" in capsys.readouterr().err
+
+
+def test_a_non_utf8_byte_is_named_by_line_and_column(study, tmp_path, capsys):
+    """Issue 20: the refusal used to say only "invalid continuation byte at byte 3082"; it names the line and
+    the column (in characters, after a multi-byte UTF-8 letter too) where the bad byte is, in the library and
+    on the command line, and nothing is appended."""
+    rows = "".join(f"P{i:02d},mood,1,happy\n" for i in range(1, 11))  # lines 2..11
+    bad = tmp_path / "latin1.csv"
+    # line 12: "P11,mood,1," then "é" (fine, UTF-8), then "s" and a Latin-1 "é" (0xe9 before "d": invalid)
+    bad.write_bytes(HEAD.encode() + rows.encode() + "P11,mood,1,é".encode() + b"s\xe9d\n")
+    offset = len(HEAD.encode() + rows.encode() + "P11,mood,1,é".encode()) + 1
+    with pytest.raises(StudyError) as e:
+        import_sheet(study, bad, "responses")
+    assert (e.value.line, e.value.column) == (12, 14)
+    assert (f"line 12, column 14: corrupt file: not UTF-8 text (byte 0xe9: invalid continuation byte, at byte "
+            f"{offset} of the file)") in str(e.value)
+    assert main(["study", "import", str(study), str(bad)]) == 2
+    assert "latin1.csv: line 12, column 14: corrupt file: not UTF-8" in capsys.readouterr().err
+    assert not (study / RESPONSES).exists()
+    # a byte-order mark (Excel's "CSV UTF-8") is not counted: the same line and column, the file offset + 3
+    bom = tmp_path / "bom.csv"
+    bom.write_bytes(b"\xef\xbb\xbf" + bad.read_bytes())
+    with pytest.raises(StudyError, match=rf"line 12, column 14: .* at byte {offset + 3} of") as e:
+        import_sheet(study, bom, "responses")
+    # the first line, first column
+    first = tmp_path / "first.csv"
+    first.write_bytes(b"\xffparticipant,block,trial,response\n")
+    with pytest.raises(StudyError, match=r"first.csv: line 1, column 1: corrupt file: not UTF-8 text \(byte 0xff"):
+        import_sheet(study, first, "responses")
+
+
+def test_a_non_utf8_protocol_is_named_by_line_and_column(tmp_path):
+    from studies.protocol import load_protocol
+
+    path = tmp_path / "lab.toml"
+    path.write_bytes(b'[study]\nname = "caf\xe9"\n')
+    with pytest.raises(StudyError, match=r"lab.toml: line 2, column 12: corrupt file: not UTF-8 text"):
+        load_protocol(path)

@@ -1,6 +1,7 @@
 """A study directory and its CSV sheets (formats in docs/studies.md).
 
-``protocol.toml`` (the protocol, copied), ``schedule.json`` (seed, order counts), ``participants.csv``,
+``protocol.toml`` (the protocol, copied), ``schedule.json`` (the protocol's hash and values, seed, order
+counts; a study whose ``protocol.toml`` no longer matches them is refused), ``participants.csv``,
 ``schedule.csv``, ``responses.csv`` and ``questionnaire.csv``. The schedule is written once; response
 sheets only ever grow: rows are validated first (unknown label, participant not in the schedule, trial not
 scheduled, duplicated trial), then appended with one write and an fsync, so an interrupted session loses at
@@ -13,10 +14,12 @@ import csv
 import io
 import json
 import os
+import tomllib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import Any
 
 from studies.atomic import write_json, write_text
 from studies.errors import StudyError, decode_utf8
@@ -107,7 +110,8 @@ def write_study(root: str | Path, protocol: Protocol, schedule: Schedule, extra:
     write_text(root / PARTICIPANTS, _csv_text(PARTICIPANT_COLUMNS, ([p, ""] for p in schedule.participants)))
     write_text(root / SCHEDULE, _csv_text(SCHEDULE_COLUMNS, (
         [t.participant, t.block, t.trial, t.condition, f"{t.seconds:g}", t.order] for t in schedule.trials)))
-    meta = {"protocol": protocol.name, "protocol_sha256": protocol.sha256, "seed": schedule.seed,
+    meta = {"protocol": protocol.name, "protocol_sha256": protocol.sha256,
+            "protocol_values": tomllib.loads(protocol.text), "seed": schedule.seed,
             "participants": len(schedule.participants),
             "order_counts": {k: list(v) for k, v in schedule.order_counts.items()},
             "balanced": {k: schedule.balanced(k) for k in schedule.order_counts}, "created_at": now(),
@@ -196,6 +200,7 @@ def load_study(root: str | Path) -> Study:
         raise StudyError(root / SCHEDULE_META, f"corrupt or unreadable: {e}") from None
     if not isinstance(meta, dict):
         raise StudyError(root / SCHEDULE_META, "corrupt: expected a JSON object")
+    check_protocol(root, protocol, meta)
     people = []
     for line, row in read_csv(root / PARTICIPANTS, ["participant"], ["notes"]):
         if row["participant"] in people:
@@ -233,6 +238,61 @@ def load_study(root: str | Path) -> Study:
     if (root / QUESTIONNAIRE).exists():
         answers = tuple(validate_answers(study, root / QUESTIONNAIRE, existing=()))
     return Study(root, protocol, schedule, responses, answers, meta)
+
+
+def _flatten(value: Any, prefix: str = "") -> dict[str, Any]:
+    """Key paths of a protocol's TOML values, as its errors name them (``block[2].equivalence_margin``)."""
+    if isinstance(value, dict):
+        out: dict[str, Any] = {}
+        for k, v in value.items():
+            out.update(_flatten(v, f"{prefix}.{k}" if prefix else str(k)))
+        return out
+    if isinstance(value, list) and value and all(isinstance(x, dict) for x in value):
+        out = {}
+        for i, v in enumerate(value):
+            out.update(_flatten(v, f"{prefix}[{i + 1}]"))
+        return out
+    return {prefix: value}
+
+
+def protocol_changes(recorded: dict, current: dict, limit: int = 8) -> list[str]:
+    """What differs between two protocols' TOML values, one phrase per key path (at most ``limit``, then how
+    many more)."""
+    a, b = _flatten(recorded), _flatten(current)
+    out = []
+    for key in sorted(a.keys() | b.keys()):
+        if key not in b:
+            out.append(f"{key} removed (was {json.dumps(a[key])})")
+        elif key not in a:
+            out.append(f"{key} added (= {json.dumps(b[key])})")
+        elif a[key] != b[key] or type(a[key]) is not type(b[key]):
+            out.append(f"{key} {json.dumps(a[key])} -> {json.dumps(b[key])}")
+    if len(out) > limit:
+        out = [*out[:limit], f"and {len(out) - limit} more"]
+    return out
+
+
+def check_protocol(root: Path, protocol: Protocol, meta: dict) -> None:
+    """Refuse a study whose ``protocol.toml`` is not the one its schedule was written with: the schedule's
+    ``protocol_sha256`` must match the file. The refusal names the changed keys and values when the schedule
+    records the protocol's values (``protocol_values``, in every schedule written since issue 20); an older
+    schedule records only the hash, and the refusal says so."""
+    recorded = meta.get("protocol_sha256")
+    if recorded is None or recorded == protocol.sha256:
+        return
+    head = (f"changed since the schedule was written ({SCHEDULE_META} records protocol_sha256 {recorded[:12]}..., "
+            f"the file's is {protocol.sha256[:12]}...)")
+    values = meta.get("protocol_values")
+    if isinstance(values, dict):
+        changes = protocol_changes(values, tomllib.loads(protocol.text))
+        what = ": " + "; ".join(changes) if changes else ": only comments or layout differ, no value"
+        original = f"the protocol the schedule was written with (its values are {SCHEDULE_META}'s protocol_values)"
+    else:
+        what = (f": {SCHEDULE_META} records only the hash (it predates protocol_values), so which key changed "
+                "cannot be named")
+        original = "the protocol the schedule was written with"
+    raise StudyError(root / PROTOCOL, f"{head}{what}. Analysing it would silently change the result: restore "
+                                      f"{original}, or schedule a new study with the new protocol")
 
 
 def validate_responses(study: Study, path: Path, existing: Iterable[Response] | None = None) -> list[Response]:

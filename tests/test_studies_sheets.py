@@ -221,3 +221,55 @@ def test_a_non_utf8_protocol_is_named_by_line_and_column(tmp_path):
     path.write_bytes(b'[study]\nname = "caf\xe9"\n')
     with pytest.raises(StudyError, match=r"lab.toml: line 2, column 12: corrupt file: not UTF-8 text"):
         load_protocol(path)
+
+
+def test_an_edited_protocol_is_refused_naming_what_changed(study, tmp_path, capsys):
+    """Issue 20: an edited margin used to be accepted silently and changed the result. The schedule records
+    the protocol's values; every command that reads the study refuses, naming the key and both values."""
+    assert import_sheet(study, _sheet(tmp_path, HEAD + "P01,operator,1,model\nP01,mood,1,happy\n"),
+                        "responses") == 2
+    before = json.dumps(analyze_dir(study)["blocks"])
+    meta = json.loads((study / "schedule.json").read_text())
+    assert meta["protocol_values"]["block"][0]["equivalence_margin"] == 0.15
+    path = study / "protocol.toml"
+    original = path.read_text()
+    edited = original.replace("equivalence_margin = 0.15", "equivalence_margin = 0.25")
+    assert edited != original
+    path.write_text(edited)
+    with pytest.raises(StudyError) as e:
+        load_study(study)
+    assert e.value.path == str(path)
+    msg = str(e.value)
+    assert "changed since the schedule was written" in msg and "block[1].equivalence_margin 0.15 -> 0.25" in msg
+    assert meta["protocol_sha256"][:12] in msg
+    assert main(["study", "analyze", str(study)]) == 2
+    assert "block[1].equivalence_margin 0.15 -> 0.25" in capsys.readouterr().err
+    assert main(["study", "report", str(study), "--out", str(study / "report.md")]) == 2
+    assert not (study / "report.md").exists()
+    # several changes: a value, a list, an added key
+    path.write_text(original.replace("participants = 20", "participants = 24")
+                    .replace('conditions = ["happy", "sad", "angry", "shy"]', 'conditions = ["happy", "sad"]')
+                    .replace("trial_seconds = 60", "trial_seconds = 60\nequivalence_margin = 0.2"))
+    with pytest.raises(StudyError) as e:
+        load_study(study)
+    assert ('block[2].conditions ["happy", "sad", "angry", "shy"] -> ["happy", "sad"]; block[2].equivalence_margin '
+            'added (= 0.2); study.participants 20 -> 24') in str(e.value)
+    # only a comment: still refused (the hash is the record), and the message says no value changed
+    path.write_text("# a note\n" + original)
+    with pytest.raises(StudyError, match="only comments or layout differ, no value"):
+        load_study(study)
+    path.write_text(original)  # restored: accepted, the same result
+    assert json.dumps(analyze_dir(study)["blocks"]) == before
+
+
+def test_an_old_schedule_with_only_the_hash_says_the_hash_differs(study):
+    meta_path = study / "schedule.json"
+    meta = json.loads(meta_path.read_text())
+    del meta["protocol_values"]  # as schedules were written before issue 20
+    meta_path.write_text(json.dumps(meta))
+    assert load_study(study).protocol.sha256 == meta["protocol_sha256"]  # unchanged: accepted
+    path = study / "protocol.toml"
+    path.write_text(path.read_text().replace("trial_seconds = 30", "trial_seconds = 45"))
+    with pytest.raises(StudyError, match=r"records protocol_sha256 \w{12}\.\.\., the file's is \w{12}\.\.\.\): "
+                                         r"schedule.json records only the hash"):
+        load_study(study)

@@ -21,10 +21,10 @@ import time
 def _random_run(args: tuple[str, int, float | None]) -> tuple[int, float | None, bool, float | None, float]:
     name, seed, energy = args
     import embodiments
-    from embodiments.check import Probe, probes, run_probe, with_energy
+    from embodiments.check import Probe, probes, random_probe_name, run_probe, with_energy
 
     robot = embodiments.make(name)
-    probe = next(p for p in probes(robot, seed) if p.name == "random_60s")
+    probe = next(p for p in probes(robot, seed) if p.name == random_probe_name(60.0))
     if energy is not None:
         probe = Probe(probe.name, with_energy(probe.segments, energy), measure=())
     r = run_probe(robot, probe, seed)

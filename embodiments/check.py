@@ -3,8 +3,9 @@
 Probes, each from a fresh reset (seeded) and one second of standing:
 stand; walk forward at 50% and 100% of the vx range (and 100% at full gait.energy); backward at 100%; strafe
 both ways; turn both ways; head yaw and pitch sweeps in stand mode; every supported behavior once; walk/stand
-switches; the stress_turn sequence; a 60 s random command sequence. Measured velocities are root velocities
-in the heading frame averaged over the probe's measurement window (its last half); head angles are measured
+switches; the stress_turn sequence; a random command sequence of ``random_seconds`` (60 s by default), named
+after its length (``random_60s``, ``random_20s``; ``random`` selects it at any length). Measured velocities are
+root velocities in the heading frame averaged over the probe's measurement window (its last half); head angles are measured
 relative to the torso.
 
 The ``push`` probe (:func:`run_push_probe`) measures the largest 0.2 s horizontal push the robot survives, in
@@ -125,6 +126,15 @@ def stress_turn_segments() -> tuple[Segment, ...]:
     return tuple(out)
 
 
+#: ``--probe``/``--skip`` name of the random sequence, whatever its length (:func:`random_probe_name`).
+RANDOM = "random"
+
+
+def random_probe_name(seconds: float) -> str:
+    """The random sequence's probe name, after its length: ``random_60s``, ``random_20s``, ``random_7.5s``."""
+    return f"random_{seconds:g}s"
+
+
 def probes(robot: Embodiment, seed: int = 0, random_seconds: float = 60.0) -> list[Probe]:
     caps = robot.capabilities()
     out = [
@@ -149,7 +159,8 @@ def probes(robot: Embodiment, seed: int = 0, random_seconds: float = 60.0) -> li
         switches += [(2.0, {"walk.vx": 0.5}, "walk", None), (2.0, {}, "stand", None)]
     out.append(Probe("walk_stand_switches", tuple(switches), measure=()))
     out.append(Probe("stress_turn", stress_turn_segments(), measure=()))
-    out.append(Probe("random_60s", random_segments(seed, random_seconds, caps.behaviors), measure=()))
+    out.append(Probe(random_probe_name(random_seconds), random_segments(seed, random_seconds, caps.behaviors),
+                     measure=()))
     out.append(Probe(PUSH, (), measure=(), push=True))
     return out
 
@@ -246,6 +257,9 @@ def run_check(robot: Embodiment, seed: int = 0, only: list[str] | None = None, r
     """
     every = probes(robot, seed, random_seconds)
     known = [p.name for p in every]
+    rand = random_probe_name(random_seconds)
+    only, skip = ([rand if n == RANDOM else n for n in names] if names is not None else None
+                  for names in (only, skip))
     for names in (only, skip):
         unknown = set(names or ()) - set(known)
         if unknown:

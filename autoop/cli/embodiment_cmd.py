@@ -23,19 +23,22 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
     check = esub.add_parser(
         "check", help="run the fixed probe on an embodiment",
-        description="Stand; walk forward at 50%% and 100%% of the vx range; backward; strafe and turn both ways; "
-                    "head yaw and pitch sweeps; every supported behavior; walk/stand switches; a 60 s random "
-                    "command sequence; the push probe (the largest 0.2 s horizontal push survived in 8 directions, "
-                    "standing and walking at 50%% of the vx range). Prints commanded vs measured (physical units), "
+        # A description is printed as written (only help strings are %-formatted): one "%", not "%%".
+        description="Stand; walk forward at 50% and 100% of the vx range; backward; strafe and turn both ways; "
+                    "head yaw and pitch sweeps; every supported behavior; walk/stand switches; a random command "
+                    "sequence of --random-seconds (probe random_60s by default, named after its length; `--probe "
+                    "random` selects it at any length); the push probe (the largest 0.2 s horizontal push survived "
+                    "in 8 directions, standing and walking at 50% of the vx range). Prints commanded vs measured "
+                    "(physical units), "
                     "falls, assist, real-time factor, and the push table.",
     )
     check.add_argument("name", type=a.embodiment(), help="embodiment name (see `autoop embodiment list`)")
     check.add_argument("--json", action="store_true", help="print one JSON object")
     check.add_argument("--seed", type=a.SEED, default=0, help="seed of resets and of the random sequence")
     check.add_argument("--video", type=a.OutPath("file"), help="write an MP4 of every probe (offscreen MuJoCo rendering)")
-    check.add_argument("--probe", action="append", help="run only this probe (repeatable; `push`: the push probe)")
+    check.add_argument("--probe", action="append", help="run only this probe (repeatable; `push`: the push probe; `random`: the random sequence)")
     check.add_argument("--skip", action="append", metavar="PROBE", help="leave this probe out (repeatable)")
-    check.add_argument("--random-seconds", type=a.SECONDS, default=60.0, help="length of the random sequence, s")
+    check.add_argument("--random-seconds", type=a.SECONDS, default=60.0, help="length of the random sequence, s (the probe is named after it: random_20s)")
     check.add_argument("--push-max", type=a.Number(float, 0.0, 100.0, low_open=True), default=1.0,
                        help="push probe: the bisection's upper end, a fraction of body weight")
     check.add_argument("--push-steps", type=a.Number(int, 1, 30), default=6,

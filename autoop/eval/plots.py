@@ -28,11 +28,43 @@ def _plt():
 
 def _save(plt, fig, path: str | Path) -> Path:
     fig.tight_layout()
+    _fit_titles(fig)  # the layout may have narrowed the panels: wrap again if a title outgrew them
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def _wrap_to(text, limit_px: float, renderer) -> None:
+    """Wrap a title artist at word boundaries (long words, like a checkpoint path, are broken too) until
+    its rendered width is at most ``limit_px``."""
+    import textwrap
+
+    words = " ".join(text.get_text().split())
+    width = len(words)
+    while text.get_window_extent(renderer).width > limit_px and width > 8:
+        width = max(8, int(width * 0.85))
+        text.set_text("\n".join(textwrap.wrap(words, width, break_long_words=True)))
+
+
+def _fit_titles(fig) -> None:
+    """Keep every title inside the figure: the figure's title within the figure's width (a long one used to
+    run past both edges), each panel's title within its panel's width (plus a little: the panels' gaps).
+    Then let the layout make room for the lines a wrap added."""
+    renderer = fig.canvas.get_renderer()
+    changed = False
+    if fig._suptitle is not None and fig._suptitle.get_text():  # no public getter for the artist
+        before = fig._suptitle.get_text()
+        _wrap_to(fig._suptitle, 0.96 * fig.bbox.width, renderer)
+        changed |= fig._suptitle.get_text() != before
+    for ax in fig.axes:
+        if ax.get_title():
+            before = ax.title.get_text()
+            _wrap_to(ax.title, min(1.1 * ax.bbox.width, 0.96 * fig.bbox.width), renderer)
+            changed |= ax.title.get_text() != before
+    if changed:
+        fig.tight_layout()
 
 
 def _robot_marker(ax, pose: np.ndarray, color: str, size: float = 0.25) -> None:
@@ -45,7 +77,15 @@ def _robot_marker(ax, pose: np.ndarray, color: str, size: float = 0.25) -> None:
 
 
 def plot_trajectories(rollouts: Sequence[Rollout], path: str | Path, title: str = "") -> Path:
-    """One panel per rollout: the human's (dashed) and the robot's x-y paths, start markers, falls marked."""
+    """One panel per rollout: the human's (dashed) and the robot's x-y paths, start markers, falls marked.
+    Written to ``path`` (PNG); every title lies inside the figure (:func:`trajectories_figure`)."""
+    return _save(_plt(), trajectories_figure(rollouts, title), path)
+
+
+def trajectories_figure(rollouts: Sequence[Rollout], title: str = ""):
+    """The figure of :func:`plot_trajectories`, laid out, not yet saved (the caller closes it). The figure's
+    and the panels' titles are wrapped to fit (a one-panel figure is 4.2 in wide: its title used to be
+    cut off at both edges); the robot's legend names its policy by the last part of its path."""
     plt = _plt()
     n = max(1, len(rollouts))
     cols = min(n, 3)
@@ -54,7 +94,7 @@ def plot_trajectories(rollouts: Sequence[Rollout], path: str | Path, title: str 
     for ax, r in zip(axes.ravel(), rollouts):
         h, p = r.human_poses, r.robot_poses
         ax.plot(h[:, 0], h[:, 1], "--", color="tab:orange", lw=1.2, label="human")
-        ax.plot(p[:, 0], p[:, 1], "-", color="tab:blue", lw=1.5, label=f"robot ({r.policy})")
+        ax.plot(p[:, 0], p[:, 1], "-", color="tab:blue", lw=1.5, label=f"robot ({Path(r.policy).name or r.policy})")
         ax.plot(h[0, 0], h[0, 1], "*", color="black", ms=10)
         _robot_marker(ax, p[0], "black")
         if r.fell:
@@ -70,7 +110,9 @@ def plot_trajectories(rollouts: Sequence[Rollout], path: str | Path, title: str 
     axes.ravel()[0].legend(fontsize=8, loc="best")
     if title:
         fig.suptitle(title)
-    return _save(plt, fig, path)
+    fig.tight_layout()
+    _fit_titles(fig)
+    return fig
 
 
 def static_human_episode(mood: str, seconds: float, human_xy: tuple[float, float] = (2.0, 0.0),

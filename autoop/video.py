@@ -6,15 +6,19 @@ import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from autoop.errors import AutoOpError
+
+if TYPE_CHECKING:  # the embodiments package loads MuJoCo: imported where a robot is made
+    from embodiments.contract import Embodiment
 
 #: Control ticks per video frame: 50 Hz control, 25 fps video.
 TICKS_PER_FRAME: int = 2
 
 
-def video_writer(path: Path, robot: Any, width: int = 640, height: int = 480) -> tuple[Any, Callable[[Any], None]]:
+def video_writer(path: Path, robot: Embodiment, width: int = 640, height: int = 480
+                 ) -> tuple[Any, Callable[[Embodiment], None]]:
     """Open an MP4 at ``path`` and return ``(writer, on_tick)``; call ``on_tick(robot)`` after every control
     tick and ``writer.close()`` at the end. Fails with a clear error when offscreen rendering does not work."""
     os.environ.setdefault("MUJOCO_GL", "egl")
@@ -31,7 +35,7 @@ def video_writer(path: Path, robot: Any, width: int = 640, height: int = 480) ->
     writer = imageio.get_writer(str(path), fps=50 // TICKS_PER_FRAME, codec="libx264", quality=7, macro_block_size=16)
     count = [0]
 
-    def on_tick(r: Any) -> None:
+    def on_tick(r: Embodiment) -> None:
         count[0] += 1
         if count[0] % TICKS_PER_FRAME == 0:
             writer.append_data(r.render(width, height))

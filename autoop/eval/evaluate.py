@@ -16,7 +16,7 @@ import os
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -25,6 +25,9 @@ from autoop.errors import AutoOpError
 from autoop.runtime import RuntimeConfig
 from autoop.scale import PROCESS, Backend, imap_unordered
 from interface import MOODS
+
+if TYPE_CHECKING:  # the embodiments package loads MuJoCo and every robot: imported where robots are made
+    from embodiments.contract import Embodiment
 
 #: Metrics averaged per mood, in report order.
 METRICS: tuple[str, ...] = (
@@ -144,10 +147,10 @@ class _Worker:
     def __init__(self, data: str, cwd: str | None = None) -> None:
         self.dataset = Dataset.open(data)
         self.cwd = cwd
-        self.robots: dict[str, list[Any]] = {}
+        self.robots: dict[str, list[Embodiment]] = {}
         self.models: dict[str, Any] = {}
 
-    def _robots(self, name: str, n: int) -> list[Any]:
+    def _robots(self, name: str, n: int) -> list[Embodiment]:
         import embodiments
 
         have = self.robots.setdefault(name, [])

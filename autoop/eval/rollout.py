@@ -16,7 +16,7 @@ import time
 import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -25,17 +25,20 @@ from autoop.eval.metrics import facing_angle_error, mean_squared_derivative, tra
 from interface import CommandFrame, quat_from_yaw, to_heading_frame, yaw_of
 from interface.timing import DT
 
+if TYPE_CHECKING:  # the contract's types; importing the embodiments package loads MuJoCo and every robot
+    from embodiments.contract import Embodiment, Observation
+
 
 class Policy(Protocol):
     """Something that drives a robot 50 times a second."""
 
     name: str
 
-    def reset(self, mood: str, robot: Any, seed: int) -> None:
+    def reset(self, mood: str, robot: Embodiment, seed: int) -> None:
         """Start an episode in ``mood`` on ``robot`` (an :class:`embodiments.Embodiment`); a rollout passes
         :func:`episode_seed` of its evaluation seed and episode."""
 
-    def act(self, t: float, robot_pose: np.ndarray, human_pose: np.ndarray | None, obs: Any) -> CommandFrame | None:
+    def act(self, t: float, robot_pose: np.ndarray, human_pose: np.ndarray | None, obs: Observation) -> CommandFrame | None:
         """Command for time ``t``: world robot root pose, world human head pose (None: untracked); None
         sends nothing this tick (the robot's safety layer then holds, and after its timeout stands)."""
 
@@ -51,7 +54,7 @@ class ModelPolicy:
         self.name = name
         self.predictor = None
 
-    def reset(self, mood: str, robot: Any, seed: int) -> None:
+    def reset(self, mood: str, robot: Embodiment, seed: int) -> None:
         from dataclasses import replace
 
         from autoop.runtime import StreamingPredictor
@@ -59,7 +62,7 @@ class ModelPolicy:
         self.predictor = StreamingPredictor(self.model, mood, replace(self.runtime, seed=seed),
                                             playable=robot.capabilities().behaviors)
 
-    def act(self, t: float, robot_pose: np.ndarray, human_pose: np.ndarray | None, obs: Any) -> CommandFrame | None:
+    def act(self, t: float, robot_pose: np.ndarray, human_pose: np.ndarray | None, obs: Observation) -> CommandFrame | None:
         return self.predictor.step(t, robot_pose, human_pose)
 
     @property
@@ -77,13 +80,13 @@ class ScriptedPolicy:
 
     name = "scripted"
 
-    def reset(self, mood: str, robot: Any, seed: int) -> None:
+    def reset(self, mood: str, robot: Embodiment, seed: int) -> None:
         from autoop.hri.operator import ScriptedOperator, sample_style
 
         rng = np.random.default_rng(seed)
         self.operator = ScriptedOperator(mood, robot.capabilities(), rng, sample_style(rng))
 
-    def act(self, t: float, robot_pose: np.ndarray, human_pose: np.ndarray | None, obs: Any) -> CommandFrame:
+    def act(self, t: float, robot_pose: np.ndarray, human_pose: np.ndarray | None, obs: Observation) -> CommandFrame:
         local = None if human_pose is None else to_heading_frame(human_pose, robot_pose)
         return self.operator.act(t, local, obs.velocity, obs.mode)
 
@@ -167,8 +170,8 @@ class _Run:
     """One closed-loop rollout in progress, a tick at a time (:func:`rollout` runs one, :func:`rollouts_batched`
     several side by side)."""
 
-    def __init__(self, robot: Any, episode: Episode, policy: Policy, seed: int, seconds: float | None,
-                 on_tick: Callable[[Any], None] | None = None) -> None:
+    def __init__(self, robot: Embodiment, episode: Episode, policy: Policy, seed: int, seconds: float | None,
+                 on_tick: Callable[[Embodiment], None] | None = None) -> None:
         self.robot, self.episode, self.policy, self.seed, self.on_tick = robot, episode, policy, seed, on_tick
         self.n = len(episode) if seconds is None else min(len(episode), round(seconds / DT))
         self.obs = robot.reset(seed, root_pose=start_pose(episode))
@@ -187,7 +190,7 @@ class _Run:
     def done(self) -> bool:
         return self.fell or self.k >= self.n
 
-    def observe(self) -> tuple[float, np.ndarray, np.ndarray | None, Any]:
+    def observe(self) -> tuple[float, np.ndarray, np.ndarray | None, Observation]:
         """Start tick ``k``: place the replayed human; the policy's inputs ``(t, robot pose, human pose or
         None, observation)``."""
         k = self.k
@@ -225,8 +228,8 @@ class _Run:
         )
 
 
-def rollout(robot: Any, episode: Episode, policy: Policy, seed: int, seconds: float | None = None,
-            on_tick: Callable[[Any], None] | None = None) -> Rollout:
+def rollout(robot: Embodiment, episode: Episode, policy: Policy, seed: int, seconds: float | None = None,
+            on_tick: Callable[[Embodiment], None] | None = None) -> Rollout:
     """Replay ``episode``'s human motion while ``policy`` drives ``robot`` from the recording's start pose.
 
     Args:
@@ -243,7 +246,7 @@ def rollout(robot: Any, episode: Episode, policy: Policy, seed: int, seconds: fl
     return run.result()
 
 
-def rollouts_batched(robots: Sequence[Any], episodes: Sequence[Episode], policies: Sequence[Policy],
+def rollouts_batched(robots: Sequence[Embodiment], episodes: Sequence[Episode], policies: Sequence[Policy],
                      seeds: Sequence[int], seconds: float | None = None) -> list[Rollout]:
     """Several rollouts, each on its own robot, whose model plans are made together: each rollout runs on
     alone until its runtime needs a new plan; when every unfinished rollout waits for one, the plans of all

@@ -201,3 +201,93 @@ def test_the_interval_labels_follow_alpha(study, tmp_path, capsys):
     for bad in ("0.5", "0", "1.5", "nan"):
         assert main(["study", "analyze", str(study), "--alpha", bad]) == 2
         assert "--alpha: expected a finite number in (0, 0.5)" in capsys.readouterr().err
+
+
+def test_a_non_utf8_byte_is_named_by_line_and_column(study, tmp_path, capsys):
+    """Issue 20: the refusal used to say only "invalid continuation byte at byte 3082"; it names the line and
+    the column (in characters, after a multi-byte UTF-8 letter too) where the bad byte is, in the library and
+    on the command line, and nothing is appended."""
+    rows = "".join(f"P{i:02d},mood,1,happy\n" for i in range(1, 11))  # lines 2..11
+    bad = tmp_path / "latin1.csv"
+    # line 12: "P11,mood,1," then "é" (fine, UTF-8), then "s" and a Latin-1 "é" (0xe9 before "d": invalid)
+    bad.write_bytes(HEAD.encode() + rows.encode() + "P11,mood,1,é".encode() + b"s\xe9d\n")
+    offset = len(HEAD.encode() + rows.encode() + "P11,mood,1,é".encode()) + 1
+    with pytest.raises(StudyError) as e:
+        import_sheet(study, bad, "responses")
+    assert (e.value.line, e.value.column) == (12, 14)
+    assert (f"line 12, column 14: corrupt file: not UTF-8 text (byte 0xe9: invalid continuation byte, at byte "
+            f"{offset} of the file)") in str(e.value)
+    assert main(["study", "import", str(study), str(bad)]) == 2
+    assert "latin1.csv: line 12, column 14: corrupt file: not UTF-8" in capsys.readouterr().err
+    assert not (study / RESPONSES).exists()
+    # a byte-order mark (Excel's "CSV UTF-8") is not counted: the same line and column, the file offset + 3
+    bom = tmp_path / "bom.csv"
+    bom.write_bytes(b"\xef\xbb\xbf" + bad.read_bytes())
+    with pytest.raises(StudyError, match=rf"line 12, column 14: .* at byte {offset + 3} of") as e:
+        import_sheet(study, bom, "responses")
+    # the first line, first column
+    first = tmp_path / "first.csv"
+    first.write_bytes(b"\xffparticipant,block,trial,response\n")
+    with pytest.raises(StudyError, match=r"first.csv: line 1, column 1: corrupt file: not UTF-8 text \(byte 0xff"):
+        import_sheet(study, first, "responses")
+
+
+def test_a_non_utf8_protocol_is_named_by_line_and_column(tmp_path):
+    from studies.protocol import load_protocol
+
+    path = tmp_path / "lab.toml"
+    path.write_bytes(b'[study]\nname = "caf\xe9"\n')
+    with pytest.raises(StudyError, match=r"lab.toml: line 2, column 12: corrupt file: not UTF-8 text"):
+        load_protocol(path)
+
+
+def test_an_edited_protocol_is_refused_naming_what_changed(study, tmp_path, capsys):
+    """Issue 20: an edited margin used to be accepted silently and changed the result. The schedule records
+    the protocol's values; every command that reads the study refuses, naming the key and both values."""
+    assert import_sheet(study, _sheet(tmp_path, HEAD + "P01,operator,1,model\nP01,mood,1,happy\n"),
+                        "responses") == 2
+    before = json.dumps(analyze_dir(study)["blocks"])
+    meta = json.loads((study / "schedule.json").read_text())
+    assert meta["protocol_values"]["block"][0]["equivalence_margin"] == 0.15
+    path = study / "protocol.toml"
+    original = path.read_text()
+    edited = original.replace("equivalence_margin = 0.15", "equivalence_margin = 0.25")
+    assert edited != original
+    path.write_text(edited)
+    with pytest.raises(StudyError) as e:
+        load_study(study)
+    assert e.value.path == str(path)
+    msg = str(e.value)
+    assert "changed since the schedule was written" in msg and "block[1].equivalence_margin 0.15 -> 0.25" in msg
+    assert meta["protocol_sha256"][:12] in msg
+    assert main(["study", "analyze", str(study)]) == 2
+    assert "block[1].equivalence_margin 0.15 -> 0.25" in capsys.readouterr().err
+    assert main(["study", "report", str(study), "--out", str(study / "report.md")]) == 2
+    assert not (study / "report.md").exists()
+    # several changes: a value, a list, an added key
+    path.write_text(original.replace("participants = 20", "participants = 24")
+                    .replace('conditions = ["happy", "sad", "angry", "shy"]', 'conditions = ["happy", "sad"]')
+                    .replace("trial_seconds = 60", "trial_seconds = 60\nequivalence_margin = 0.2"))
+    with pytest.raises(StudyError) as e:
+        load_study(study)
+    assert ('block[2].conditions ["happy", "sad", "angry", "shy"] -> ["happy", "sad"]; block[2].equivalence_margin '
+            'added (= 0.2); study.participants 20 -> 24') in str(e.value)
+    # only a comment: still refused (the hash is the record), and the message says no value changed
+    path.write_text("# a note\n" + original)
+    with pytest.raises(StudyError, match="only comments or layout differ, no value"):
+        load_study(study)
+    path.write_text(original)  # restored: accepted, the same result
+    assert json.dumps(analyze_dir(study)["blocks"]) == before
+
+
+def test_an_old_schedule_with_only_the_hash_says_the_hash_differs(study):
+    meta_path = study / "schedule.json"
+    meta = json.loads(meta_path.read_text())
+    del meta["protocol_values"]  # as schedules were written before issue 20
+    meta_path.write_text(json.dumps(meta))
+    assert load_study(study).protocol.sha256 == meta["protocol_sha256"]  # unchanged: accepted
+    path = study / "protocol.toml"
+    path.write_text(path.read_text().replace("trial_seconds = 30", "trial_seconds = 45"))
+    with pytest.raises(StudyError, match=r"records protocol_sha256 \w{12}\.\.\., the file's is \w{12}\.\.\.\): "
+                                         r"schedule.json records only the hash"):
+        load_study(study)

@@ -1,8 +1,8 @@
 """Atomic file writes of the study tools: write beside the target, fsync, then rename over it.
 
 A crash mid-write leaves at most a ``.tmp-*`` file behind, never a truncated file under the real name.
-The same few lines as :mod:`autoop.atomic`, kept here because ``studies/`` does not import ``autoop``
-(the layers: ``autoop`` uses ``studies``, never the reverse; tests/test_studies_layers.py).
+The project's one implementation: :mod:`autoop.atomic` re-exports it (``studies/`` does not import
+``autoop``; the layers: ``autoop`` uses ``studies``, never the reverse; tests/test_studies_layers.py).
 """
 
 from __future__ import annotations

@@ -24,7 +24,6 @@ named.
 from __future__ import annotations
 
 import csv
-import hashlib
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,6 +33,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from autoop.data.episode import POSITION_LIMIT_M, Episode, EpisodeMeta, frames_in, grid_times
+from autoop.digest import file_sha256
 from autoop.errors import AutoOpError, CsvImportError
 from interface import (
     BEHAVIOR_NAMES,
@@ -111,23 +111,14 @@ def _parse_float(path: Path, text: str, line: int, column: str) -> float:
     return value
 
 
-def file_sha256(path: str | Path) -> str:
-    """``sha256:<hex>`` of a file's bytes (an import records it: the same file imported twice is found)."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return "sha256:" + h.hexdigest()
-
-
 def read_csv_log(path: str | Path, options: CsvImportOptions | None = None) -> tuple[Episode, CsvImportReport]:
     """Read and resample one CSV log; returns the episode and an import report. The episode's
-    ``meta.extra["source_sha256"]`` is the content hash of the file (:func:`file_sha256`)."""
+    ``meta.extra["source_sha256"]`` is the content hash of the file (``sha256:<hex>``)."""
     opts = options or CsvImportOptions()
     path = Path(path)
     try:
         handle = open(path, newline="", encoding="utf-8")  # noqa: SIM115 - the `with` below; open's OSError reported alone
-        digest = file_sha256(path)
+        digest = "sha256:" + file_sha256(path)
     except OSError as e:
         raise CsvImportError(path, f"cannot open ({e.strerror})") from None
     with handle:

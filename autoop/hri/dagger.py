@@ -20,7 +20,6 @@ reproducible; it must use seeds of its own (not a training collection's, not the
 from __future__ import annotations
 
 import copy
-import hashlib
 import json
 import os
 from collections.abc import Callable, Iterable, Mapping
@@ -30,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from autoop.digest import file_sha256
 from autoop.errors import AutoOpError
 from autoop.hri.collect import FALL_MARGIN, CollectConfig, Job, plan_jobs, start_episode
 from autoop.hri.operator import ScriptedOperator
@@ -241,4 +241,4 @@ def load_windows(path: str | Path, past: int, future: int):
 
 def file_fingerprint(path: str | Path) -> str:
     """sha256 of a window file's bytes (recorded with a run trained on it)."""
-    return "sha256:" + hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    return "sha256:" + file_sha256(path)

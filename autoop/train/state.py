@@ -13,7 +13,6 @@ RNG state. Nothing is pickled; loading reads only JSON and safetensors.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from pathlib import Path
@@ -25,6 +24,7 @@ from safetensors.torch import load_file, save_file
 from torch import nn
 
 from autoop.atomic import atomic_path, write_json
+from autoop.digest import file_sha256
 from autoop.errors import AutoOpError
 
 STATE_TENSORS = "train_state.safetensors"
@@ -43,14 +43,6 @@ class RunError(AutoOpError):
         self.path = str(path)
         self.reason = reason
         super().__init__(f"{self.path}: {reason}")
-
-
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def _flat(prefix: str, state: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
@@ -76,7 +68,7 @@ def save_train_state(run_dir: Path, *, step: int, model: nn.Module, ema: nn.Modu
         "format": STATE_FORMAT,
         "step": step,
         "identity": identity,
-        "tensors_sha256": _sha256(staged),
+        "tensors_sha256": file_sha256(staged),
         "optimizer_scalars": scalars,
         "loop": loop,
     })
@@ -106,11 +98,11 @@ def load_train_state(run_dir: Path, record: dict[str, Any], *, model: nn.Module,
                      optimizer: torch.optim.Optimizer) -> None:
     """Load the tensors named by ``record`` (from :func:`read_state_json`) into the given objects."""
     path, staged = run_dir / STATE_TENSORS, run_dir / STATE_STAGED
-    if staged.exists() and _sha256(staged) == record["tensors_sha256"]:
+    if staged.exists() and file_sha256(staged) == record["tensors_sha256"]:
         os.replace(staged, path)  # a save cut off after its commit record: finish it
     if not path.exists():
         raise RunError(path, "missing (train_state.json refers to it); delete the run directory to start over")
-    if _sha256(path) != record["tensors_sha256"]:
+    if file_sha256(path) != record["tensors_sha256"]:
         raise RunError(path, "does not match train_state.json (a write was cut off); delete the run directory "
                              "to start over")
     try:

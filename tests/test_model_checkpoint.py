@@ -178,3 +178,22 @@ def test_save_requires_the_run_facts(tmp_path):
     with pytest.raises(ValueError, match="extra is missing seed, steps"):
         save_checkpoint(tmp_path, make_model(), extra={"data_fingerprint": "x"})
     assert not (tmp_path / "model.safetensors").exists()
+
+
+@pytest.mark.parametrize("edit", [
+    lambda d: (d["model"].update(future_frames=30), d["windows"].update(future=30)),  # no tensor depends on N
+    lambda d: d["normalization"]["past_std"].__setitem__(0, d["normalization"]["past_std"][0] * 2),
+    lambda d: d["class_weights"]["mode"].reverse(),
+])
+def test_an_edit_no_shape_check_sees_is_refused(saved, edit):
+    """Issue 21: a config.json edited consistently (future_frames with its windows) loaded silently."""
+    _, run = saved
+    _edit_config(run, edit)
+    with pytest.raises(CheckpointError, match=r"config\.json: edited after the weights were saved"):
+        load_checkpoint(run)
+
+
+def test_a_checkpoint_saved_before_model_sha256_loads(saved):
+    _, run = saved
+    _edit_config(run, lambda d: d.pop("model_sha256"))
+    load_checkpoint(run)

@@ -12,7 +12,7 @@ from autoop.cli import args as a
 from autoop.cli.output import print_json, progress, table
 from autoop.data.csv_log import CsvImportOptions, read_csv_log
 from autoop.data.store import Dataset, DatasetWriter, set_quarantine
-from autoop.errors import AutoOpError
+from autoop.errors import AutoOpError, DatasetError
 from interface import BEHAVIOR_NAMES, CHANNEL_NAMES, MODES, MOODS
 
 #: autoop.hri.collect.MIN_EPISODE_SECONDS, restated so that building the parser does not import the simulation.
@@ -104,9 +104,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     plot.set_defaults(func=run_plot)
 
     info = dsub.add_parser("info", help="describe a dataset",
-                           description="Episodes, minutes per mood, fps, per-channel stats, behavior counts.")
+                           description="Episodes, minutes per mood, fps, per-channel stats, behavior counts. "
+                                       "Every episode read is checked against the frame-data checksums written "
+                                       "with it.")
     info.add_argument("dataset", type=a.InPath("dir", "dataset directory"), help="dataset directory")
     info.add_argument("--json", action="store_true", help="print one JSON object")
+    info.add_argument("--check", action="store_true",
+                      help="first read every usable episode in full (checksums, frame order, the interface's "
+                           "ranges) and list each one that fails; then an error (exit 2) if any did")
     info.set_defaults(func=run_info)
 
     qua = dsub.add_parser(
@@ -276,6 +281,7 @@ def dataset_summary(ds: Dataset) -> dict[str, Any]:
         "falls_per_mood": {m: sum(1 for e in usable if e.meta.mood == m and e.meta.extra.get("fell")) for m in MOODS},
         "splits": {s: sum(1 for e in usable if e.meta.extra.get("split") == s) for s in ("train", "test")},
         "top_up_episodes": sum(1 for e in usable if e.meta.extra.get("top_up", 0)),
+        "frame_checksums": {"verified": 0, "unchecked": sum(1 for e in usable if e.checksums is None)},
     }
     if not usable:
         return summary
@@ -290,11 +296,35 @@ def dataset_summary(ds: Dataset) -> dict[str, Any]:
     for k, m in enumerate(MODES):
         summary["mode_fraction"][m] = float(np.mean(cols["action.mode"] == k))
     summary["human_tracked_fraction"] = float(np.mean(cols["observation.human_tracked"]))
+    summary["frame_checksums"]["verified"] = len(ds.verified.intersection(ds.usable))
     return summary
 
 
+def check_episodes(ds: Dataset) -> list[dict[str, Any]]:
+    """Read every usable episode in full; one ``{"episode", "source", "error"}`` per episode that fails."""
+    failed = []
+    for i in ds.usable:
+        try:
+            ds.episode(i)
+        except DatasetError as e:
+            failed.append({"episode": i, "source": ds.episodes[i].meta.source, "error": str(e)})
+    return failed
+
+
 def run_info(args: argparse.Namespace) -> int:
-    s = dataset_summary(Dataset.open(args.dataset))
+    ds = Dataset.open(args.dataset)
+    if args.check:
+        failed = check_episodes(ds)
+        if failed:
+            if args.json:
+                print_json({"dataset": str(ds.root), "checked": len(ds.usable), "failed": failed})
+            else:
+                for f in failed:
+                    print(f"episode {f['episode']} ({f['source']}): {f['error']}")
+            raise DatasetError(ds.root, f"{len(failed)} of {len(ds.usable)} usable episode(s) failed the check "
+                                        f"(episode {', '.join(str(f['episode']) for f in failed[:10])}"
+                                        f"{', ...' if len(failed) > 10 else ''}); the others are intact")
+    s = dataset_summary(ds)
     if args.json:
         print_json(s)
         return 0
@@ -316,6 +346,10 @@ def run_info(args: argparse.Namespace) -> int:
               + (f" ({s['top_up_episodes']} top-up episodes replace what falls cut short)" if s["top_up_episodes"] else ""))
     print(f"robot falls: {s['falls']}" + (f" ({', '.join(f'{m} {n}' for m, n in s['falls_per_mood'].items() if n)})"
                                          if s["falls"] else ""))
+    fc = s["frame_checksums"]
+    print(f"frame data: {fc['verified']} episode(s) match their checksums"
+          + (f", {fc['unchecked']} written before checksums (unchecked)" if fc["unchecked"] else "")
+          + (" (every usable episode read in full: --check)" if args.check else ""))
     if s["quarantined"]:
         print("\nin quarantine (left out of everything above, of training and of evaluation): "
               + "; ".join(f"episode {q['episode']} ({q['source']}): {q['why']}" for q in s["quarantined"]))

@@ -41,6 +41,7 @@ import pyarrow.parquet as pq
 
 from autoop import __version__
 from autoop.atomic import atomic_path, write_json
+from autoop.data.checksums import CHECKSUM_PREFIX, episode_checksums, first_mismatch
 from autoop.data.episode import Episode, EpisodeMeta
 from autoop.data.features import (
     AUTOOP_FEATURES,
@@ -81,6 +82,9 @@ class EpisodeInfo:
     episodes_chunk: int
     episodes_file: int
     stats: dict[str, dict[str, list[float]]]
+    #: sha256 of each frame feature's values (:mod:`autoop.data.checksums`); None for an episode written
+    #: before checksums existed, which is read unchecked.
+    checksums: dict[str, str] | None = None
 
     @property
     def data_path(self) -> str:
@@ -119,6 +123,8 @@ class Dataset:
         self.quarantine_log = list(quarantine_log or [])
         self.quarantine = _quarantine_state(self.quarantine_log)
         self._file_cache: tuple[str, pa.Table] | None = None
+        #: Episodes whose frame data was read and matched its checksums in this object's life.
+        self.verified: set[int] = set()
 
     @classmethod
     def open(cls, root: str | Path) -> Dataset:
@@ -195,10 +201,31 @@ class Dataset:
         for rel in dict.fromkeys(e.data_path for e in infos):
             table = self._table(rel)
             ep_idx = _column(table, "episode_index")
-            wanted = np.isin(ep_idx, [e.index for e in infos if e.data_path == rel])
+            in_file = [e for e in infos if e.data_path == rel]
+            self._verify(rel, table, ep_idx, [e for e in in_file if e.index not in self.verified])
+            wanted = np.isin(ep_idx, [e.index for e in in_file])
             for n in names:
                 parts[n].append(_column(table, n)[wanted])
         return {n: (np.concatenate(v) if v else np.empty((0,))) for n, v in parts.items()}
+
+    def _verify(self, rel: str, table: pa.Table, ep_idx: np.ndarray, infos: list[EpisodeInfo]) -> None:
+        """DatasetError naming the episode and the feature if an episode's frames no longer match the
+        checksums written with them; every feature is checked, whichever columns were asked for."""
+        checked = [e for e in infos if e.checksums is not None]
+        if not checked:
+            return
+        full = {f.name: _column(table, f.name) for f in FEATURES}
+        in_order = bool(np.all(np.diff(ep_idx) >= 0))  # as the writer writes them: one slice per episode
+        for e in checked:
+            rows = (slice(*np.searchsorted(ep_idx, [e.index, e.index + 1])) if in_order
+                    else ep_idx == e.index)
+            bad = first_mismatch(e.checksums or {}, {n: v[rows] for n, v in full.items()})
+            if bad is not None:
+                raise DatasetError(self.root / rel, f"episode {e.index}: the frame data of {bad} does not match the "
+                                                    "checksum written with it (changed on disk since it was "
+                                                    "recorded); set the episode aside with `autoop data quarantine "
+                                                    f"--data {self.root} --episode {e.index} --why ...` to use the rest")
+            self.verified.add(e.index)
 
     def episode(self, i: int) -> Episode:
         """Load episode ``i`` with every value as it was written."""
@@ -368,10 +395,13 @@ def _read_episodes(root: Path, info: dict[str, Any]) -> tuple[list[EpisodeInfo],
 
 def _episode_info(r: dict[str, Any]) -> EpisodeInfo:
     stats: dict[str, dict[str, list[float]]] = {}
+    checksums: dict[str, str] = {}
     for key, value in r.items():
         if key.startswith("stats/"):
             _, feat, stat = key.split("/", 2)
             stats.setdefault(feat, {})[stat] = value
+        elif key.startswith(CHECKSUM_PREFIX) and value is not None:
+            checksums[key[len(CHECKSUM_PREFIX):]] = str(value)
     meta = EpisodeMeta(
         mood=r["mood"],
         embodiment=r["embodiment"],
@@ -393,6 +423,7 @@ def _episode_info(r: dict[str, Any]) -> EpisodeInfo:
         episodes_chunk=int(r["meta/episodes/chunk_index"]),
         episodes_file=int(r["meta/episodes/file_index"]),
         stats=stats,
+        checksums=checksums or None,
     )
 
 
@@ -508,12 +539,12 @@ class DatasetWriter:
         tables, rows = [], []
         start = first_index
         for k, ep in enumerate(self._buffer):
-            table, stats = _episode_table(ep, first_episode + k, start)
+            table, stats, checksums = _episode_table(ep, first_episode + k, start)
             tables.append(table)
             rows.append(dict(
                 episode_index=first_episode + k, length=len(ep), data_chunk=data_slot[0], data_file=data_slot[1],
                 from_index=start, to_index=start + len(ep), episodes_chunk=ep_slot[0], episodes_file=ep_slot[1],
-                stats=stats, meta=ep.meta,
+                stats=stats, meta=ep.meta, checksums=checksums,
             ))
             start += len(ep)
         for r, ep in zip(rows, self._buffer):  # before any file is written (issue 21)
@@ -527,7 +558,8 @@ class DatasetWriter:
         with atomic_path(data_path) as tmp:
             pq.write_table(pa.concat_tables(tables), tmp)
         infos = [EpisodeInfo(r["episode_index"], r["length"], r["meta"], r["data_chunk"], r["data_file"],
-                             r["from_index"], r["to_index"], r["episodes_chunk"], r["episodes_file"], r["stats"])
+                             r["from_index"], r["to_index"], r["episodes_chunk"], r["episodes_file"], r["stats"],
+                             r["checksums"])
                  for r in rows]
         ep_path = self.root / EPISODES_PATH.format(chunk_index=ep_slot[0], file_index=ep_slot[1])
         with atomic_path(ep_path) as tmp:
@@ -634,7 +666,8 @@ def append_episodes(root: str | Path, episodes: Iterable[Episode]) -> list[int]:
         return [w.add(e) for e in episodes]
 
 
-def _episode_table(ep: Episode, episode_index: int, first_index: int) -> tuple[pa.Table, dict[str, Any]]:
+def _episode_table(ep: Episode, episode_index: int,
+                   first_index: int) -> tuple[pa.Table, dict[str, Any], dict[str, str]]:
     n = len(ep)
     from interface import mood_index
 
@@ -653,6 +686,7 @@ def _episode_table(ep: Episode, episode_index: int, first_index: int) -> tuple[p
         "capture_time": ep.commands.t,
     }
     arrays = []
+    checksums = episode_checksums(cols)
     for f in FEATURES:
         v = np.ascontiguousarray(cols[f.name], dtype=f.numpy_dtype)
         if f.shape[0] > 1:
@@ -661,7 +695,7 @@ def _episode_table(ep: Episode, episode_index: int, first_index: int) -> tuple[p
             arrays.append(pa.array(v))
     with np.errstate(invalid="ignore", over="ignore"):  # a non-finite value is reported by the caller
         stats = {f.name: feature_stats(cols[f.name].reshape(n, -1)) for f in FEATURES}
-    return pa.Table.from_arrays(arrays, schema=arrow_schema()), stats
+    return pa.Table.from_arrays(arrays, schema=arrow_schema()), stats, checksums
 
 
 def _episodes_table(infos: list[EpisodeInfo]) -> pa.Table:
@@ -677,6 +711,9 @@ def _episodes_table(infos: list[EpisodeInfo]) -> pa.Table:
     for f in FEATURES:
         for stat in infos[0].stats[f.name]:
             data[f"stats/{f.name}/{stat}"] = [e.stats[f.name][stat] for e in infos]
+    if all(e.checksums is not None for e in infos):
+        for f in FEATURES:
+            data[CHECKSUM_PREFIX + f.name] = [(e.checksums or {})[f.name] for e in infos]
     data["meta/episodes/chunk_index"] = [e.episodes_chunk for e in infos]
     data["meta/episodes/file_index"] = [e.episodes_file for e in infos]
     for key in _META_COLUMNS:

@@ -2,8 +2,10 @@
 
 ``config.json`` holds the format and schema versions, the variant, the model config, the windows (M, N),
 the normalization statistics, the class weights, the training-data fingerprint, the seed, the number of
-training steps and the SHA-256 of ``model.safetensors`` (so that a corrupt weights file, or weights from
-another save, is refused). Loading reads only JSON and safetensors: no pickle, no ``torch.load``.
+training steps, the SHA-256 of ``model.safetensors`` (so that a corrupt weights file, or weights from
+another save, is refused) and ``model_sha256``, the SHA-256 of what gives the weights their meaning (the
+variant, model config, windows, normalization and class weights, as written), so that an edited
+``future_frames`` or normalization statistic is refused even where no tensor's shape depends on it. Loading reads only JSON and safetensors: no pickle, no ``torch.load``.
 Both files are written atomically (:mod:`autoop.atomic`), weights first.
 """
 
@@ -29,6 +31,8 @@ from interface.version import SCHEMA_VERSION
 #: Version of the checkpoint layout written by :func:`save_checkpoint`.
 FORMAT_VERSION: int = 1
 WEIGHTS_FILE: str = "model.safetensors"
+#: The blocks of ``config.json`` that ``model_sha256`` covers: what the weights mean.
+MODEL_BLOCKS: tuple[str, ...] = ("variant", "model", "windows", "normalization", "class_weights")
 CONFIG_FILE: str = "config.json"
 #: Keys every ``config.json`` must have.
 REQUIRED_KEYS: tuple[str, ...] = (
@@ -90,12 +94,30 @@ def save_checkpoint(run_dir: str | Path, model: CommandModel, *, extra: dict[str
         "weights_sha256": digest,
         "extra": rest,
     }
+    doc["model_sha256"] = model_sha256(json.loads(json.dumps(doc)))  # of the values as config.json holds them
     write_json(run_dir / CONFIG_FILE, doc)
     if model.calibration is not None and model.calibration.weights_sha256 == digest:
         save_calibration(run_dir, model.calibration)
     elif (run_dir / CALIBRATION_FILE).exists():
         (run_dir / CALIBRATION_FILE).unlink()  # fitted for the weights just replaced
     return run_dir
+
+
+def model_sha256(doc: dict[str, Any]) -> str:
+    """SHA-256 (hex) of the :data:`MODEL_BLOCKS` of a parsed ``config.json``, as canonical JSON."""
+    blocks = {k: doc.get(k) for k in MODEL_BLOCKS}
+    return hashlib.sha256(json.dumps(blocks, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
+def _check_model_sha256(path: Path, doc: dict[str, Any]) -> None:
+    """CheckpointError if ``config.json``'s model blocks were edited after the save (checkpoints saved before
+    ``model_sha256`` existed have none and are not checked)."""
+    if "model_sha256" not in doc:
+        return
+    if doc["model_sha256"] != model_sha256(doc):
+        raise CheckpointError(path, "edited after the weights were saved: its variant, model, windows, "
+                                    "normalization or class_weights no longer match model_sha256 (the weights "
+                                    "were trained with other values; retrain, or restore the saved config.json)")
 
 
 def _read_config(path: Path) -> dict[str, Any]:
@@ -221,6 +243,7 @@ def load_checkpoint(run_dir_or_file: str | Path, *, calibration: bool = True) ->
         if got.shape != ref.shape or got.dtype != ref.dtype:
             raise CheckpointError(weights_path, f"tensor {name}: {got.dtype} {tuple(got.shape)}, but the model "
                                                 f"config needs {ref.dtype} {tuple(ref.shape)}")
+    _check_model_sha256(config_path, doc)  # last: an edit the checks above name gets their message
     model.load_state_dict(tensors, strict=True)
     if calibration:
         model.calibration = load_calibration(run_dir, doc["weights_sha256"])

@@ -301,15 +301,19 @@ def data_fingerprint(source: Dataset | Sequence[Episode]) -> str:
     """``sha256:<hex>`` of what the training data is.
 
     For a :class:`Dataset`: its ``meta/info.json`` content and every committed episode's row (index,
-    length, frame range, metadata and per-episode feature stats) and the episodes in quarantine, so an
-    appended, removed, re-recorded or quarantined episode changes it without reading any frame data. For a list of episodes: their metadata and arrays.
+    length, frame range, metadata, per-episode feature stats and frame-data checksums) and the episodes in
+    quarantine, so an appended, removed, re-recorded, edited or quarantined episode changes it without
+    reading any frame data. For a list of episodes: their metadata and arrays.
     """
     h = hashlib.sha256()
     if isinstance(source, Dataset):
         h.update(_canonical({"info": source.info}))
         for e in source.episodes:
-            h.update(_canonical({"index": e.index, "length": e.length, "from": e.from_index, "to": e.to_index,
-                                 "meta": e.meta.to_dict(), "stats": e.stats}))
+            row = {"index": e.index, "length": e.length, "from": e.from_index, "to": e.to_index,
+                   "meta": e.meta.to_dict(), "stats": e.stats}
+            if e.checksums is not None:  # the frame data itself (episodes written before checksums: as before)
+                row["checksums"] = e.checksums
+            h.update(_canonical(row))
         if source.quarantine:  # what is set aside changes the data (a dataset without quarantine: as before)
             h.update(_canonical({"quarantine": sorted(source.quarantine)}))
     else:

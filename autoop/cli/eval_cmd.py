@@ -44,6 +44,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=a.OutPath("dir"), default=None, help="write eval.json, eval.md and trajectory PNGs here")
     p.add_argument("--video", type=a.OutPath("file"), default=None,
                    help="also render the first rollout (first episode, seed 0) with the human to this MP4")
+    p.add_argument("--rrd", type=a.OutPath("dir"), default=None,
+                   help="write each seed-0 rollout as a Rerun recording here, POLICY_EMBODIMENT_episodeI_seed0.rrd "
+                        "(open with `rerun FILE` or `autoop view FILE`); with --video, the first one holds the video")
     p.set_defaults(func=run)
 
 
@@ -93,6 +96,31 @@ def _video(args: argparse.Namespace, policy: str, embodiment: str, moods: list[s
     print(f"video: {args.video}", file=sys.stderr)
 
 
+def rrd_name(row: dict) -> str:
+    """The file name of a rollout's recording: ``POLICY_EMBODIMENT_episodeI_seedS.rrd``."""
+    policy = Path(row["policy"]).name if row["policy"] != "scripted" else row["policy"]
+    return f"{policy}_{row['embodiment']}_episode{row['episode']}_seed{row['seed']}.rrd"
+
+
+def _rrd(args: argparse.Namespace, rows: list[dict], first_policy: str, first_embodiment: str) -> None:
+    """The kept (seed-0) rollouts to ``args.rrd``, one .rrd each; the ``--video`` MP4 goes with the rollout it
+    shows (the first episode's, seed 0, of the first policy and embodiment: the video re-runs it alone, so
+    with a model it may differ from the batched evaluation's by float rounding)."""
+    from autoop.view import RrdOptions, from_rollout, write_rrd
+
+    args.rrd.mkdir(parents=True, exist_ok=True)
+    kept = [r for r in rows if r.get("_rollout") is not None]
+    first = next((r for r in kept if r["policy"] == first_policy and r["embodiment"] == first_embodiment), None)
+    for row in kept:
+        name = rrd_name(row)
+        title = f"{Path(row['policy']).name} on {row['embodiment']}, episode {row['episode']}, seed {row['seed']}"
+        info = {"data": str(args.data), "embodiment": row["embodiment"], "episode": row["episode"],
+                "checkpoint": row["policy"]}
+        video = args.video if (row is first and args.video is not None) else None
+        write_rrd(from_rollout(row["_rollout"], title, info), args.rrd / name, RrdOptions(video=video))
+    print(f"rrd: {len(kept)} recording(s) in {args.rrd} (open with: rerun FILE.rrd)", file=sys.stderr)
+
+
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
@@ -124,7 +152,7 @@ def run(args: argparse.Namespace) -> int:
     rt = runtime_config(replan_every=args.replan_every, guidance=args.guidance, discrete=args.discrete)
     report = evaluate(args.data, policies, names, split=args.split, moods=moods, seeds=args.seeds,
                       seconds=args.seconds, runtime=rt, workers=args.workers, progress=bar,
-                      keep_rollouts=args.out is not None, backend=backend,
+                      keep_rollouts=args.out is not None or args.rrd is not None, backend=backend,
                       batch=DEFAULT_BATCH if args.batch is None else args.batch)
     from autoop.eval.evaluate import transfer_notes
 
@@ -149,6 +177,8 @@ def run(args: argparse.Namespace) -> int:
             plot_trajectories(rs[:9], args.out / f"trajectories_{name}_{emb}.png", f"{name} on {emb}, seed 0")
     if args.video is not None:
         _video(args, policies[0], names[0], moods, rt)
+    if args.rrd is not None:
+        _rrd(args, report.rows, policies[0], names[0])
     if args.json:
         print_json({**report.to_dict(), "not_transferred": notes})
         return 0

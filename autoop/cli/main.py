@@ -17,6 +17,7 @@ from autoop.cli import (
     schema_cmd,
     study_cmd,
     train_cmd,
+    view_cmd,
 )
 from autoop.cli.args import Parser, UsageError, check_args
 from autoop.cli.demo_cmd import add_parser as add_demo_parser
@@ -42,6 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
     experiments_cmd.add_parser(sub)
     fidelity_cmd.add_parser(sub)
     study_cmd.add_parser(sub)
+    view_cmd.add_parser(sub)
     add_demo_parser(sub)
     return parser
 

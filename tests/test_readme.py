@@ -128,6 +128,11 @@ COMMANDS: dict[str, Run | By] = {
     "autoop train --data ds37 --extra-windows round1.npz --out runs/dagger1 --seed 0":
         By(("tests/test_hri_dagger.py::test_the_commands_collect_a_round_and_train_on_it",),
            varies=("--config", "--steps")),
+    # look at an episode or a rollout
+    "autoop view sim_data --episode 0 --out sim_data_episode0.rrd": Run(add=("--no-viewer",)),
+    "autoop eval --checkpoint autoop/checkpoints/default --data sim_data --split all --seeds 1 --seconds 10 "
+    "--rrd rrd_shipped --video rrd_shipped/rollout.mp4":
+        By(("tests/test_view.py::test_eval_writes_the_rrd_of_each_rollout_with_its_video",), varies=("--seconds",)),
     # add a robot
     "autoop embodiment list": Run(),
     "autoop embodiment check bdx --probe forward_50 --probe turn_left": Run(),
@@ -156,7 +161,8 @@ COMMANDS: dict[str, Run | By] = {
 OUTPUTS = ("my_dataset/meta/info.json", "sim_data/meta/info.json", "sim_plots/trajectories.png",
            "runs/tiny/model.safetensors", "eval_shipped/eval.md", "quick_table/table.md",
            "lab/study1/schedule.csv", "lab/pilot/schedule.csv", "lab/sim/bdx/responses.csv",
-           "lab/study1/responses.csv", "lab/study1/questionnaire.csv", "lab/study1/report.md")
+           "lab/study1/responses.csv", "lab/study1/questionnaire.csv", "lab/study1/report.md",
+           "sim_data_episode0.rrd")
 
 #: Numbers README.md quotes, and the file it names as their source (each must hold the number).
 QUOTED = {

@@ -108,6 +108,9 @@ def test_bad_sources_are_one_line_errors(dataset, tmp_path, capsys):
     ):
         assert main(["view", *argv]) == 2, argv
         assert message in capsys.readouterr().err, argv
+    assert main(["view", str(dataset), "--out", str(tmp_path / "ok.rrd"), "--no-viewer"]) == 0
+    assert main(["view", str(tmp_path / "ok.rrd"), "--episode", "1"]) == 2
+    assert "is an .rrd file already" in capsys.readouterr().err
     bad = tmp_path / "bad.rrd"
     bad.write_bytes(b"not a recording")
     assert main(["view", str(bad)]) == 2

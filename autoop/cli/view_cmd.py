@@ -35,6 +35,8 @@ def run(args: argparse.Namespace) -> int:
     if source.is_file():
         if source.suffix != ".rrd":
             raise AutoOpError(f"{source}: expected a dataset directory or an .rrd file")
+        if args.out is not None or args.episode != 0:
+            raise AutoOpError(f"{source} is an .rrd file already: --episode and --out apply to a dataset")
         from autoop.view import check_rrd
 
         check_rrd(source)

@@ -11,6 +11,7 @@ from autoop import scale
 from autoop.cli import args as a
 from autoop.cli.output import print_json, progress, table
 from autoop.data.csv_log import CsvImportOptions, read_csv_log
+from autoop.data.features import aggregate_stats
 from autoop.data.store import Dataset, DatasetWriter, set_quarantine
 from autoop.errors import AutoOpError
 from interface import BEHAVIOR_NAMES, CHANNEL_NAMES, MODES, MOODS
@@ -46,6 +47,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     imp.add_argument("--participant", default="unknown", help="participant id")
     imp.add_argument("--clamp", action="store_true", help="clamp out-of-range channel values (and report counts)")
     imp.add_argument("--max-gap", type=a.SECONDS, default=0.5, help="largest allowed time gap between rows, s")
+    imp.add_argument("--human-only", action="store_true",
+                     help="human-only tracks (a person's motion, no operator): only time, the human_* head pose and "
+                          "optional human_tracked and mood; the robot starts 1.2 m from the person, facing them; "
+                          "training leaves them out, evaluation replays them (docs/evaluation.md)")
+    imp.add_argument("--split", choices=["train", "test"], default=None,
+                     help="the episodes' split for training and evaluation (default: none stored, which counts as "
+                          "train; `autoop eval` replays --split test by default)")
     imp.add_argument("--allow-duplicate", action="store_true",
                      help="import a file whose content (sha256) the dataset holds already, or that is given twice")
     imp.add_argument("--json", action="store_true", help="print the import report as JSON")
@@ -124,9 +132,21 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     qua.set_defaults(func=run_quarantine)
 
 
+def _check_human_only_flags(args: argparse.Namespace) -> None:
+    """AutoOpError for a flag that means nothing for a human-only track (there is no operator, no channel)."""
+    if not args.human_only:
+        return
+    if args.operator != "unknown":
+        raise AutoOpError("--operator: a human-only track has no operator (drop --operator or --human-only)")
+    if args.clamp:
+        raise AutoOpError("--clamp: a human-only track has no channel values to clamp (drop --clamp or --human-only)")
+
+
 def run_import(args: argparse.Namespace) -> int:
+    _check_human_only_flags(args)
     opts = CsvImportOptions(mood=args.mood, embodiment=args.embodiment, operator=args.operator,
-                            participant=args.participant, clamp=args.clamp, max_gap=args.max_gap)
+                            participant=args.participant, clamp=args.clamp, max_gap=args.max_gap,
+                            human_only=args.human_only, split=args.split)
     episodes, reports = [], []
     for path in progress(args.csv, "reading CSV logs", total=len(args.csv), quiet=args.json):
         ep, rep = read_csv_log(path, opts)
@@ -154,14 +174,28 @@ def run_import(args: argparse.Namespace) -> int:
         print_json(result)
     else:
         for r, i, e in zip(reports, indices, episodes):
+            if r.human_only:
+                print(_human_only_line(r, i, e.meta.mood))
+                continue
             clamped = sum(r.clamped.values())
             print(f"{r.file}: {r.rows} rows at ~{r.source_rate_hz:.1f} Hz -> episode {i} ({e.meta.mood}), "
                   f"{r.frames} frames at 50 Hz, {r.behavior_events} behavior events"
                   + (f", {r.behavior_events_shifted} shifted by a frame" if r.behavior_events_shifted else "")
                   + (f", {clamped} values clamped {r.clamped}" if clamped else "")
-                  + (f", {r.untracked_frames} untracked frames" if r.untracked_frames else ""))
+                  + (f", {r.untracked_frames} untracked frames" if r.untracked_frames else "")
+                  + (f", split {r.split}" if r.split else ""))
         print(f"wrote {len(episodes)} episode(s) to {args.out}")
     return 0
+
+
+def _human_only_line(r: Any, index: int, mood: str) -> str:
+    """One report line of a human-only import (``r``: a :class:`CsvImportReport`)."""
+    sp = r.start_pose
+    return (f"{r.file}: {r.rows} rows at ~{r.source_rate_hz:.1f} Hz -> human-only episode {index} ({mood}), "
+            f"{r.frames} frames at 50 Hz" + (f", {r.untracked_frames} untracked frames" if r.untracked_frames else "")
+            + f", split {r.split or 'train (none stored)'}; robot starts {sp['distance_m']:g} m from the "
+              f"person ({sp['side']} side, frame {sp['frame']}), facing them (x {sp['x']:.2f} m, y {sp['y']:.2f} m, "
+              f"yaw {sp['yaw']:.2f} rad)")
 
 
 def run_collect(args: argparse.Namespace) -> int:
@@ -245,10 +279,13 @@ def run_plot(args: argparse.Namespace) -> int:
 def dataset_summary(ds: Dataset) -> dict[str, Any]:
     """Everything ``autoop data info`` reports, as one dict: over the usable episodes (those in quarantine
     are listed under ``quarantined`` and counted nowhere else)."""
+    from autoop.data.human_only import is_human_only
+
     fps = ds.fps
     minutes = dict.fromkeys(MOODS, 0.0)
     counts = dict.fromkeys(MOODS, 0)
     usable = [ds.episodes[i] for i in ds.usable]
+    operated = [e.index for e in usable if not is_human_only(e.meta)]
     frames = sum(e.length for e in usable)
     for e in usable:
         minutes[e.meta.mood] += e.length / fps / 60.0
@@ -275,21 +312,25 @@ def dataset_summary(ds: Dataset) -> dict[str, Any]:
         "falls": sum(1 for e in usable if e.meta.extra.get("fell")),
         "falls_per_mood": {m: sum(1 for e in usable if e.meta.mood == m and e.meta.extra.get("fell")) for m in MOODS},
         "splits": {s: sum(1 for e in usable if e.meta.extra.get("split") == s) for s in ("train", "test")},
+        "human_only": len(usable) - len(operated),
         "top_up_episodes": sum(1 for e in usable if e.meta.extra.get("top_up", 0)),
     }
     if not usable:
         return summary
-    stats = ds.stats().get("action.axes", {})
+    tracked = ds.columns(["observation.human_tracked"], episodes=ds.usable)["observation.human_tracked"]
+    summary["human_tracked_fraction"] = float(np.mean(tracked))
+    if not operated:  # human-only tracks have no operator commands: no channel, mode or behavior statistics
+        return summary
+    stats = aggregate_stats([ds.episodes[i].stats["action.axes"] for i in operated])
     for i, name in enumerate(CHANNEL_NAMES):
         summary["channels"][name] = {k: stats[k][i] for k in ("mean", "std", "min", "max", "q01", "q99")}
-    cols = ds.columns(["action.behavior", "action.mode", "observation.human_tracked"], episodes=ds.usable)
+    cols = ds.columns(["action.behavior", "action.mode"], episodes=operated)
     ids, n = np.unique(cols["action.behavior"], return_counts=True)
     for b, c in zip(ids, n):
         if b:
             summary["behavior_counts"][BEHAVIOR_NAMES[int(b)]] = int(c)
     for k, m in enumerate(MODES):
         summary["mode_fraction"][m] = float(np.mean(cols["action.mode"] == k))
-    summary["human_tracked_fraction"] = float(np.mean(cols["observation.human_tracked"]))
     return summary
 
 
@@ -311,6 +352,10 @@ def run_info(args: argparse.Namespace) -> int:
         print("\nbehavior events: " + (", ".join(f"{b} {c}" for b, c in s["behavior_counts"].items() if c) or "none"))
         print("mode: " + ", ".join(f"{m} {100 * f:.1f}%" for m, f in s["mode_fraction"].items())
               + f"; human tracked {100 * s['human_tracked_fraction']:.1f}% of frames")
+    if s["human_only"]:
+        print(f"human-only: {s['human_only']} of {s['episodes']} episodes (a person's motion, no operator: "
+              "evaluation replays them, training leaves them out"
+              + ("; the channel, behavior and mode statistics are of the others)" if s["channels"] else ")"))
     if any(s["splits"].values()):
         print(f"split: {s['splits']['train']} train / {s['splits']['test']} test episodes"
               + (f" ({s['top_up_episodes']} top-up episodes replace what falls cut short)" if s["top_up_episodes"] else ""))

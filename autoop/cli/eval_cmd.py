@@ -24,7 +24,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    "(omit to evaluate the scripted operator only)")
     p.add_argument("--embodiment", type=a.embodiment(("all",)), default="bdx", help="robot name, or 'all' for every registered one")
     p.add_argument("--data", type=a.InPath("dir", "dataset directory"), required=True, help="dataset whose episodes are replayed")
-    p.add_argument("--split", default="test", choices=["train", "test", "all"], help="episodes to replay")
+    p.add_argument("--split", default="test", choices=["train", "test", "all"],
+                   help="episodes to replay (default test; imported episodes count as train unless imported "
+                        "with --split test)")
     p.add_argument("--mood", type=a.mood(("all",)), default="default", help="a mood, or 'all'")
     p.add_argument("--seeds", type=a.COUNT, default=3, help="seeds per episode (0..S-1)")
     p.add_argument("--seconds", type=a.SECONDS, default=None, help="cut each rollout to this long (s)")
@@ -53,15 +55,15 @@ def _fmt(ms: list[float], digits: int = 2) -> str:
 
 def markdown(summary: dict) -> str:
     head = ("| policy | embodiment | mood | FAE [deg] | TE [m] | MSD | falls | behaviors/min | mode switches/min "
-            "| untracked | policy ms/tick | real-time factor |")
-    lines = [head, "|" + "---|" * 12]
+            "| walk fraction | closest [m] | untracked | policy ms/tick | real-time factor |")
+    lines = [head, "|" + "---|" * 14]
     for policy, per_emb in summary.items():
         for emb, per_mood in per_emb.items():
             for mood, s in per_mood.items():
                 lines.append(f"| {Path(policy).name if policy != 'scripted' else policy} | {emb} | {mood} | "
                              f"{_fmt(s['fae_deg'])} | {_fmt(s['te_m'])} | {_fmt(s['msd'])} | {_fmt(s['fell'])} | "
                              f"{_fmt(s['behaviors_per_min'], 1)} | {_fmt(s['mode_switches_per_min'], 1)} | "
-                             f"{s['untracked_fraction'][0]:.2f} | {s['policy_ms_per_tick'][0]:.2f} | "
+                             f"{_fmt(s['walk_fraction'])} | {_fmt(s['closest_m'])} | {s['untracked_fraction'][0]:.2f} | {s['policy_ms_per_tick'][0]:.2f} | "
                              f"{s['real_time_factor'][0]:.1f}x |")
     return "\n".join(lines)
 
@@ -158,8 +160,10 @@ def run(args: argparse.Namespace) -> int:
             for mood, s in per_mood.items():
                 rows.append([Path(policy).name if policy != SCRIPTED else policy, emb, mood, _fmt(s["fae_deg"], 1),
                              _fmt(s["te_m"]), _fmt(s["msd"]), f"{s['fell'][0]:.2f}",
-                             f"{s['behaviors_per_min'][0]:.1f}", f"{s['real_time_factor'][0]:.1f}x"])
-    print(table(["policy", "embodiment", "mood", "FAE deg", "TE m", "MSD", "falls", "beh/min", "RTF"], rows))
+                             f"{s['behaviors_per_min'][0]:.1f}", f"{s['walk_fraction'][0]:.2f}",
+                             f"{s['closest_m'][0]:.2f}", f"{s['real_time_factor'][0]:.1f}x"])
+    print(table(["policy", "embodiment", "mood", "FAE deg", "TE m", "MSD", "falls", "beh/min", "walk", "closest m",
+                 "RTF"], rows))
     if falls_line(report.rows):
         print("\n" + falls_line(report.rows))
     for name, lines in notes.items():

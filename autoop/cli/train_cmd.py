@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import sys
+from pathlib import Path
 
 from autoop.cli import args as a
 from autoop.cli.output import print_json
@@ -38,6 +40,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run_train)
 
 
+def _note_human_only(data: Path) -> None:
+    """Say on stderr which human-only episodes training left out (they have no operator commands)."""
+    from autoop.data.human_only import human_only_episodes
+    from autoop.data.store import Dataset
+
+    left = human_only_episodes(Dataset.open(data))
+    if left:
+        print(f"autoop train: left out {len(left)} human-only episode(s) of {data} (episodes "
+              f"{', '.join(map(str, left))}: a person's motion with no operator commands to imitate; "
+              "`autoop eval` replays them)", file=sys.stderr)
+
+
 def run_train(args: argparse.Namespace) -> int:
     from autoop.train.trainer import train
 
@@ -50,11 +64,14 @@ def run_train(args: argparse.Namespace) -> int:
         import torch
 
         torch.set_num_threads(args.threads)
-    result = train(args.data, args.out, config, variant=args.variant, seed=args.seed,
-                   progress=not (args.quiet or args.json))
     from autoop.train.distributed import world_from_env
 
-    if not world_from_env().main:  # under torchrun: rank 0 reports for all
+    main = world_from_env().main  # under torchrun: rank 0 reports for all
+    if main:
+        _note_human_only(args.data)
+    result = train(args.data, args.out, config, variant=args.variant, seed=args.seed,
+                   progress=not (args.quiet or args.json))
+    if not main:
         return 0
     if args.json:
         d = dataclasses.asdict(result)

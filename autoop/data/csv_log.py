@@ -19,6 +19,13 @@ frame is tracked only if both samples around it are. The episode clock starts at
 log's time of that row is kept as ``meta.extra["time_origin"]``. Any bad cell (NaN, inf, unparseable, out of range,
 a position beyond ``POSITION_LIMIT_M``, non-unit quaternion, unknown name) fails with the file, line and column
 named.
+
+Human-only tracks (``human_only``, ``autoop data import --human-only``: a person's motion from elsewhere,
+no operator): only ``time``, the ``human_*`` pose columns and the optional ``human_tracked`` and ``mood``
+are read; a robot, channel, mode or behavior column is refused (it would be ignored). The episode's robot
+pose column holds the start pose of :func:`autoop.data.human_only.robot_start_pose` on every frame, its
+commands are neutral channels in mode ``stand`` with no behavior, and ``meta.extra["human_only"]`` is True:
+training leaves it out, evaluation replays it (:mod:`autoop.data.human_only`).
 """
 
 from __future__ import annotations
@@ -33,6 +40,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from autoop.data.episode import POSITION_LIMIT_M, Episode, EpisodeMeta, frames_in, grid_times
+from autoop.data.human_only import robot_start_pose
 from autoop.digest import file_sha256
 from autoop.errors import AutoOpError, CsvImportError
 from interface import (
@@ -41,6 +49,7 @@ from interface import (
     CHANNELS,
     MODES,
     MOODS,
+    NEUTRAL,
     CommandBatch,
     behavior,
     canonical_quat,
@@ -53,6 +62,11 @@ POSE_COLUMNS: dict[str, tuple[str, ...]] = {
 }
 REQUIRED_COLUMNS: tuple[str, ...] = ("time", *POSE_COLUMNS["human"], *POSE_COLUMNS["robot"], *CHANNEL_NAMES, "mode")
 OPTIONAL_COLUMNS: tuple[str, ...] = ("behavior", "human_tracked", "mood")
+#: Columns of a human-only track (``human_only``): required, then optional.
+HUMAN_ONLY_REQUIRED: tuple[str, ...] = ("time", *POSE_COLUMNS["human"])
+HUMAN_ONLY_OPTIONAL: tuple[str, ...] = ("human_tracked", "mood")
+#: Values of ``meta.extra["split"]`` an import may set.
+SPLITS: tuple[str, ...] = ("train", "test")
 
 
 @dataclass(frozen=True)
@@ -65,6 +79,9 @@ class CsvImportOptions:
         clamp: clamp out-of-range channel values (and count them) instead of failing.
         max_gap: largest allowed time between two rows, in seconds.
         quat_tol: allowed ``| |q| - 1 |`` before a quaternion counts as corrupt.
+        human_only: the file is a human-only track (see the module docstring).
+        split: ``"train"`` or ``"test"``, stored as ``meta.extra["split"]``; None stores none (an episode
+            without a split counts as train for training and evaluation).
     """
 
     mood: str | None = None
@@ -74,8 +91,12 @@ class CsvImportOptions:
     clamp: bool = False
     max_gap: float = 0.5
     quat_tol: float = QUAT_NORM_TOL
+    human_only: bool = False
+    split: str | None = None
 
     def __post_init__(self) -> None:
+        if self.split is not None and self.split not in SPLITS:
+            raise AutoOpError(f"split: expected one of {', '.join(SPLITS)}, got {self.split!r}")
         # a NaN would turn the check off (every comparison with it is False; issue 21)
         if not (math.isfinite(self.max_gap) and self.max_gap > 0):
             raise AutoOpError(f"max_gap: expected a finite number > 0 (seconds), got {self.max_gap!r}")
@@ -96,6 +117,9 @@ class CsvImportReport:
     untracked_frames: int = 0
     largest_gap_s: float = 0.0
     sha256: str = ""
+    human_only: bool = False
+    split: str | None = None
+    start_pose: dict[str, Any] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -129,7 +153,7 @@ def read_csv_log(path: str | Path, options: CsvImportOptions | None = None) -> t
             raise CsvImportError(path, "empty file (no header row)") from None
         except csv.Error as e:
             raise CsvImportError(path, f"not a CSV file ({e})", 1) from None
-        col = _check_header(path, header)
+        col = _check_header(path, header, opts.human_only)
         rows: list[tuple[int, list[str]]] = []
         try:
             for fields in reader:
@@ -166,7 +190,7 @@ def read_csv_log(path: str | Path, options: CsvImportOptions | None = None) -> t
             if flag not in ("0", "1"):
                 raise CsvImportError(path, f"value {flag!r} is not 0 or 1", line, "human_tracked")
             tracked[r] = flag == "1"
-        for body, out in (("human", human), ("robot", robot)):
+        for body, out in (("human", human), ("robot", robot))[: 1 if opts.human_only else 2]:
             names = POSE_COLUMNS[body]
             cells = [fields[col[c]] for c in names]
             if body == "human" and not tracked[r] and all(c == "" for c in cells):
@@ -185,6 +209,10 @@ def read_csv_log(path: str | Path, options: CsvImportOptions | None = None) -> t
                 raise CsvImportError(path, f"quaternion ({', '.join(f'{v:g}' for v in q)}) has norm {norm:.6g}, "
                                            f"not 1 within {opts.quat_tol:g}", line, f"{body}_qw..{body}_qz")
             out[r, 3:] = q / norm
+        if "mood" in col:
+            moods.add(fields[col["mood"]])
+        if opts.human_only:
+            continue
         for k, ch in enumerate(CHANNELS):
             v = _parse_float(path, fields[col[ch.name]], line, ch.name)
             if not ch.low <= v <= ch.high:
@@ -208,8 +236,6 @@ def read_csv_log(path: str | Path, options: CsvImportOptions | None = None) -> t
                     raise CsvImportError(path, f"behavior {b!r} may only start in mode(s) "
                                                f"{', '.join(behavior(b).modes)}, row is in {m!r}", line, "behavior")
                 events.append((r, BEHAVIOR_NAMES.index(b), t[r]))
-        if "mood" in col:
-            moods.add(fields[col["mood"]])
 
     mood = _session_mood(path, moods, opts)
     gaps = np.diff(t)
@@ -228,12 +254,14 @@ def read_csv_log(path: str | Path, options: CsvImportOptions | None = None) -> t
     t = t - origin
     grid = grid_times(0.0, frames_in(t[-1]))
     res_human = _resample_poses(t, human, grid)
-    res_robot = _resample_poses(t, robot, grid)
-    res_axes = np.stack([np.interp(grid, t, axes[:, k]) for k in range(axes.shape[1])], axis=-1)
     held = np.clip(np.searchsorted(t, grid + 1e-9, side="right") - 1, 0, n - 1)
-    res_mode = mode[held]
     hi = np.clip(np.searchsorted(t, grid - 1e-9, side="left"), 0, n - 1)
     res_tracked = tracked[held] & tracked[hi]
+    if opts.human_only:
+        return _human_only_episode(path, opts, grid, res_human, res_tracked, n, origin, digest, mood, largest_gap, t)
+    res_robot = _resample_poses(t, robot, grid)
+    res_axes = np.stack([np.interp(grid, t, axes[:, k]) for k in range(axes.shape[1])], axis=-1)
+    res_mode = mode[held]
 
     res_beh = np.zeros(len(grid), dtype=np.int16)
     shifted = 0
@@ -254,24 +282,53 @@ def read_csv_log(path: str | Path, options: CsvImportOptions | None = None) -> t
     meta = EpisodeMeta(mood=mood, embodiment=opts.embodiment, operator=opts.operator,
                        participant=opts.participant, source=f"csv:{path.name}",
                        extra={"csv_rows": n, "time_origin": origin, "clamped": clamped, "behavior_events_shifted": shifted,
-                              "source_sha256": digest})
+                              "source_sha256": digest, **_split_extra(opts)})
     episode = Episode(meta, res_human, res_robot, res_tracked,
                       CommandBatch(grid, res_axes.astype(np.float32), res_mode, res_beh))
     report = CsvImportReport(
         file=str(path), rows=n, frames=len(grid), source_rate_hz=float((n - 1) / (t[-1] - t[0])),
         duration_s=float(t[-1] - t[0]), clamped=clamped, behavior_events=len(events),
         behavior_events_shifted=shifted, untracked_frames=int((~res_tracked).sum()), largest_gap_s=largest_gap,
-        sha256=digest,
+        sha256=digest, split=opts.split,
     )
     return episode, report
 
 
-def _check_header(path: Path, header: list[str]) -> dict[str, int]:
+def _split_extra(opts: CsvImportOptions) -> dict[str, str]:
+    """``{"split": ...}`` for ``meta.extra`` when the import sets one, else nothing."""
+    return {} if opts.split is None else {"split": opts.split}
+
+
+def _human_only_episode(path: Path, opts: CsvImportOptions, grid: np.ndarray, human: np.ndarray,
+                        tracked: np.ndarray, rows: int, origin: float, digest: str, mood: str, largest_gap: float,
+                        t: np.ndarray) -> tuple[Episode, CsvImportReport]:
+    """The episode of a human-only track (resampled head poses ``human`` and ``tracked`` on ``grid``): the
+    robot's start pose (:func:`robot_start_pose`) on every frame, neutral channels, mode stand, no behavior."""
+    start = robot_start_pose(human, tracked)
+    n = len(grid)
+    commands = CommandBatch(grid, np.tile(NEUTRAL, (n, 1)).astype(np.float32),
+                            np.full(n, MODES.index("stand"), dtype=np.int8), np.zeros(n, dtype=np.int16))
+    meta = EpisodeMeta(mood=mood, embodiment=opts.embodiment, operator="none", participant=opts.participant,
+                       source=f"csv:{path.name}",
+                       extra={"csv_rows": rows, "time_origin": origin, "source_sha256": digest, "human_only": True,
+                              "start_pose": start.to_dict(), **_split_extra(opts)})
+    episode = Episode(meta, human, np.tile(start.pose, (n, 1)), tracked, commands)
+    report = CsvImportReport(
+        file=str(path), rows=rows, frames=n, source_rate_hz=float((rows - 1) / (t[-1] - t[0])),
+        duration_s=float(t[-1] - t[0]), untracked_frames=int((~tracked).sum()), largest_gap_s=largest_gap,
+        sha256=digest, human_only=True, split=opts.split, start_pose=start.to_dict(),
+    )
+    return episode, report
+
+
+def _check_header(path: Path, header: list[str], human_only: bool = False) -> dict[str, int]:
     seen: dict[str, int] = {}
     for i, h in enumerate(header):
         if h in seen:
             raise CsvImportError(path, f"column {h!r} appears twice in the header", 1, h)
         seen[h] = i
+    if human_only:
+        return _check_human_only_header(path, header, seen)
     missing = [c for c in REQUIRED_COLUMNS if c not in seen]
     unknown = [h for h in header if h not in REQUIRED_COLUMNS and h not in OPTIONAL_COLUMNS]
     problems = []
@@ -282,6 +339,28 @@ def _check_header(path: Path, header: list[str]) -> dict[str, int]:
     if problems:
         raise CsvImportError(path, "; ".join(problems) + " (the columns are listed in docs/recording-format.md)",
                              1, (missing or unknown)[0])
+    return seen
+
+
+def _check_human_only_header(path: Path, header: list[str], seen: dict[str, int]) -> dict[str, int]:
+    """The columns of a human-only track: an operator-log column (robot pose, channel, mode, behavior) is
+    refused, not ignored, so that a full log given ``--human-only`` by mistake does not lose its operator."""
+    missing = [c for c in HUMAN_ONLY_REQUIRED if c not in seen]
+    if missing:
+        raise CsvImportError(path, f"missing required column(s) of a human-only track: {', '.join(missing)} "
+                                   "(time, the human_* head pose, optional human_tracked and mood; "
+                                   "docs/recording-format.md)", 1, missing[0])
+    operator = [h for h in header if h in REQUIRED_COLUMNS + OPTIONAL_COLUMNS and h not in HUMAN_ONLY_REQUIRED
+                and h not in HUMAN_ONLY_OPTIONAL]
+    if operator:
+        raise CsvImportError(path, f"column(s) {', '.join(map(repr, operator))} of an operator log in a human-only "
+                                   "import (--human-only reads only time, the human_* head pose, human_tracked and "
+                                   "mood): drop them, or import the file as an operator log without --human-only",
+                             1, operator[0])
+    unknown = [h for h in header if h not in HUMAN_ONLY_REQUIRED and h not in HUMAN_ONLY_OPTIONAL]
+    if unknown:
+        raise CsvImportError(path, f"unknown column(s) {', '.join(map(repr, unknown))} (the columns of a human-only "
+                                   "track are listed in docs/recording-format.md)", 1, unknown[0])
     return seen
 
 

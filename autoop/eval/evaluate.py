@@ -32,7 +32,7 @@ if TYPE_CHECKING:  # the embodiments package loads MuJoCo and every robot: impor
 #: Metrics averaged per mood, in report order.
 METRICS: tuple[str, ...] = (
     "fae_deg", "te_m", "msd", "fell", "behaviors_per_min", "mode_switches_per_min", "walk_fraction",
-    "untracked_fraction", "policy_ms_per_tick", "real_time_factor",
+    "closest_m", "untracked_fraction", "policy_ms_per_tick", "real_time_factor",
 )
 SCRIPTED: str = "scripted"
 
@@ -99,8 +99,41 @@ def select_episodes(dataset: Dataset, split: str, moods: Sequence[str]) -> list[
         if (split == "all" or s == split) and e.meta.mood in moods:
             out.append(i)
     if not out:
-        raise AutoOpError(f"{dataset.root}: no {split} episodes of mood {', '.join(moods)}")
+        raise AutoOpError(no_episodes_message(dataset, split, moods))
     return out
+
+
+def split_counts(dataset: Dataset) -> dict[str, dict[str, int]]:
+    """``{split: {mood: episodes}}`` of the usable episodes (an episode without a recorded split is train)."""
+    counts: dict[str, dict[str, int]] = {}
+    for i in dataset.usable:
+        e = dataset.episodes[i]
+        per = counts.setdefault(str(e.meta.extra.get("split", "train")), {})
+        per[e.meta.mood] = per.get(e.meta.mood, 0) + 1
+    return counts
+
+
+def no_episodes_message(dataset: Dataset, split: str, moods: Sequence[str]) -> str:
+    """Why :func:`select_episodes` found nothing: the episodes the dataset has, by split and mood, and how to
+    reach them (imported episodes count as train unless imported with ``--split test``)."""
+    counts = split_counts(dataset)
+    head = f"{dataset.root}: no {split} episodes of mood {', '.join(moods)}"
+    if not counts:
+        return head + " (it has no usable episode)"
+    has = "; ".join(f"{sum(per.values())} {s} episode(s) ({', '.join(f'{m} {n}' for m, n in sorted(per.items()))})"
+                    for s, per in sorted(counts.items()))
+    hints = []
+    others = [s for s, per in sorted(counts.items()) if s != split and any(m in per for m in moods)]
+    if split != "all" and others:
+        hints.append(" or ".join(f"--split {s}" for s in [*others, "all"]))
+    here = {m for s, per in counts.items() if split in ("all", s) for m in per}
+    if here and not here & set(moods):
+        hints.append(" or ".join(f"--mood {m}" for m in sorted(here)))
+    if not hints:  # neither the split nor the mood alone: name a pair that has episodes
+        s, per = min(counts.items())
+        hints.append(f"--split {s} --mood {min(per)}")
+    tip = "imported episodes count as train unless imported with --split test"
+    return f"{head} (it has {has}: {tip}" + (f"; give {', or '.join(hints)}" if hints else "") + ")"
 
 
 def plan_eval(dataset: Dataset, policies: Sequence[str], embodiments: Sequence[str], split: str,

@@ -27,7 +27,7 @@ import numpy as np
 
 from autoop.eval.evaluate import SCRIPTED, EvalJob, run_jobs
 from autoop.eval.fidelity_set import FidelitySet
-from autoop.eval.metrics import facing_angle_error, tracking_error
+from autoop.eval.metrics import closest_approach, facing_angle_error, tracking_error
 from autoop.eval.rollout import Rollout, start_pose
 from autoop.runtime import RuntimeConfig
 from autoop.scale import Backend
@@ -123,7 +123,8 @@ def stand_still_rows(fset: FidelitySet, embodiments: Sequence[str]) -> list[dict
             robot = np.repeat(start_pose(e)[None], len(human), axis=0)
             metrics = {"fae_deg": facing_angle_error(robot, human), "te_m": tracking_error(robot, human),
                        "msd": 0.0, "fell": 0.0, "behaviors_per_min": 0.0, "mode_switches_per_min": 0.0,
-                       "walk_fraction": 0.0, "untracked_fraction": float(np.mean(~e.human_tracked))}
+                       "walk_fraction": 0.0, "closest_m": closest_approach(robot, human),
+                       "untracked_fraction": float(np.mean(~e.human_tracked))}
             for emb in embodiments:
                 rows.append({"policy": STAND_STILL, "embodiment": emb, "part": part, "episode": i, "seed": 0,
                              "mood": e.meta.mood, "seconds": e.duration, "fall_time": None, **metrics,

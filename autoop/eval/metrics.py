@@ -6,6 +6,8 @@ taken in the ground plane (x-y).
 - **Facing Angle Error (FAE, deg)**: mean over frames of the absolute angle between the robot's forward
   direction (the heading of its root) and the vector from the robot root to the human head.
 - **Tracking Error (TE, m)**: mean over frames of the ground-plane distance between human head and robot root.
+- **Closest approach (m)**: the smallest ground-plane distance between human head and robot root (the
+  replayed person is visual only and may walk through the robot).
 - **Mean Squared Derivative (MSD, 1/s^2)**: ``mean over k, c of ((x[k+1, c] - x[k, c]) / dt)^2`` over the 10
   continuous channels ``x`` in the interface's normalized units (every channel's range is within [-1, 1]:
   a full stick deflection is 1), ``dt = 0.02 s``. A channel ramping from 0 to 1 in one second adds 1; a
@@ -54,6 +56,16 @@ def tracking_error(robot_poses: np.ndarray, human_poses: np.ndarray) -> float:
     if len(r) != len(h):
         raise ValidationError("human_poses", len(h), f"expected {len(r)} frames, as robot_poses")
     return float(np.mean(np.hypot(*(h[:, :2] - r[:, :2]).T)))
+
+
+def closest_approach(robot_poses: np.ndarray, human_poses: np.ndarray) -> float:
+    """Smallest ground-plane distance (m) between human head and robot root over the frames. The simulated
+    person is visual only (no collisions): a value below the robot's half width means they walked through it."""
+    r = _poses(robot_poses, "robot_poses")
+    h = _poses(human_poses, "human_poses")
+    if len(r) != len(h):
+        raise ValidationError("human_poses", len(h), f"expected {len(r)} frames, as robot_poses")
+    return float(np.min(np.hypot(*(h[:, :2] - r[:, :2]).T)))
 
 
 def mean_squared_derivative(axes: np.ndarray, dt: float = DT) -> float:

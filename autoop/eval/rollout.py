@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 
 from autoop.data.episode import Episode
-from autoop.eval.metrics import facing_angle_error, mean_squared_derivative, tracking_error
+from autoop.eval.metrics import closest_approach, facing_angle_error, mean_squared_derivative, tracking_error
 from interface import CommandFrame, quat_from_yaw, to_heading_frame, yaw_of
 from interface.timing import DT
 
@@ -128,7 +128,9 @@ class Rollout:
         return len(self.axes) * DT
 
     def metrics(self) -> dict[str, float]:
-        """FAE (deg), TE (m), MSD (1/s^2), and rates per minute, fractions, timings."""
+        """FAE (deg), TE (m), MSD (1/s^2), and rates per minute, fractions, timings; ``closest_m``: the
+        person's closest approach to the robot root in the ground plane (m; the replayed person is visual
+        only and may walk through the robot)."""
         minutes = max(self.seconds / 60.0, 1e-9)
         switches = sum(1 for a, b in zip(self.modes, self.modes[1:]) if a != b)
         return {
@@ -139,6 +141,7 @@ class Rollout:
             "behaviors_per_min": len(self.behaviors) / minutes,
             "mode_switches_per_min": switches / minutes,
             "walk_fraction": float(np.mean([m == "walk" for m in self.modes])),
+            "closest_m": closest_approach(self.robot_poses, self.human_poses),
             "untracked_fraction": float(np.mean(~self.tracked)),
             "policy_ms_per_tick": 1e3 * self.policy_seconds / max(len(self.axes), 1),
             "real_time_factor": self.seconds / max(self.policy_seconds + self.physics_seconds, 1e-9),

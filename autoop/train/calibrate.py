@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from autoop.data.human_only import human_only_episodes
 from autoop.data.store import Dataset
 from autoop.errors import AutoOpError
 from autoop.model.calibration import HEADS, HeadCalibration, fit_calibration, head_logits, save_calibration
@@ -44,7 +45,8 @@ class CalibrationResult:
 
 def _dataset_windows(ds: Dataset, doc: dict[str, Any], trained: set[str], m: int, n: int
                      ) -> tuple[WindowSet, str]:
-    episodes = ds.usable  # episodes in quarantine are left out
+    human_only = set(human_only_episodes(ds))  # no operator commands to calibrate against
+    episodes = [i for i in ds.usable if i not in human_only]  # episodes in quarantine are left out
     label = str(ds.root)
     if data_fingerprint(ds) in trained:
         split = (doc.get("extra") or {}).get("split") or {}

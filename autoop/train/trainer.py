@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from autoop.data.human_only import human_only_episodes
 from autoop.data.store import Dataset
 from autoop.errors import DatasetError
 from autoop.model.config import ModelConfig
@@ -108,6 +109,12 @@ def prepare_data(data: str | Path, config: TrainConfig, model_cfg: ModelConfig, 
     ds = Dataset.open(data)
     split = split_episodes(ds, seed, config.val_fraction)
     if not split.train:
+        human_only = human_only_episodes(ds)
+        if human_only:
+            raise DatasetError(ds.root, f"no training episodes: {len(human_only)} of its {len(ds.usable)} usable "
+                                        "episode(s) are human-only tracks (imported with --human-only: no operator "
+                                        "commands to imitate; they serve evaluation only) and the rest, if any, are "
+                                        "in the test split; train on operator logs or collected sessions")
         raise DatasetError(ds.root, "no training episodes (every episode is in the test split, or none exist)")
     m, n = model_cfg.past_frames, model_cfg.future_frames
     train = dataset_windows(ds, split.train, m, n, stride=config.stride)

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from autoop.data.episode import Episode
+from autoop.data.human_only import is_human_only
 from autoop.data.store import Dataset
 from autoop.errors import DatasetError
 from autoop.model.inputs import human_rows, past_rows
@@ -225,7 +226,9 @@ def split_episodes(source: Dataset | Sequence[Episode], seed: int, val_fraction:
     recorded, e.g. imported CSV logs) is cut by episode into train and validation: per mood, a seeded
     ``round(val_fraction * count)`` episodes (at least one where the mood has two or more episodes and
     ``val_fraction > 0``) go to validation. The same source, seed and fraction give the same split.
-    Episodes of a dataset in quarantine (:attr:`Dataset.quarantine`) are in none of the three.
+    Episodes of a dataset in quarantine (:attr:`Dataset.quarantine`) and human-only tracks
+    (``meta.extra["human_only"]``: a person's motion without an operator, :mod:`autoop.data.human_only`)
+    are in none of the three: there are no operator commands to imitate or to validate on.
     """
     if isinstance(val_fraction, bool) or not 0.0 <= float(val_fraction) < 1.0:
         raise ValueError(f"split: val_fraction must be in [0, 1), got {val_fraction!r}")
@@ -233,7 +236,7 @@ def split_episodes(source: Dataset | Sequence[Episode], seed: int, val_fraction:
     held = set(source.quarantine) if isinstance(source, Dataset) else set()
     test, pool = [], []
     for i, m in enumerate(metas):
-        if i in held:  # in quarantine (autoop data quarantine): in no split
+        if i in held or is_human_only(m):  # in quarantine (autoop data quarantine), or no operator: in no split
             continue
         s = m.extra.get("split", "train")
         if s == "test":

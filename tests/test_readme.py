@@ -91,6 +91,11 @@ COMMANDS: dict[str, Run | By] = {
     "--participant p01": Run(),
     "autoop data info my_dataset": Run(),
     "autoop data info my_dataset --json": Run(),
+    # evaluate on your own human motion
+    "autoop data import docs/examples/human_only.csv lab_motion --human-only --split test": Run(),
+    "autoop data info lab_motion": Run(),
+    "autoop eval --checkpoint autoop/checkpoints/default --data lab_motion --embodiment bdx --seeds 1":
+        Run(add=("--seconds", "2", "--workers", "1")),
     # collect
     "autoop data collect --out sim_data --minutes default=2,happy=2,sad=2,angry=2,shy=2 --episode-seconds 30 "
     "--seed 1": Run(set={"--minutes": FIVE_MOODS_TINY, "--episode-seconds": "5"}, add=("--workers", "1")),
@@ -153,7 +158,7 @@ COMMANDS: dict[str, Run | By] = {
 }
 
 #: What the end-to-end run must leave behind (beyond every command's exit status 0).
-OUTPUTS = ("my_dataset/meta/info.json", "sim_data/meta/info.json", "sim_plots/trajectories.png",
+OUTPUTS = ("my_dataset/meta/info.json", "lab_motion/meta/info.json", "sim_data/meta/info.json", "sim_plots/trajectories.png",
            "runs/tiny/model.safetensors", "eval_shipped/eval.md", "quick_table/table.md",
            "lab/study1/schedule.csv", "lab/pilot/schedule.csv", "lab/sim/bdx/responses.csv",
            "lab/study1/responses.csv", "lab/study1/questionnaire.csv", "lab/study1/report.md")

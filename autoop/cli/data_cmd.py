@@ -36,7 +36,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "import", help="import CSV logs, resampled to 50 Hz, into a dataset",
         description="Import one or more CSV logs (columns in docs/recording-format.md), resampled to the exact "
                     "50 Hz grid, as episodes appended to the dataset OUT (created if absent). Every file is read "
-                    "and checked before anything is written: one bad file writes nothing.",
+                    "and checked before anything is written: one bad file writes nothing. --human-only imports "
+                    "a person's motion without an operator, for evaluation (docs/evaluation.md).",
     )
     imp.add_argument("csv", nargs="+", type=a.InPath("file"), help="CSV log file(s)")
     imp.add_argument("out", type=a.OutPath("dir"), help="dataset directory")

@@ -164,7 +164,9 @@ def episode_seed(seed: int, episode: Episode) -> int:
 
 
 def start_pose(episode: Episode) -> np.ndarray:
-    """The recording's first robot root position and heading, on the ground (z = 0: the adapter stands it)."""
+    """The recording's first robot root position and heading, on the ground (z = 0: the adapter stands it).
+    For a human-only track that is the pose :func:`autoop.data.human_only.robot_start_pose` wrote at import
+    (1.2 m from the person's first tracked pose, facing them)."""
     p = episode.robot_pose[0].astype(np.float64)
     return np.concatenate([[p[0], p[1], 0.0], quat_from_yaw(float(yaw_of(p[3:])))])
 

@@ -423,6 +423,26 @@ class StreamingPredictor:
         assert frame is not None
         return frame
 
+    def follow(self, t: float, robot_pose: Any, human_pose: Any | None, sent: CommandFrame | None) -> None:
+        """A tick someone else drove (shared autonomy: the operator took over, or nothing was sent): read the
+        poses as :meth:`step` does and record ``sent`` (None: nothing reached the robot) as this tick's
+        command, so the model's history is what the robot really got. The current plan is dropped: the first
+        tick the model drives again plans afresh from that history. A behavior ``sent`` holds keeps the
+        model from starting another while its clip plays."""
+        if self._begun is not None:
+            raise RuntimeError("follow called between begin and end")
+        row, _stand = self._read(robot_pose, human_pose)
+        self._plan = None
+        self._plan_behavior = None
+        if self._future is not None:  # an asynchronous plan made from the model's own history: stale
+            self._future.cancel()
+            self._future = None
+        if sent is not None and sent.behavior is not None:
+            duration = behavior(sent.behavior).duration
+            self._busy_until = t + duration
+            self._quiet_until[sent.behavior] = t + max(duration, self.future_frames * DT)
+        self._finish(row, sent)
+
     def _read(self, robot_pose: Any, human_pose: Any | None) -> tuple[np.ndarray, bool]:
         """This tick's human row, and whether the human has been lost long enough for the safe stand."""
         robot = self._robot(robot_pose)

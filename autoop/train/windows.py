@@ -11,8 +11,9 @@ A window at frame ``k`` of an episode (the "now" frame is ``k - 1``, the first f
   last frame's mode.
 * ``mood``: ``interface.mood_index`` of the episode's mood.
 
-Windows start at every ``stride``-th frame with a full past and a full future inside the episode. Everything
-is vectorized: per-frame features are computed once per episode, windows are gathered by fancy indexing.
+Windows start at every ``stride``-th frame with a full past and a full future inside the episode; in a
+teleoperated episode only where the future frames are all the operator's own (:mod:`autoop.data.interventions`).
+Everything is vectorized: per-frame features are computed once per episode, windows are gathered by fancy indexing.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from autoop.data.episode import Episode
+from autoop.data.interventions import label_mask, windows_with_labels
 from autoop.data.store import Dataset
 from autoop.errors import DatasetError
 from autoop.model.inputs import human_rows, past_rows
@@ -150,6 +152,9 @@ def make_windows(episodes: Sequence[Episode], past: int, future: int, *, stride:
     for ep_id, ep in zip(ids, episodes):
         t = len(ep)
         k = np.arange(past, t - future + 1, stride, dtype=np.int64)
+        # teleoperated episodes: only windows whose future is the operator's own commands (not the model's
+        # frames of a shared-autonomy session, not a dead-man stand); others keep every window
+        k = windows_with_labels(label_mask(ep.meta.extra, t, f"episode {ep_id}"), k, future)
         h, p = frame_features(ep)
         human_rows.append(h)
         past_rows.append(p)

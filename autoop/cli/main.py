@@ -16,6 +16,7 @@ from autoop.cli import (
     fidelity_cmd,
     schema_cmd,
     study_cmd,
+    teleop_cmd,
     train_cmd,
 )
 from autoop.cli.args import Parser, UsageError, check_args
@@ -42,6 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
     experiments_cmd.add_parser(sub)
     fidelity_cmd.add_parser(sub)
     study_cmd.add_parser(sub)
+    teleop_cmd.add_parser(sub)
     add_demo_parser(sub)
     return parser
 

@@ -240,6 +240,11 @@ class RecordingDevice:
         self._last = state
         return state
 
+    @property
+    def duration(self) -> float | None:
+        """The wrapped device's script length (s), None for a live device."""
+        return getattr(self.device, "duration", None)
+
     def events(self) -> list[ScriptEvent]:
         return list(self._events)
 

@@ -53,6 +53,8 @@ from interface.timing import DT
 OPERATOR, MODEL = "operator", "model"
 #: The ``EpisodeMeta.source`` of a teleoperated episode.
 SOURCE = "teleop"
+#: Seconds a scripted session runs past its script's last event (when no length is given).
+SCRIPT_TAIL: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -64,7 +66,8 @@ class SessionConfig:
         mood: the mood the operator expresses (and the model, in shared autonomy).
         operator: operator id (``EpisodeMeta.operator``).
         participant: id of the person (``EpisodeMeta.participant``).
-        seconds: session length (s); None: until the device's script ends (a scripted device) or Ctrl-C.
+        seconds: session length (s); None: a scripted device's last event + :data:`SCRIPT_TAIL`, else until
+            Ctrl-C.
         episode_seconds: length of one recorded episode (s); the last one may be shorter.
         seed: seeds the robot's reset and the model's sampler.
         realtime: pace the loop to the wall clock at 50 Hz (a live operator); False runs as fast as it can.
@@ -249,8 +252,8 @@ def run_session(out: str | Path, cfg: SessionConfig, device: InputDevice, person
 
     seconds = cfg.seconds
     if seconds is None:
-        duration = getattr(device, "duration", None)
-        seconds = float(duration) if duration is not None else math.inf
+        duration = getattr(device, "duration", None)  # a script: its last event, then SCRIPT_TAIL s
+        seconds = float(duration) + SCRIPT_TAIL if duration is not None else math.inf
     steps = math.inf if math.isinf(seconds) else round(seconds / DT)
     per_episode = max(1, round(cfg.episode_seconds / DT))
     start_pose = (np.asarray(robot_start, dtype=np.float64) if robot_start is not None

@@ -91,6 +91,17 @@ COMMANDS: dict[str, Run | By] = {
     "--participant p01": Run(),
     "autoop data info my_dataset": Run(),
     "autoop data info my_dataset --json": Run(),
+    # teleoperate
+    "autoop teleop --embodiment bdx --out my_teleop --device gamepad --mood happy --operator op1 --participant p01":
+        By(("tests/test_teleop.py::test_a_scripted_gamepad_drives_the_robot_and_the_dataset_reads_back_those_commands",),
+           varies=("--device", "--script", "--seconds", "--episode-seconds")),
+    "autoop teleop --embodiment g1 --out scripted_teleop --device scripted --script docs/examples/teleop-session.json "
+    "--mood happy --operator op1": Run(),
+    "autoop data info scripted_teleop": Run(),
+    "autoop teleop --embodiment bdx --out shared --device gamepad --checkpoint autoop/checkpoints/default "
+    "--operator op1 --seconds 600 --episode-seconds 30 --seed 1":
+        By(("tests/test_teleop.py::test_a_takeover_and_hand_back_are_recorded_and_marked",),
+           varies=("--device", "--script", "--seconds", "--episode-seconds", "--seed", "--mood")),
     # collect
     "autoop data collect --out sim_data --minutes default=2,happy=2,sad=2,angry=2,shy=2 --episode-seconds 30 "
     "--seed 1": Run(set={"--minutes": FIVE_MOODS_TINY, "--episode-seconds": "5"}, add=("--workers", "1")),
@@ -153,7 +164,7 @@ COMMANDS: dict[str, Run | By] = {
 }
 
 #: What the end-to-end run must leave behind (beyond every command's exit status 0).
-OUTPUTS = ("my_dataset/meta/info.json", "sim_data/meta/info.json", "sim_plots/trajectories.png",
+OUTPUTS = ("my_dataset/meta/info.json", "scripted_teleop/meta/info.json", "sim_data/meta/info.json", "sim_plots/trajectories.png",
            "runs/tiny/model.safetensors", "eval_shipped/eval.md", "quick_table/table.md",
            "lab/study1/schedule.csv", "lab/pilot/schedule.csv", "lab/sim/bdx/responses.csv",
            "lab/study1/responses.csv", "lab/study1/questionnaire.csv", "lab/study1/report.md")

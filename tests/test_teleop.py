@@ -12,7 +12,7 @@ import pytest
 from autoop.cli.main import main
 from autoop.data.interventions import label_mask
 from autoop.data.store import Dataset
-from autoop.teleop.bindings import SessionButtons, schema_controls
+from autoop.teleop.bindings import SessionButtons, binding_table, schema_controls
 from autoop.teleop.devices import (
     GamepadState,
     RecordingDevice,
@@ -51,6 +51,11 @@ def test_session_controls_collide_with_nothing_in_the_schema():
             SessionButtons(deadman=taken)
     with pytest.raises(Exception, match="must differ"):
         SessionButtons(takeover="back", hand_back="back")
+
+
+def test_the_docs_bindings_table_is_the_schemas():
+    docs = (ROOT / "docs" / "teleop.md").read_text(encoding="utf-8")
+    assert "\n".join(binding_table()) in docs
 
 
 def test_every_binding_maps_its_control_in_its_mode_with_the_modifier_layer():
@@ -241,9 +246,19 @@ def test_a_takeover_and_hand_back_are_recorded_and_marked(takeover_data):
     # start pressed at 2.0 s: the operator drives frames 100..199, back at 4.0 s hands it to the model
     assert extra["interventions"] == [[100, 200]] and extra["deadman"] == []
     assert extra["teleop"]["checkpoint"] == str(CHECKPOINT)
-    # the operator's frames are the mapping's: RB at 2.2 s toggles (from the model's mode), stick 0.5
-    assert (ep.commands.axes[111:200, channel_index("walk.vx")] == 0.5).all() == (
-        MODES[int(ep.commands.mode[150])] == "walk")
+    # the operator's frames are the mapping's, from the mode the model left (RB at 2.2 s toggles it)
+    device, mapper = ScriptedDevice(load_script(takeover_data.parent / "takeover.json")), GamepadMapper("default")
+    for k in range(200):
+        state = device.poll(k * DT)
+        if k == 100:
+            mapper.sync(state, MODES[int(ep.commands.mode[99])])
+        if k >= 100:
+            want = mapper.step(k * DT, state).frame
+            assert ep.commands[k].mode == want.mode and ep.commands[k].behavior == want.behavior, k
+            np.testing.assert_array_equal(ep.commands.axes[k], want.axes.astype(np.float32))
+    assert ep.commands.mode[115] != ep.commands.mode[99]  # the toggle
+    # the model drove before and after; it does not hold the operator's stick
+    assert not (ep.commands.axes[:100, channel_index("walk.vx")] == 0.5).all()
     labels = label_mask(extra, len(ep))
     assert labels.sum() == 100 and labels[100:200].all()
     w = make_windows([ep], 15, 25)

@@ -93,3 +93,21 @@ class SessionButtons:
         if self.deadman in AXES_CONTROLS:
             return state.axis(self.deadman) >= self.deadman_threshold
         return state.held(self.deadman)
+
+
+def binding_table() -> list[str]:
+    """The gamepad bindings of the schema and the session controls as markdown table rows (docs/teleop.md
+    holds them; a test checks they agree)."""
+    rows = ["| control | walk | stand |", "|---|---|---|"]
+    for c in CHANNELS:
+        cells = [c.bindings[m].describe() if c.bindings[m] is not None else "-" for m in MODES]
+        rows.append(f"| {c.name} | {' | '.join(cells)} |")
+    rows.append(f"| mode toggle (press) | {MODE_TOGGLE_BUTTON} | {MODE_TOGGLE_BUTTON} |")
+    for b in CATALOG:
+        cells = [b.button if m in b.modes else "-" for m in MODES]
+        rows.append(f"| behavior {b.name} (press) | {' | '.join(cells)} |")
+    rows.append(f"| dead-man (hold) | {DEADMAN_CONTROL} >= {DEADMAN_THRESHOLD:g} | {DEADMAN_CONTROL} >= "
+                f"{DEADMAN_THRESHOLD:g} |")
+    rows.append(f"| takeover from the model (press) | {TAKEOVER_BUTTON} | {TAKEOVER_BUTTON} |")
+    rows.append(f"| hand back to the model (press) | {HAND_BACK_BUTTON} | {HAND_BACK_BUTTON} |")
+    return rows

@@ -16,6 +16,7 @@ from autoop.cli import (
     fidelity_cmd,
     schema_cmd,
     study_cmd,
+    teleop_cmd,
     train_cmd,
     view_cmd,
 )
@@ -44,6 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
     fidelity_cmd.add_parser(sub)
     study_cmd.add_parser(sub)
     view_cmd.add_parser(sub)
+    teleop_cmd.add_parser(sub)
     add_demo_parser(sub)
     return parser
 

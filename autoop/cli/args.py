@@ -131,6 +131,7 @@ ALPHA = Number(float, 0.0, 0.5, low_open=True, high_open=True)  #: significance 
 GUIDANCE = Number(float, 0.0)  #: classifier-free guidance weight w
 TEMPERATURE = Number(float, 0.0, low_open=True)  #: --mode-temperature (a softmax temperature, > 0)
 MARGIN = Number(float, 0.0, 1.0, low_open=True, high_open=True)  #: an equivalence margin, a proportion
+PORT = Number(int, 0, 65535)  #: --port (0: a free one)
 FRAMES = COUNT  #: --replan-every, --label-every (the model's window is checked by the command)
 
 

@@ -14,6 +14,7 @@ from autoop.cli import (
     eval_cmd,
     experiments_cmd,
     fidelity_cmd,
+    play_cmd,
     schema_cmd,
     study_cmd,
     teleop_cmd,
@@ -46,6 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
     study_cmd.add_parser(sub)
     view_cmd.add_parser(sub)
     teleop_cmd.add_parser(sub)
+    play_cmd.add_parser(sub)
     add_demo_parser(sub)
     return parser
 

@@ -374,6 +374,14 @@ class StreamingPredictor:
             return None
         return name
 
+    # ------------------------------------------------------------------------------------------- viewers
+    def plan_ahead(self) -> tuple[np.ndarray | None, str]:
+        """What the current plan still holds for the next ticks (a copy, for a viewer): its rows from the one
+        the next tick sends on, ``(M, 10)`` normalized axes, and its mode; ``(None, mode)`` without a plan."""
+        if self._plan is None or self._cursor >= len(self._plan):
+            return None, self._plan_mode
+        return np.array(self._plan[self._cursor:], dtype=np.float64), self._plan_mode
+
     # -------------------------------------------------------------------------------------------- tick
     def step(self, t: float, robot_pose: Any, human_pose: Any | None) -> CommandFrame | None:
         """One 50 Hz tick at time ``t`` (s): world robot root pose, world human head pose or None (lost).

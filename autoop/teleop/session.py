@@ -117,6 +117,12 @@ class TickInfo:
         applied: what the robot did with it (:class:`~embodiments.contract.AppliedCommand`).
         obs: the observation after the step; human_pose: the person's head pose, world frame.
         robot: the adapter (its MuJoCo ``model``/``data`` for a viewer).
+        mood: the mood being expressed; policy: what drives in ``autoop play`` (``model`` or ``scripted``;
+            None in ``autoop teleop``, where ``driver`` says who drives).
+        plan_path: the model's plan ahead as a path on the ground, ``(M, 3)`` world x, y, z (m), from the
+            robot's root now (None: no plan, or no model); plan_axes: the same plan's ``(M, 10)`` channels
+            (normalized units); plan_mode: its mode.
+        tick_ms: the compute time of the previous tick (ms, without the real-time wait; NaN on the first).
     """
 
     frame: int
@@ -130,6 +136,12 @@ class TickInfo:
     obs: Any
     human_pose: np.ndarray
     robot: Any
+    mood: str = ""
+    policy: str | None = None
+    plan_path: np.ndarray | None = None
+    plan_axes: np.ndarray | None = None
+    plan_mode: str | None = None
+    tick_ms: float = float("nan")
 
 
 Observer = Callable[[TickInfo], None]
@@ -173,8 +185,9 @@ class _Recorder:
     """The frames of the episode in progress, and writing it."""
 
     def __init__(self, writer: DatasetWriter, cfg: SessionConfig, session: int, extra: Mapping[str, Any],
-                 with_model: bool) -> None:
+                 with_model: bool, source: str = SOURCE) -> None:
         self.writer, self.cfg, self.session, self.extra, self.with_model = writer, cfg, session, extra, with_model
+        self.source = source
         self.segment = 0
         self._clear(0)
 
@@ -216,7 +229,7 @@ class _Recorder:
             if self.with_model:
                 extra[INTERVENTIONS_KEY] = intervals(self.operator[:keep])
             meta = EpisodeMeta(mood=self.cfg.mood, embodiment=self.cfg.embodiment, operator=self.cfg.operator,
-                               participant=self.cfg.participant, source=SOURCE, seed=self.cfg.seed, extra=extra)
+                               participant=self.cfg.participant, source=self.source, seed=self.cfg.seed, extra=extra)
             episode = Episode(meta, np.array(self.humans[:keep]), np.array(self.robots[:keep]),
                               np.array(self.tracked[:keep], dtype=bool), CommandBatch.from_frames(self.frames[:keep]))
             index = self.writer.add(episode)
@@ -334,7 +347,8 @@ def run_session(out: str | Path, cfg: SessionConfig, device: InputDevice, person
                     head = person.step(DT, obs.root_pose)
                     robot.set_human(head)
                     for observer in observers:
-                        observer(TickInfo(k, t, state, driver, sent is None, recorded, sent, applied, obs, head, robot))
+                        observer(TickInfo(k, t, state, driver, sent is None, recorded, sent, applied, obs, head, robot,
+                                          mood=cfg.mood, tick_ms=report.tick_ms[-1] if report.tick_ms else math.nan))
                     k += 1
                     if obs.fallen:
                         report.falls += 1

@@ -103,6 +103,12 @@ COMMANDS: dict[str, Run | By] = {
     "autoop teleop --embodiment g1 --out scripted_teleop --device scripted --script docs/examples/teleop-session.json "
     "--mood happy --operator op1": Run(),
     "autoop data info scripted_teleop": Run(),
+    # be the participant
+    "autoop play --embodiment bdx --person-device keyboard --policy model --viewer browser --port 8080":
+        By(("tests/test_browser_view.py::test_the_page_shows_the_scene_and_status_and_its_mood_control_changes_the_session",),
+           varies=("--person-device", "--policy", "--port", "--script", "--seconds", "--out")),
+    "autoop play --embodiment g1 --person-device scripted --script docs/examples/play-walk.json --policy scripted "
+    "--mood happy --viewer none --seconds 7 --no-realtime --out played": Run(set={"--seconds": "4"}),
     "autoop teleop --embodiment bdx --out shared --device gamepad --checkpoint autoop/checkpoints/default "
     "--operator op1 --seconds 600 --episode-seconds 30 --seed 1":
         By(("tests/test_teleop.py::test_a_takeover_and_hand_back_are_recorded_and_marked",),
@@ -174,7 +180,7 @@ COMMANDS: dict[str, Run | By] = {
 }
 
 #: What the end-to-end run must leave behind (beyond every command's exit status 0).
-OUTPUTS = ("my_dataset/meta/info.json", "lab_motion/meta/info.json", "scripted_teleop/meta/info.json",
+OUTPUTS = ("my_dataset/meta/info.json", "lab_motion/meta/info.json", "scripted_teleop/meta/info.json", "played/meta/info.json",
            "sim_data/meta/info.json", "sim_plots/trajectories.png",
            "runs/tiny/model.safetensors", "eval_shipped/eval.md", "quick_table/table.md",
            "lab/study1/schedule.csv", "lab/pilot/schedule.csv", "lab/sim/bdx/responses.csv",

@@ -162,8 +162,8 @@ class BrowserView:
         self.host, self.port = host, int(self.server.get_port())
         self.server.gui.configure_theme(control_width="large", dark_mode=False)
         self.server.scene.set_up_direction("+z")
-        self.server.initial_camera.position = (-2.5, -3.0, 2.0)
-        self.server.initial_camera.look_at = (0.5, 0.0, 0.5)
+        self.server.initial_camera.position = (-1.0, -2.6, 1.5)  # behind the robot's left, the person ahead
+        self.server.initial_camera.look_at = (1.0, 0.0, 0.4)
         self._board = StatusBoard()
         self._lock = threading.Lock()
         self._wake = threading.Event()

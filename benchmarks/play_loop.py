@@ -1,0 +1,105 @@
+"""Tick time of ``autoop play``'s loop (autoop.teleop.play) on one core with the browser view on, per robot
+and policy: the scripted operator, and the shipped model (asynchronous planning, as ``autoop play`` runs it).
+
+The session process is pinned to one core (``os.sched_setaffinity``, the same as ``taskset -c 0``), torch on
+one thread; the loop keeps real time (it sleeps to hold 50 Hz; the sleep is not counted in a tick). The
+browser view's server and drawing thread run in the same process, on the same core, and a real headless
+Chromium (the participant's page, pinned to the other core: on a lab machine it runs on the participant's
+own computer) is connected and drawing throughout. Rows without the viewer are the reference. The loop
+holds 50 Hz when the p99 tick is under 20 ms; ``late`` counts ticks that overran their 20 ms slot.
+
+    python benchmarks/play_loop.py [--seconds 10] [--robots bdx,g1] [--no-browser]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+CHECKPOINT = ROOT / "autoop" / "checkpoints" / "default"
+BUDGET_MS = 20.0
+
+
+def measure(embodiment: str, policy: str, seconds: float, viewer, policies) -> tuple[np.ndarray, int]:
+    from autoop.teleop import ScriptedDevice, ScriptEvent
+    from autoop.teleop.play import PlayConfig, run_play, standard_persons
+
+    device = ScriptedDevice([ScriptEvent(0.0, "axis", "left_stick_y", 0.3),
+                             ScriptEvent(seconds / 2, "axis", "left_stick_y", -0.3)])
+    cfg = PlayConfig(embodiment=embodiment, mood="happy", policy=policy, seconds=seconds, realtime=True)
+    report = run_play(cfg, device, standard_persons(), policies, observers=[viewer] if viewer else [])
+    return np.asarray(report.tick_ms[5:]), report.late_ticks
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seconds", type=float, default=10.0)
+    ap.add_argument("--robots", default="bdx,g1")
+    ap.add_argument("--no-browser", action="store_true", help="serve the view but connect no browser")
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    from autoop.eval.rollout import ScriptedPolicy
+    from autoop.teleop.browser_view import BrowserView
+    from autoop.teleop.play_setup import model_policy
+
+    policies = {"scripted": ScriptedPolicy(), "model": model_policy(CHECKPOINT, realtime=True, seed=0)}
+    view = BrowserView(port=0)
+    pw = browser = None
+    chromium = shutil.which("chromium")
+    if chromium and not args.no_browser:
+        from playwright.sync_api import sync_playwright
+
+        pw = sync_playwright().start()
+        browser = pw.chromium.launch(executable_path=chromium, args=["--no-sandbox", "--use-gl=swiftshader",
+                                                                    "--enable-unsafe-swiftshader"])
+        page = browser.new_page(viewport={"width": 1280, "height": 720})
+        page.goto(view.url())
+        page.wait_for_selector("canvas", timeout=60_000)
+    cores = sorted(os.sched_getaffinity(0))
+    os.sched_setaffinity(0, {cores[0]})  # this process (session, server, drawing thread) on one core
+    if browser is not None:
+        for pid in _children():
+            if pid != os.getpid():
+                os.sched_setaffinity(pid, set(cores[1:]) or {cores[0]})
+    print(f"load average {os.getloadavg()[0]:.2f}; session on core {cores[0]}; browser "
+          f"{'connected' if browser else 'not connected'}")
+    print("| robot | policy | viewer | ticks | p50 ms | p99 ms | max ms | late | 50 Hz (p99 < 20 ms) |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    try:
+        for robot in args.robots.split(","):
+            for policy in ("scripted", "model"):
+                for name, viewer in (("none", None), ("browser", view)):
+                    ms, late = measure(robot, policy, args.seconds, viewer, policies)
+                    p50, p99 = np.percentile(ms, 50), np.percentile(ms, 99)
+                    print(f"| {robot} | {policy} | {name} | {len(ms)} | {p50:.2f} | {p99:.2f} | {ms.max():.1f} | "
+                          f"{late} | {'yes' if p99 < BUDGET_MS else 'no'} |", flush=True)
+    finally:
+        print(f"browser view drew {view.frames_drawn} frames")
+        view.close()
+        if browser is not None:
+            browser.close()
+            pw.stop()
+
+
+def _children() -> list[int]:
+    """Every process below this one (the Playwright driver and Chromium's processes)."""
+    out, todo = [], [os.getpid()]
+    while todo:
+        pid = todo.pop()
+        try:
+            kids = Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
+        except OSError:
+            continue
+        out += [int(k) for k in kids]
+        todo += [int(k) for k in kids]
+    return out
+
+
+if __name__ == "__main__":
+    main()

@@ -26,6 +26,12 @@ def _scenarios() -> list[str]:
     return list(SCENARIOS)
 
 
+def _operator_kinds() -> list[str]:
+    from autoop.hri.population import operator_kinds
+
+    return list(operator_kinds())
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("data", help="import operator logs and inspect datasets",
                        description="Import operator logs into AutoOp datasets (LeRobotDataset v3) and inspect them.")
@@ -75,6 +81,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     col.add_argument("--scenario", type=a.Name(_scenarios, kind="scenario"), default="training",
                      help="kind of simulated people: training (default), outside-ranges, ignores-robot, stands-long, "
                           "passes-close (autoop/hri/scenarios.py)")
+    col.add_argument("--operators", type=a.Name(_operator_kinds, kind="operator kind"), default="scripted",
+                     help="who drives: scripted (default: one scripted operator per mood) or multimodal (named "
+                          "operators op_a, op_b, op_c whose reactions differ for the same situation, one per "
+                          "episode; autoop/hri/population.py, docs/hri-data.md)")
     col.add_argument("--top-up-rounds", type=a.NON_NEGATIVE_COUNT, default=3,
                      help="rounds of replacement episodes for the seconds robot falls cut short (default 3; 0: none)")
     col.add_argument("--workers", type=a.COUNT, default=None, help="processes (default: the available cores; with "
@@ -216,7 +226,8 @@ def run_collect(args: argparse.Namespace) -> int:
     backend = scale.from_args(args)
     cfg = CollectConfig(args.minutes, seed=args.seed, episode_seconds=args.episode_seconds,
                         embodiment=args.embodiment, participants=args.participants,
-                        top_up_rounds=args.top_up_rounds, scenario=args.scenario)
+                        top_up_rounds=args.top_up_rounds, scenario=args.scenario,
+                        operators=args.operators)
 
     def bar(results, total):
         import sys

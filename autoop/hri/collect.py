@@ -30,6 +30,7 @@ from autoop.data.store import Dataset, DatasetWriter
 from autoop.errors import AutoOpError
 from autoop.hri.human import Participant, SimulatedHuman, sample_participants
 from autoop.hri.operator import ScriptedOperator, sample_style
+from autoop.hri.population import SCRIPTED, PopulationOperator, check_operators, make_operator
 from autoop.hri.scenarios import TRAINING, scenario
 from autoop.scale import PROCESS, Backend, check, imap_unordered
 from interface import MOODS, CommandBatch, quat_from_yaw, to_heading_frame
@@ -60,6 +61,9 @@ class CollectConfig:
             reached or the rounds are spent. 0 collects only the planned episodes.
         scenario: the kind of simulated people (:data:`autoop.hri.scenarios.SCENARIOS`); ``training`` is
             the default people.
+        operators: who drives: ``scripted`` (default: one scripted operator per mood) or an operator
+            population of :data:`autoop.hri.population.POPULATIONS` (``multimodal``: named operators whose
+            reactions differ for the same situation, one drawn per episode; docs/hri-data.md).
     """
 
     minutes: Mapping[str, float]
@@ -70,11 +74,13 @@ class CollectConfig:
     test_fraction: float = 0.25
     top_up_rounds: int = 3
     scenario: str = TRAINING
+    operators: str = SCRIPTED
 
     def __post_init__(self) -> None:
         import embodiments
 
         scenario(self.scenario)  # an unknown name is refused here
+        check_operators(self.operators)
         embodiments.get(self.embodiment)  # and an unknown robot, before any folder is made (issue 21)
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise AutoOpError(f"seed must be a non-negative integer, got {self.seed!r}")
@@ -97,6 +103,8 @@ class CollectConfig:
         doc = {**asdict(self), "minutes": dict(sorted(self.minutes.items()))}
         if self.scenario == TRAINING:
             del doc["scenario"]  # collections made before scenarios existed keep their fingerprint
+        if self.operators == SCRIPTED:
+            del doc["operators"]  # and those made before operator populations existed
         doc = json.dumps(doc, sort_keys=True)
         return hashlib.sha256(doc.encode()).hexdigest()[:16]
 
@@ -210,10 +218,13 @@ class EpisodeStart:
     rng: np.random.Generator
 
 
-def start_episode(job: Job, embodiment: str, scenario_name: str = TRAINING) -> EpisodeStart:
+def start_episode(job: Job, embodiment: str, scenario_name: str = TRAINING, operators: str = SCRIPTED) -> EpisodeStart:
     """The robot at the origin at a random heading, the person placed, the operator of the job's mood:
     every draw from the job's seed, in the order every collection has made them (a DAgger round starts
-    its episodes the same way)."""
+    its episodes the same way). With an operator population (``operators``), the operator is one of its
+    profiles, drawn with its style and decisions from the population's own generator
+    (:func:`autoop.hri.population.decision_rng`); the episode generator makes the same draws as for the
+    scripted operator."""
     import embodiments
 
     rng = np.random.default_rng(job.seed)
@@ -225,7 +236,9 @@ def start_episode(job: Job, embodiment: str, scenario_name: str = TRAINING) -> E
         human = SimulatedHuman(job.participant, volume, rng, scenario(scenario_name).habits)
         head = human.reset()
         robot.set_human(head)
-        operator = ScriptedOperator(job.mood, robot.capabilities(), rng, sample_style(rng))
+        style = sample_style(rng)
+        operator = (ScriptedOperator(job.mood, robot.capabilities(), rng, style) if operators == SCRIPTED
+                    else make_operator(operators, job.mood, robot.capabilities(), rng, job.seed))
     except BaseException:
         robot.close()
         raise
@@ -234,7 +247,7 @@ def start_episode(job: Job, embodiment: str, scenario_name: str = TRAINING) -> E
 
 def run_job(job: Job, cfg: CollectConfig) -> EpisodeResult:
     """One closed-loop episode in MuJoCo."""
-    start = start_episode(job, cfg.embodiment, cfg.scenario)
+    start = start_episode(job, cfg.embodiment, cfg.scenario, cfg.operators)
     robot, obs, volume, human, head, operator = (start.robot, start.obs, start.volume, start.human, start.head,
                                                  start.operator)
     try:
@@ -266,14 +279,21 @@ def run_job(job: Job, cfg: CollectConfig) -> EpisodeResult:
     if fell:
         keep = max(1, keep - int(round(FALL_MARGIN / DT)))
     commands = CommandBatch.from_frames(frames[:keep])
+    population = {}
+    if isinstance(operator, PopulationOperator):
+        # only for a population: a default collection's episodes are as before
+        population = {"operators": cfg.operators, "operator_style": asdict(operator.style),
+                      "decisions": [d.as_dict() for d in operator.decisions if d.t < keep * DT]}
     meta = EpisodeMeta(
-        mood=job.mood, embodiment=cfg.embodiment, operator=f"scripted-{job.mood}", participant=job.participant.id,
+        mood=job.mood, embodiment=cfg.embodiment,
+        operator=operator.profile.name if isinstance(operator, PopulationOperator) else f"scripted-{job.mood}",
+        participant=job.participant.id,
         source="sim", seed=job.seed,
         extra={"job": job.index, "split": job.split, "fell": fell, "fall_time": fall_time,
                "collection": cfg.fingerprint(), "participant_style": asdict(job.participant),
                "planned_seconds": job.seconds, "top_up": job.top_up,
                # only for held-out people: a default collection's episodes (and fingerprint) are as before
-               **({} if cfg.scenario == TRAINING else {"scenario": cfg.scenario})},
+               **({} if cfg.scenario == TRAINING else {"scenario": cfg.scenario}), **population},
     )
     episode = Episode(meta, np.array(human_poses[:keep]), np.array(robot_poses[:keep]),
                       np.array(tracked[:keep], dtype=bool), commands)

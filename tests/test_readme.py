@@ -44,7 +44,7 @@ README = (ROOT / "README.md").read_text(encoding="utf-8")
 
 #: The two set-up commands, exactly (tests/test_cli.py checks that .ci/run runs the second).
 SETUP = ("pip install -e . && autoop demo --out demo_out",
-         "pip install -e '.[test]' && python -m pytest -q -m \"not slow\"")
+         "bash scripts/install-test-browser && pip install -e '.[test]' && python -m pytest -q -m \"not slow\"")
 
 #: Flags that only choose resources or output, not what is computed: a test may add them unannounced.
 RESOURCE_FLAGS = frozenset({"--workers", "--threads", "--quiet", "--json"})
@@ -396,6 +396,8 @@ def test_other_shell_lines_name_what_exists():
             for arg in t[3:]:
                 if arg.startswith("tests/"):
                     assert (ROOT / arg.split("::")[0]).is_file(), f"no {arg}"
+        elif t[:1] == ["bash"] and len(t) == 2 and t[1].startswith("scripts/"):
+            assert (ROOT / t[1]).is_file(), f"no {t[1]}"
         else:
             assert is_checked(t), f"README.md shows a command this test does not know: {shlex.join(t)}"
 

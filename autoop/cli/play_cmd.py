@@ -8,16 +8,10 @@ import argparse
 
 from autoop.cli import args as a
 from autoop.cli.output import print_json
+from autoop.cli.teleop_cmd import DEVICE, FRAME_SECONDS, SPLIT, _layouts
 
-DEVICE = a.Name(("keyboard", "gamepad", "scripted"), kind="input device")
 POLICY = a.Name(("model", "scripted"), kind="policy")
 VIEWER = a.Name(("browser", "mujoco", "none"), kind="viewer")  # autoop.teleop.viewers.VIEWERS
-SPLIT = a.Name(("train", "test"), kind="split")
-FRAME_SECONDS = 0.02
-
-
-def _layouts() -> tuple[str, ...]:
-    return ("xbox", "playstation")  # autoop.teleop.pygame_devices.LAYOUTS (not imported here)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:

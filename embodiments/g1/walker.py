@@ -42,6 +42,7 @@ def g1_walker_config() -> WalkerConfig:
             GazeJoint("head.roll", "waist_roll_joint", (-0.15, 0.15)),
             GazeJoint("torso.roll", "waist_roll_joint", (-0.15, 0.15)),
         ),
+        upper_slew=0.75,
         rest=rest,
         stand_seed={"left_knee_joint": 0.3, "right_knee_joint": 0.3},
         lock=WAIST_JOINTS + ARM_JOINTS,

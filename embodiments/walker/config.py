@@ -84,6 +84,8 @@ class WalkerConfig:
             knee bend.
         height_range: stand-mode offsets of the pelvis height ``head.height`` may ask for (m).
         gaze: the head channels' joints (a robot without a neck turns its waist).
+        upper_slew: how fast the locked joints (waist, arms, neck) follow the head channels and joint-space
+            clips (rad/s per joint). A heavy trunk whipped about unsettles the legs: G1 uses 0.75.
         rest: joint angles (rad) of the joints the legs' IK does not set (arms, waist), by name.
         stand_seed: joint angles (rad) the standing pose's IK starts from, by name: bent knees keep it off the
             straight-leg singularity where a robot's zero pose has straight legs (G1's does).
@@ -107,6 +109,7 @@ class WalkerConfig:
     pelvis_height: float
     height_range: tuple[float, float] = (0.0, 0.0)
     gaze: tuple[GazeJoint, ...] = ()
+    upper_slew: float = 1.5
     rest: Mapping[str, float] = field(default_factory=dict)
     stand_seed: Mapping[str, float] = field(default_factory=dict)
     lock: tuple[str, ...] = ()

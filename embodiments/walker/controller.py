@@ -277,7 +277,7 @@ class WalkerController:
             i = self._index[g.joint]
             extra = lean if g.channel == "torso.pitch" else 0.0
             want[i] = np.clip(want[i] + g.sign * (self._p(g.channel) + extra), *g.limit)
-        step = 1.5 * self.cfg.dt  # rad per tick: a 50 Hz command does not hammer the upper body
+        step = self.cfg.upper_slew * self.cfg.dt  # rad per tick: a 50 Hz command does not hammer the upper body
         self._upper += np.clip(want - self.rest - self._upper, -step, step)
         return self.rest + self._upper
 

@@ -155,3 +155,41 @@ def test_cli_play_records_without_a_viewer_and_bad_set_ups_fail_before_any_serve
     assert "needs a script" in capsys.readouterr().err
     assert main(["play", "--port", "70000"]) == 2
     assert "--port" in capsys.readouterr().err
+
+
+def test_the_browser_view_draws_in_its_own_process_off_the_session_cpu_and_its_requests_reach_a_paused_session():
+    """The browser view's process (no browser needed): it leaves a pinned session's CPU, a request from the
+    page reaches the controls while the loop is paused (no observer calls), the session sends at most ``fps``
+    tick messages a second and the process draws them, and close() ends the process."""
+    import os
+    import time
+
+    from autoop.teleop.browser_view import BrowserView
+
+    controls = PlayControls(PlayState("default", "scripted", "bdx", paused=True), ("scripted",), ROBOTS)
+    cores = sorted(os.sched_getaffinity(0))
+    os.sched_setaffinity(0, {cores[0]})  # as under taskset -c 0: the child inherits the mask
+    try:
+        view = BrowserView(controls, port=0, fps=10.0)
+    finally:
+        os.sched_setaffinity(0, set(cores))
+    try:
+        assert view._proc.is_alive() and view._proc.pid != os.getpid()
+        if len(cores) > 1:
+            assert cores[0] not in os.sched_getaffinity(view._proc.pid)
+        view._back.put(("request", {"paused": False, "mood": "happy"}))  # what the page's controls send
+        taken: dict = {}
+        deadline = time.monotonic() + 10
+        while not taken and time.monotonic() < deadline:
+            taken = controls.take()
+            time.sleep(0.01)
+        assert taken == {"paused": False, "mood": "happy"}
+        cfg = PlayConfig(embodiment="bdx", policy="scripted", seconds=1.0, realtime=True)
+        report = run_play(cfg, _walk(), standard_persons(), {"scripted": ScriptedPolicy()}, controls,
+                          observers=[view])
+        assert report.frames == 50
+        assert 5 <= view.frames_sent <= 12, view.frames_sent  # 10 a second, not 50
+    finally:
+        view.close()
+    assert not view._proc.is_alive() and view._proc.exitcode == 0
+    assert 0 < view.frames_drawn <= view.frames_sent

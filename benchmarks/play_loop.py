@@ -3,9 +3,10 @@ and policy: the scripted operator, and the shipped model (asynchronous planning,
 
 The session process is pinned to one core (``os.sched_setaffinity``, the same as ``taskset -c 0``), torch on
 one thread; the loop keeps real time (it sleeps to hold 50 Hz; the sleep is not counted in a tick). The
-browser view's server and drawing thread run in the same process, on the same core, and a real headless
-Chromium (the participant's page, pinned to the other core: on a lab machine it runs on the participant's
-own computer) is connected and drawing throughout. Rows without the viewer are the reference. The loop
+browser view's server and drawing run in their own process (autoop.teleop.browser_view), which, like a real
+headless Chromium (the participant's page: on a lab machine it runs on the participant's own computer),
+connected and drawing throughout, is pinned to the other core; the session only puts a small message on a
+queue, at most 25 times a second. Rows without the viewer are the reference. The loop
 holds 50 Hz when the p99 tick is under 20 ms; ``late`` counts ticks that overran their 20 ms slot.
 
     python benchmarks/play_loop.py [--seconds 10] [--robots bdx,g1] [--no-browser]
@@ -62,7 +63,7 @@ def main() -> None:
         page.goto(view.url())
         page.wait_for_selector("canvas", timeout=60_000)
     cores = sorted(os.sched_getaffinity(0))
-    os.sched_setaffinity(0, {cores[0]})  # this process (session, server, drawing thread) on one core
+    os.sched_setaffinity(0, {cores[0]})  # this process (the session) on one core
     if browser is not None:
         for pid in _children():
             if pid != os.getpid():
@@ -80,8 +81,9 @@ def main() -> None:
                     print(f"| {robot} | {policy} | {name} | {len(ms)} | {p50:.2f} | {p99:.2f} | {ms.max():.1f} | "
                           f"{late} | {'yes' if p99 < BUDGET_MS else 'no'} |", flush=True)
     finally:
-        print(f"browser view drew {view.frames_drawn} frames")
         view.close()
+        print(f"browser view: the session sent {view.frames_sent} frames, the view's process drew "
+              f"{view.frames_drawn}")
         if browser is not None:
             browser.close()
             pw.stop()

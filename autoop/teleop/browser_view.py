@@ -44,6 +44,7 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import pickle
 import queue
 import threading
 import time
@@ -66,7 +67,8 @@ MOVE_TOL: float = 1e-4
 START_TIMEOUT_S: float = 60.0
 #: How long :meth:`BrowserView.close` waits for the view's process to stop before terminating it (s).
 STOP_TIMEOUT_S: float = 5.0
-#: Tick messages in flight to the view's process at most; more are dropped.
+#: Tick messages in flight to the view's process at most; more are dropped. A tick message is a few kB
+#: (g1: about 6 kB), so this many always fit in the pipe's buffer (64 kB on Linux) and a send never waits.
 QUEUE_SIZE: int = 2
 
 
@@ -239,11 +241,15 @@ class BrowserView:
         self._closed = False
         self._lost = False
         ctx = multiprocessing.get_context("spawn")
-        self._ticks = ctx.Queue(QUEUE_SIZE)
-        self._scenes = ctx.Queue()
+        # Ticks: a pipe written by the loop's own thread, with a semaphore counting the messages in flight
+        # (not a multiprocessing.Queue: its feeder thread would take the interpreter lock from the loop, and
+        # on a busy core wait for the scheduler while holding it).
+        rx, self._ticks = ctx.Pipe(duplex=False)
+        self._slots = ctx.BoundedSemaphore(QUEUE_SIZE)
+        self._scenes = ctx.Queue()  # big and rare (the first tick, a robot switch): a queue's feeder thread
         self._back = ctx.Queue()
         self._stop = ctx.Event()
-        for q in (self._ticks, self._scenes, self._back):
+        for q in (self._scenes, self._back):
             q.cancel_join_thread()  # never wait at exit for a view that is gone to take its messages
         gui = None
         if controls is not None:
@@ -251,9 +257,10 @@ class BrowserView:
             gui = {"moods": controls.moods, "policies": controls.policies, "robots": controls.robots,
                    "state": (s.mood, s.policy, s.embodiment, s.paused)}
         cfg = {"host": host, "port": int(port), "ppid": os.getpid(), "session_cpus": _cpus(), "controls": gui}
-        self._proc = ctx.Process(target=_serve, args=(cfg, self._ticks, self._scenes, self._back, self._stop),
+        self._proc = ctx.Process(target=_serve, args=(cfg, rx, self._slots, self._scenes, self._back, self._stop),
                                  name="autoop-browser-view", daemon=True)
         self._proc.start()
+        rx.close()  # the child's end: with the child gone, a send fails (EPIPE) instead of waiting
         try:
             self.port = self._wait_ready()
         except BaseException:
@@ -318,6 +325,8 @@ class BrowserView:
         if not self._proc.is_alive():
             self._lost = True  # the view is gone (killed); the session goes on without it
             return
+        if not self._slots.acquire(block=False):
+            return  # the view has not taken the last ones: drop this one, try again next tick
         robot = info.robot
         if robot.model is not self._model:  # the first tick, or a new robot: its scene, once
             self._key += 1
@@ -330,9 +339,10 @@ class BrowserView:
         msg = _Tick(self._key, robot.data.xpos.copy(), robot.data.xquat.copy(), status,
                     None if info.plan_path is None else np.array(info.plan_path), state)
         try:
-            self._ticks.put_nowait(msg)  # pickled and written by the queue's feeder thread
-        except queue.Full:
-            return  # the view has not taken the last ones: drop this one, try again next tick
+            self._ticks.send_bytes(pickle.dumps(msg, protocol=pickle.HIGHEST_PROTOCOL))
+        except OSError:
+            self._lost = True  # the view is gone
+            return
         self._next = max(self._next + self.period, now - self.period)  # fps on average, no burst after a gap
         self.frames_sent += 1
 
@@ -353,6 +363,7 @@ class BrowserView:
         if self._proc.is_alive():  # pragma: no cover - ignores SIGTERM
             self._proc.kill()
             self._proc.join(timeout=2.0)
+        self._ticks.close()
 
 
 def _cpus() -> list[int]:
@@ -378,7 +389,7 @@ def _widen_affinity(session_cpus: list[int]) -> None:
 
 
 # ----------------------------------------------------------------------------------- the view's process
-def _serve(cfg: dict[str, Any], ticks: Any, scenes: Any, back: Any, stop: Any) -> None:
+def _serve(cfg: dict[str, Any], ticks: Any, slots: Any, scenes: Any, back: Any, stop: Any) -> None:
     """The view's process: serve, then draw the ticks until told to stop or the session is gone."""
     _widen_affinity(cfg["session_cpus"])
     host, port = cfg["host"], cfg["port"]
@@ -399,7 +410,7 @@ def _serve(cfg: dict[str, Any], ticks: Any, scenes: Any, back: Any, stop: Any) -
     try:
         view = _View(server, cfg["controls"], back)
         back.put(("ready", int(server.get_port())))
-        view.run(ticks, scenes, stop, cfg["ppid"])
+        view.run(ticks, slots, scenes, stop, cfg["ppid"])
     finally:
         if view is not None:
             back.put(("drawn", view.frames_drawn))
@@ -449,19 +460,19 @@ class _View:
         def _(_event: Any) -> None:
             back.put(("stop", None))
 
-    def run(self, ticks: Any, scenes: Any, stop: Any, ppid: int) -> None:
+    def run(self, ticks: Any, slots: Any, scenes: Any, stop: Any, ppid: int) -> None:
         reported = time.monotonic()
         while not stop.is_set() and os.getppid() == ppid:  # a new parent: the session's process is gone
             try:
-                msg = ticks.get(timeout=0.2)
-            except queue.Empty:
-                continue
-            while True:  # the newest only
-                try:
-                    msg = ticks.get_nowait()
-                except queue.Empty:
-                    break
-            self._draw(msg, scenes)
+                if not ticks.poll(0.2):
+                    continue
+                data = None
+                while ticks.poll(0):  # the newest only
+                    data = ticks.recv_bytes()
+                    slots.release()
+            except (EOFError, OSError):
+                return  # the session closed its end
+            self._draw(pickle.loads(data), scenes)
             if time.monotonic() - reported > 1.0:
                 reported = time.monotonic()
                 self.back.put(("drawn", self.frames_drawn))

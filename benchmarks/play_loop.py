@@ -7,7 +7,9 @@ browser view's server and drawing run in their own process (autoop.teleop.browse
 headless Chromium (the participant's page: on a lab machine it runs on the participant's own computer),
 connected and drawing throughout, is pinned to the other core; the session only puts a small message on a
 queue, at most 25 times a second. Rows without the viewer are the reference. The loop
-holds 50 Hz when the p99 tick is under 20 ms; ``late`` counts ticks that overran their 20 ms slot.
+holds 50 Hz when the p99 tick is under 20 ms; ``late`` counts ticks that overran their 20 ms slot. ``cpu``
+is the loop thread's own CPU time per tick (``time.thread_time`` from one observer call to the next: what
+the loop needs of its core, without the time it waited for it while other processes ran there).
 
     python benchmarks/play_loop.py [--seconds 10] [--robots bdx,g1] [--no-browser]
 """
@@ -17,6 +19,7 @@ from __future__ import annotations
 import argparse
 import os
 import shutil
+import time
 from pathlib import Path
 
 import numpy as np
@@ -27,15 +30,29 @@ CHECKPOINT = ROOT / "autoop" / "checkpoints" / "default"
 BUDGET_MS = 20.0
 
 
-def measure(embodiment: str, policy: str, seconds: float, viewer, policies) -> tuple[np.ndarray, int]:
+class _CpuClock:
+    """An observer: the loop thread's CPU time (ms) from one tick to the next."""
+
+    def __init__(self) -> None:
+        self.last, self.ms = None, []
+
+    def __call__(self, info) -> None:
+        now = time.thread_time()
+        if self.last is not None:
+            self.ms.append(1e3 * (now - self.last))
+        self.last = now
+
+
+def measure(embodiment: str, policy: str, seconds: float, viewer, policies) -> tuple[np.ndarray, int, np.ndarray]:
     from autoop.teleop import ScriptedDevice, ScriptEvent
     from autoop.teleop.play import PlayConfig, run_play, standard_persons
 
     device = ScriptedDevice([ScriptEvent(0.0, "axis", "left_stick_y", 0.3),
                              ScriptEvent(seconds / 2, "axis", "left_stick_y", -0.3)])
     cfg = PlayConfig(embodiment=embodiment, mood="happy", policy=policy, seconds=seconds, realtime=True)
-    report = run_play(cfg, device, standard_persons(), policies, observers=[viewer] if viewer else [])
-    return np.asarray(report.tick_ms[5:]), report.late_ticks
+    cpu = _CpuClock()
+    report = run_play(cfg, device, standard_persons(), policies, observers=[viewer, cpu] if viewer else [cpu])
+    return np.asarray(report.tick_ms[5:]), report.late_ticks, np.asarray(cpu.ms[5:])
 
 
 def main() -> None:
@@ -70,16 +87,18 @@ def main() -> None:
                 os.sched_setaffinity(pid, set(cores[1:]) or {cores[0]})
     print(f"load average {os.getloadavg()[0]:.2f}; session on core {cores[0]}; browser "
           f"{'connected' if browser else 'not connected'}")
-    print("| robot | policy | viewer | ticks | p50 ms | p99 ms | max ms | late | 50 Hz (p99 < 20 ms) |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| robot | policy | viewer | ticks | p50 ms | p99 ms | max ms | late | 50 Hz (p99 < 20 ms) | cpu p50 ms "
+          "| cpu p99 ms |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     try:
         for robot in args.robots.split(","):
             for policy in ("scripted", "model"):
                 for name, viewer in (("none", None), ("browser", view)):
-                    ms, late = measure(robot, policy, args.seconds, viewer, policies)
+                    ms, late, cpu = measure(robot, policy, args.seconds, viewer, policies)
                     p50, p99 = np.percentile(ms, 50), np.percentile(ms, 99)
                     print(f"| {robot} | {policy} | {name} | {len(ms)} | {p50:.2f} | {p99:.2f} | {ms.max():.1f} | "
-                          f"{late} | {'yes' if p99 < BUDGET_MS else 'no'} |", flush=True)
+                          f"{late} | {'yes' if p99 < BUDGET_MS else 'no'} | {np.percentile(cpu, 50):.2f} | "
+                          f"{np.percentile(cpu, 99):.2f} |", flush=True)
     finally:
         view.close()
         print(f"browser view: the session sent {view.frames_sent} frames, the view's process drew "

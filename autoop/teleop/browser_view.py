@@ -15,17 +15,20 @@ Process: the viser server and all drawing run in a process of their own (``multi
 context, so it inherits none of the simulator's state), not in a thread of the session: a drawing thread
 held the session's interpreter lock while viser serialized the poses (about 80 us a pose), and on one core
 the loop's p99 tick went from 9-18 ms to 30-540 ms (docs/play.md). The child gets the scene as plain arrays,
-extracted once in the session (:func:`scene_arrays`: per geom its mesh vertices and faces, colour, pose in
-its body, body id) at the first tick and again after a robot switch, on a queue of their own (never dropped).
+extracted in the session (:func:`scene_arrays`: per geom its mesh vertices and faces, colour, pose in its
+body, body id; 25-35 ms for g1, in the first tick and in the tick after a robot switch).
 
 Queues, session to view: each tick :meth:`BrowserView.__call__` updates the status, and at most ``fps`` times a
-second copies ``xpos``/``xquat``, the status, the plan and the controls' state into one small message and
-puts it on a bounded queue without waiting: when the view has not taken the last ones yet the message is
-dropped (the page shows the session's present, at most ``fps`` times a second; a slow page never slows
-the loop). View to session: the page's controls (mood, policy, robot, pause, quit) send change requests on
-a second queue; a listener thread of the session (asleep on the queue, so it costs the loop nothing) makes
-them :class:`~autoop.teleop.play.PlayControls` requests, which the loop applies at its next tick boundary,
-paused or not.
+second copies ``xpos``/``xquat``, the status, the plan and the controls' state into one small message (a few
+kB), pickles it and writes it to a pipe, in the loop's own thread, without waiting: a semaphore counts the
+messages the view has not taken yet (at most :data:`QUEUE_SIZE`, which always fit in the pipe's buffer), and
+when they are all in flight the tick's message is dropped, not pickled (the page shows the session's present,
+at most ``fps`` times a second; a slow page never slows the loop). Not a ``multiprocessing.Queue`` for the
+ticks: its feeder thread would compete with the loop for the interpreter lock on the session's core. The
+scene goes on a queue of its own (big, rare, never dropped). View to session: the page's controls (mood,
+policy, robot, pause, quit) send change requests on a second queue; a listener thread of the session (asleep
+on the queue, so it costs the loop nothing) makes them :class:`~autoop.teleop.play.PlayControls` requests,
+which the loop applies at its next tick boundary, paused or not.
 
 Affinity: a process started under ``taskset -c 0`` passes that CPU mask on to its children, so the view
 would share the session's one core after all. The child therefore widens its mask
@@ -33,10 +36,15 @@ would share the session's one core after all. The child therefore widens its mas
 of them (all of them when it was not, or when no other is left).
 
 Start-up and shutdown: the constructor waits (up to :data:`START_TIMEOUT_S`) for the child to say it serves
-(its port) or why it cannot (a port in use, viser missing): that reaches the caller as a
-:class:`~autoop.teleop.viewers.ViewerError` before the session starts. :meth:`BrowserView.close` asks the
+(its port) or why it cannot (viser missing, or the server failing to start; a taken port is not one: viser
+takes the next free one): that reaches the caller as a :class:`~autoop.teleop.viewers.ViewerError` before the
+session starts, and so does a child that neither serves nor fails in time (it is terminated). :meth:`BrowserView.close` asks the
 child to stop, joins it (terminating it when it does not stop in time); the child also stops by itself when
 the session's process is gone (it watches ``os.getppid()``) and is a daemon process.
+
+``spawn`` starts a fresh interpreter that imports the session's main module again, so a script that makes a
+:class:`BrowserView` needs the ``if __name__ == "__main__":`` guard (``python -m autoop`` has it; a package's
+``__main__`` is not imported again).
 """
 
 from __future__ import annotations

@@ -9,7 +9,9 @@ connected and drawing throughout, is pinned to the other core; the session only 
 queue, at most 25 times a second. Rows without the viewer are the reference. The loop
 holds 50 Hz when the p99 tick is under 20 ms; ``late`` counts ticks that overran their 20 ms slot. ``cpu``
 is the loop thread's own CPU time per tick (``time.thread_time`` from one observer call to the next: what
-the loop needs of its core, without the time it waited for it while other processes ran there).
+the loop needs of its core); ``wait`` the time per tick the loop thread was ready to run but waited for its
+core while something else ran there (the run-queue wait of ``/proc/thread-self/schedstat``). A tick is about
+its compute (``cpu``) plus this wait, plus any wait for the interpreter lock (another thread of the process).
 
     python benchmarks/play_loop.py [--seconds 10] [--robots bdx,g1] [--no-browser]
 """
@@ -34,16 +36,26 @@ class _CpuClock:
     """An observer: the loop thread's CPU time (ms) from one tick to the next."""
 
     def __init__(self) -> None:
-        self.last, self.ms = None, []
+        self.last, self.ms, self.wait_ms = None, [], []
 
     def __call__(self, info) -> None:
-        now = time.thread_time()
+        now = time.thread_time(), _run_queue_wait_s()
         if self.last is not None:
-            self.ms.append(1e3 * (now - self.last))
+            self.ms.append(1e3 * (now[0] - self.last[0]))
+            self.wait_ms.append(1e3 * (now[1] - self.last[1]))
         self.last = now
 
 
-def measure(embodiment: str, policy: str, seconds: float, viewer, policies) -> tuple[np.ndarray, int, np.ndarray]:
+def _run_queue_wait_s() -> float:
+    """How long this thread has waited, ready, for a CPU (s; Linux schedstat; NaN elsewhere)."""
+    try:
+        return int(Path("/proc/thread-self/schedstat").read_text().split()[1]) * 1e-9
+    except (OSError, IndexError, ValueError):
+        return float("nan")
+
+
+def measure(embodiment: str, policy: str, seconds: float, viewer, policies
+            ) -> tuple[np.ndarray, int, np.ndarray, np.ndarray]:
     from autoop.teleop import ScriptedDevice, ScriptEvent
     from autoop.teleop.play import PlayConfig, run_play, standard_persons
 
@@ -52,7 +64,7 @@ def measure(embodiment: str, policy: str, seconds: float, viewer, policies) -> t
     cfg = PlayConfig(embodiment=embodiment, mood="happy", policy=policy, seconds=seconds, realtime=True)
     cpu = _CpuClock()
     report = run_play(cfg, device, standard_persons(), policies, observers=[viewer, cpu] if viewer else [cpu])
-    return np.asarray(report.tick_ms[5:]), report.late_ticks, np.asarray(cpu.ms[5:])
+    return np.asarray(report.tick_ms[5:]), report.late_ticks, np.asarray(cpu.ms[5:]), np.asarray(cpu.wait_ms[5:])
 
 
 def main() -> None:
@@ -88,17 +100,17 @@ def main() -> None:
     print(f"load average {os.getloadavg()[0]:.2f}; session on core {cores[0]}; browser "
           f"{'connected' if browser else 'not connected'}")
     print("| robot | policy | viewer | ticks | p50 ms | p99 ms | max ms | late | 50 Hz (p99 < 20 ms) | cpu p50 ms "
-          "| cpu p99 ms |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+          "| cpu p99 ms | wait p99 ms |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     try:
         for robot in args.robots.split(","):
             for policy in ("scripted", "model"):
                 for name, viewer in (("none", None), ("browser", view)):
-                    ms, late, cpu = measure(robot, policy, args.seconds, viewer, policies)
+                    ms, late, cpu, wait = measure(robot, policy, args.seconds, viewer, policies)
                     p50, p99 = np.percentile(ms, 50), np.percentile(ms, 99)
                     print(f"| {robot} | {policy} | {name} | {len(ms)} | {p50:.2f} | {p99:.2f} | {ms.max():.1f} | "
                           f"{late} | {'yes' if p99 < BUDGET_MS else 'no'} | {np.percentile(cpu, 50):.2f} | "
-                          f"{np.percentile(cpu, 99):.2f} |", flush=True)
+                          f"{np.percentile(cpu, 99):.2f} | {np.percentile(wait, 99):.2f} |", flush=True)
     finally:
         view.close()
         print(f"browser view: the session sent {view.frames_sent} frames, the view's process drew "

@@ -1,7 +1,7 @@
 """Tick time of ``autoop play``'s loop (autoop.teleop.play) on one core with the browser view on, per robot
 and policy: the scripted operator, and the shipped model (asynchronous planning, as ``autoop play`` runs it).
 
-The session process is pinned to one core (``os.sched_setaffinity``, the same as ``taskset -c 0``), torch on
+The session process is pinned to one core (every thread of it, as ``taskset -c 0`` does), torch on
 one thread; the loop keeps real time (it sleeps to hold 50 Hz; the sleep is not counted in a tick). The
 browser view's server and drawing run in their own process (autoop.teleop.browser_view), which, like a real
 headless Chromium (the participant's page: on a lab machine it runs on the participant's own computer),
@@ -19,6 +19,7 @@ its compute (``cpu``) plus this wait, plus any wait for the interpreter lock (an
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import shutil
 import time
@@ -92,11 +93,10 @@ def main() -> None:
         page.goto(view.url())
         page.wait_for_selector("canvas", timeout=60_000)
     cores = sorted(os.sched_getaffinity(0))
-    os.sched_setaffinity(0, {cores[0]})  # this process (the session) on one core
-    if browser is not None:
-        for pid in _children():
-            if pid != os.getpid():
-                os.sched_setaffinity(pid, set(cores[1:]) or {cores[0]})
+    _pin(os.getpid(), {cores[0]})  # this process (the session: every thread of it) on one core
+    for pid in _children():  # the view's process, the Playwright driver, Chromium: every thread of each
+        if pid != os.getpid():
+            _pin(pid, set(cores[1:]) or {cores[0]})
     print(f"load average {os.getloadavg()[0]:.2f}; session on core {cores[0]}; browser "
           f"{'connected' if browser else 'not connected'}")
     print("| robot | policy | viewer | ticks | p50 ms | p99 ms | max ms | late | 50 Hz (p99 < 20 ms) | cpu p50 ms "
@@ -118,6 +118,14 @@ def main() -> None:
         if browser is not None:
             browser.close()
             pw.stop()
+
+
+def _pin(pid: int, cpus: set[int]) -> None:
+    """Every thread of ``pid`` on ``cpus`` (``sched_setaffinity(pid)`` alone moves only its main thread; a
+    thread started before keeps its mask)."""
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        with contextlib.suppress(OSError):  # the thread ended meanwhile
+            os.sched_setaffinity(int(tid), cpus)
 
 
 def _children() -> list[int]:

@@ -11,6 +11,7 @@ from autoop import scale
 from autoop.cli import args as a
 from autoop.cli.output import print_json, progress, table
 from autoop.data.csv_log import CsvImportOptions, read_csv_log
+from autoop.data.episode import SPLITS
 from autoop.data.features import aggregate_stats
 from autoop.data.store import Dataset, DatasetWriter, set_quarantine
 from autoop.errors import AutoOpError, DatasetError
@@ -58,7 +59,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                      help="human-only tracks (a person's motion, no operator): only time, the human_* head pose and "
                           "optional human_tracked and mood; the robot starts 1.2 m from the person, facing them; "
                           "training leaves them out, evaluation replays them (docs/evaluation.md)")
-    imp.add_argument("--split", choices=["train", "test"], default=None,
+    imp.add_argument("--split", choices=list(SPLITS), default=None,
                      help="the episodes' split for training and evaluation (default: none stored, which counts as "
                           "train; `autoop eval` replays --split test by default)")
     imp.add_argument("--allow-duplicate", action="store_true",
@@ -328,7 +329,7 @@ def dataset_summary(ds: Dataset) -> dict[str, Any]:
                         for i, ev in ds.quarantine.items()],
         "falls": sum(1 for e in usable if e.meta.extra.get("fell")),
         "falls_per_mood": {m: sum(1 for e in usable if e.meta.mood == m and e.meta.extra.get("fell")) for m in MOODS},
-        "splits": {s: sum(1 for e in usable if e.meta.extra.get("split") == s) for s in ("train", "test")},
+        "splits": {s: sum(1 for e in usable if e.meta.extra.get("split") == s) for s in SPLITS},
         "human_only": len(usable) - len(operated),
         "top_up_episodes": sum(1 for e in usable if e.meta.extra.get("top_up", 0)),
         "frame_checksums": {"verified": 0, "unchecked": sum(1 for e in usable if e.checksums is None)},

@@ -7,10 +7,11 @@ import argparse
 
 from autoop.cli import args as a
 from autoop.cli.output import print_json
+from autoop.data.episode import SPLITS
 
 DEVICE = a.Name(("gamepad", "keyboard", "scripted"), kind="input device")
 HUMAN = a.Name(("sim", "replay", "device"), kind="person source")
-SPLIT = a.Name(("train", "test"), kind="split")
+SPLIT = a.Name(SPLITS, kind="split")
 DRIVER = a.Name(("model", "operator"), kind="driver")
 #: One frame (s): the shortest episode.
 FRAME_SECONDS = 0.02

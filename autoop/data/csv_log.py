@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
-from autoop.data.episode import POSITION_LIMIT_M, Episode, EpisodeMeta, frames_in, grid_times
+from autoop.data.episode import POSITION_LIMIT_M, SPLITS, Episode, EpisodeMeta, frames_in, grid_times
 from autoop.data.human_only import robot_start_pose
 from autoop.digest import file_sha256
 from autoop.errors import AutoOpError, CsvImportError
@@ -65,8 +65,6 @@ OPTIONAL_COLUMNS: tuple[str, ...] = ("behavior", "human_tracked", "mood")
 #: Columns of a human-only track (``human_only``): required, then optional.
 HUMAN_ONLY_REQUIRED: tuple[str, ...] = ("time", *POSE_COLUMNS["human"])
 HUMAN_ONLY_OPTIONAL: tuple[str, ...] = ("human_tracked", "mood")
-#: Values of ``meta.extra["split"]`` an import may set.
-SPLITS: tuple[str, ...] = ("train", "test")
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,8 @@ GRID_TOL: float = 1e-6
 #: around it span tens of metres; a value beyond it is a unit or mocap error (1e30 from a bad cell made a
 #: normalization std of 1e28, issue 21), refused before anything is written.
 POSITION_LIMIT_M: float = 50.0
+#: The values of ``meta.extra["split"]``: an episode without one counts as train.
+SPLITS: tuple[str, ...] = ("train", "test")
 #: A float32 quaternion whose norm is this close to 1 is unit already (float32 rounding of a unit one).
 _F32_UNIT_TOL: float = 4 * float(np.finfo(np.float32).eps)
 

@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from autoop.data.episode import Episode, EpisodeMeta
+from autoop.data.episode import SPLITS, Episode, EpisodeMeta
 from autoop.data.interventions import DEADMAN_KEY, INTERVENTIONS_KEY, intervals
 from autoop.data.store import DatasetWriter
 from autoop.errors import AutoOpError
@@ -100,8 +100,8 @@ class SessionConfig:
             raise AutoOpError(f"seconds must be a positive number, got {self.seconds!r}")
         if not (math.isfinite(self.episode_seconds) and self.episode_seconds >= DT):
             raise AutoOpError(f"episode_seconds must be at least one frame ({DT} s), got {self.episode_seconds!r}")
-        if self.split not in ("train", "test"):
-            raise AutoOpError(f"split must be 'train' or 'test', got {self.split!r}")
+        if self.split not in SPLITS:
+            raise AutoOpError(f"split must be one of {', '.join(SPLITS)}, got {self.split!r}")
         if self.start_driver not in (OPERATOR, MODEL):
             raise AutoOpError(f"start_driver must be {OPERATOR!r} or {MODEL!r}, got {self.start_driver!r}")
 

@@ -39,7 +39,7 @@ import numpy as np
 from autoop.errors import AutoOpError
 from autoop.hri.operator import POLICIES, MoodPolicy, OperatorStyle, ScriptedOperator
 from embodiments.capabilities import Capabilities
-from interface import behavior, channel_index
+from interface import behavior, channel_index, wrap_angle
 
 #: The default operators: one scripted operator per mood, no population (today's data).
 SCRIPTED = "scripted"
@@ -293,7 +293,7 @@ class PopulationOperator(ScriptedOperator):
                     self._greet_at = t + float(self.decision_rng.uniform(0.3, 1.5))
             elif not self._following and dist < pol.distance + _ARRIVE:
                 self._wait_until, self._waited = -1.0, False  # the person came back while the operator waited
-        away_err = _wrap(bearing - math.pi)
+        away_err = float(wrap_angle(bearing - math.pi))
         turns_away = pol.face < 0 or (pol.flee_distance is not None and dist < pol.flee_distance)
         if self._turn == 0.0 and turns_away and abs(away_err) > _TURN_FROM:
             self._turn = 1.0 if self._draw(t, "turn_away", prof.p_left, ("left", "right"), dist,
@@ -328,7 +328,7 @@ class PopulationOperator(ScriptedOperator):
         dist, bearing = situation
         if self._turn != 0.0:
             # the heading error to facing away, the way this operator turns (+: left, counter-clockwise)
-            err = _wrap(bearing - math.pi) % (2.0 * math.pi)
+            err = float(wrap_angle(bearing - math.pi)) % (2.0 * math.pi)
             err = err if self._turn > 0 else err - 2.0 * math.pi
             out[_YAW] = self._norm("walk.yaw_rate", float(np.clip(1.6 * err, -0.8, 0.8)))
         elif self._following and self.policy.distance is not None and t - self._follow_since < _SWING_SECONDS:
@@ -347,11 +347,6 @@ class PopulationOperator(ScriptedOperator):
                 self._cooldown_until = t + b.duration + 1.0
                 return name
         return super()._maybe_behavior(t)
-
-
-def _wrap(a: float) -> float:
-    """``a`` (rad) wrapped to [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def make_operator(operators: str, mood: str, capabilities: Capabilities, rng: np.random.Generator,

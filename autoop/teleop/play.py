@@ -34,7 +34,7 @@ import numpy as np
 
 from autoop.data.store import DatasetWriter
 from autoop.errors import AutoOpError
-from autoop.teleop.bindings import DEADMAN_CONTROL, DEADMAN_THRESHOLD
+from autoop.teleop.bindings import SessionButtons
 from autoop.teleop.devices import GamepadState, InputDevice
 from autoop.teleop.persons import PersonSource
 from autoop.teleop.session import (
@@ -222,10 +222,6 @@ def plan_path(axes: np.ndarray, mode: str, root_pose: np.ndarray, channels: Sequ
 PolicyFactory = Callable[[str], Any]
 
 
-def _deadman_held(state: GamepadState) -> bool:
-    return state.axis(DEADMAN_CONTROL) >= DEADMAN_THRESHOLD
-
-
 def run_play(cfg: PlayConfig, device: InputDevice, person_factory: Callable[[InputDevice, Any], PersonSource],
              policies: Mapping[str, Any], controls: PlayControls | None = None, *, out: str | Path | None = None,
              observers: Sequence[Callable[[TickInfo], None]] = (), labels: Mapping[str, Any] | None = None
@@ -244,6 +240,7 @@ def run_play(cfg: PlayConfig, device: InputDevice, person_factory: Callable[[Inp
     if cfg.policy not in policies:
         raise PlayError(f"policy {cfg.policy!r} is not available here (have: {', '.join(policies)})")
     tapped = TappedDevice(device)
+    buttons = SessionButtons()  # the dead-man of autoop teleop
     if controls is None:
         controls = PlayControls(PlayState(cfg.mood, cfg.policy, cfg.embodiment), tuple(policies),
                                 tuple(embodiments.names()))
@@ -329,7 +326,7 @@ def run_play(cfg: PlayConfig, device: InputDevice, person_factory: Callable[[Inp
                     inside = person.known and volume.contains(head[:2])
                     if inside:
                         last_tracked = head.copy()
-                    held = (not cfg.deadman) or _deadman_held(tapped.last)
+                    held = (not cfg.deadman) or buttons.deadman_held(tapped.last)
                     robot_pose = obs.root_pose.copy()
                     frame = policy.act(t, robot_pose, head if inside else None, obs)
                     sent = frame if held else None

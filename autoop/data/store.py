@@ -214,12 +214,14 @@ class Dataset:
         checked = [e for e in infos if e.checksums is not None]
         if not checked:
             return
-        full = {f.name: _column(table, f.name) for f in FEATURES}
         in_order = bool(np.all(np.diff(ep_idx) >= 0))  # as the writer writes them: one slice per episode
-        for e in checked:
-            rows = (slice(*np.searchsorted(ep_idx, [e.index, e.index + 1])) if in_order
-                    else ep_idx == e.index)
-            bad = first_mismatch(e.checksums or {}, {n: v[rows] for n, v in full.items()})
+        for e in checked:  # only the episode's rows are converted: reading one episode costs one episode
+            if in_order:
+                a, b = np.searchsorted(ep_idx, [e.index, e.index + 1])
+                rows = table.slice(int(a), int(b - a))
+            else:
+                rows = table.filter(pa.array(ep_idx == e.index))
+            bad = first_mismatch(e.checksums or {}, {f.name: _column(rows, f.name) for f in FEATURES})
             if bad is not None:
                 raise DatasetError(self.root / rel, f"episode {e.index}: the frame data of {bad} does not match the "
                                                     "checksum written with it (changed on disk since it was "

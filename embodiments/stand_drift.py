@@ -18,11 +18,12 @@ from typing import Any
 import numpy as np
 
 from embodiments.mujoco_adapter import MujocoEmbodiment
+from embodiments.task_space import TASK_CLIPS
 from interface import NEUTRAL, CommandFrame, ValidationError, behavior, channel_index
 from interface.timing import DT
 
-#: Behaviors whose clips step on purpose (their feet are meant to move).
-STEPPING_CLIPS = frozenset({"spin", "stomp"})
+#: Behaviors that step on purpose (their feet are meant to move): the task-space ones with a stepping pattern.
+STEPPING_CLIPS = frozenset(n for n, clip in TASK_CLIPS.items() if clip(0.5).step is not None)
 
 
 @dataclass(frozen=True)

@@ -67,7 +67,7 @@ _STAND = ("stand",)
 CATALOG: tuple[Behavior, ...] = (
     Behavior(1, "dance", "A", 4.0, _STAND, ("happy",), "rhythmic side-to-side sway with bobbing head"),
     Behavior(2, "jump", "B", 1.2, _STAND, ("happy",), "small two-footed hop in place"),
-    Behavior(3, "spin", "X", 6.0, _STAND, ("happy",), "full turn in place, stepping"),
+    Behavior(3, "spin", "X", 6.0, _STAND, ("happy",), "turns in place, stepping (half a turn or more)"),
     Behavior(4, "nod", "Y", 1.0, _BOTH, ("default", "happy", "shy"), "head nods twice"),
     Behavior(5, "head_shake", "dpad_left", 1.2, _BOTH, ("sad", "angry"), "head shakes left-right"),
     Behavior(6, "stomp", "dpad_down", 1.0, _STAND, ("angry",), "stamps one foot"),

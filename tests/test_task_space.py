@@ -75,3 +75,58 @@ def test_a_frame_scales_with_the_blend_weight():
     assert isinstance(half, TaskFrame)
     assert half.gaze[1] == pytest.approx(0.5 * f.gaze[1]) and half.lean == pytest.approx(0.5 * f.lean)
     assert half.hands["left"][2] == pytest.approx(0.5 * f.hands["left"][2])
+
+
+def _stepping_run(robot, name: str | None, seconds: float, command: dict | None = None):
+    """Stand 0.5 s, then play ``name`` (or send ``command`` for ``seconds``); returns the root's turn (rad,
+    unwrapped), its drift (m), the feet's highest lift (m), the modes the robot reported, and the last obs."""
+    from embodiments.locomotion.frames import yaw_of_matrix
+
+    robot.reset(0)
+    for _ in range(25):
+        robot.apply({"axes": {}, "mode": "stand"})
+        robot.step()
+    root = robot.model.body(robot.root_body).id
+    feet = [robot.model.body(b).id for b in robot.foot_bodies]
+    z0 = [robot.data.xpos[f][2] for f in feet]
+    p0, prev = robot.data.xpos[root][:2].copy(), yaw_of_matrix(robot.data.xmat[root].reshape(3, 3))
+    if name is not None:
+        assert robot.apply({"axes": {}, "mode": "stand", "behavior": name}).behavior_started == name
+    turned, lift, modes = 0.0, 0.0, []
+    for _ in range(int(seconds * CONTROL_HZ)):
+        robot.apply(command or {"axes": {}, "mode": "stand"})
+        obs = robot.step()
+        yaw = yaw_of_matrix(robot.data.xmat[root].reshape(3, 3))
+        turned += (yaw - prev + np.pi) % (2 * np.pi) - np.pi
+        prev = yaw
+        lift = max(lift, max(robot.data.xpos[f][2] - z for f, z in zip(feet, z0)))
+        modes.append(robot.controller.mode)
+    return turned, float(np.linalg.norm(robot.data.xpos[root][:2] - p0)), lift, modes, obs
+
+
+def test_the_stepping_behaviors_step_on_every_robot(robot):
+    """spin and stomp are defined once (a Stepping pattern in task space): each robot's own footstep planner
+    turns in place and marks time with high steps, then stands again."""
+    caps = robot.capabilities()
+    assert {"spin", "stomp"} <= set(caps.behaviors), caps.unsupported_behaviors
+    spin = TASK_CLIPS["spin"](0.5).step
+    yaw_hi = {c.channel: c.at_high for c in caps.channels}["walk.yaw_rate"]
+    turned, drift, _, modes, obs = _stepping_run(robot, "spin", behavior("spin").duration + 1.5)
+    assert not obs.fallen
+    # it turns left in place: at least 40 % of what the asked rate (clamped to the declared one) would give
+    assert turned > 0.4 * min(spin.yaw_rate, yaw_hi) * behavior("spin").duration, turned
+    assert drift < 0.15, drift
+    assert "walk" in modes and modes[-1] == "stand" and robot.controller.behavior is None
+    # stomp lifts the feet higher than the robot's own march in place at the same energy
+    _, _, march, _, obs = _stepping_run(robot, None, 2.0, {"axes": {"gait.energy": 1.0}, "mode": "walk"})
+    assert not obs.fallen
+    _, drift, stomp, modes, obs = _stepping_run(robot, "stomp", behavior("stomp").duration + 1.5)
+    assert not obs.fallen and drift < 0.08, drift
+    assert stomp > 1.15 * march, (stomp, march)
+    assert modes[-1] == "stand"
+
+
+def test_a_stepping_pattern_is_a_command_not_an_offset():
+    f = TASK_CLIPS["stomp"](0.5)
+    assert f.step is not None and f.scaled(0.1).step == f.step
+    assert TASK_CLIPS["nod"](0.5).step is None

@@ -2,8 +2,9 @@
 
 A clip maps its phase (0..1 over its duration) to offsets of the posture the controller already holds:
 torso pitch/roll and height (through the legs), neck joint angles, and optionally a stepping command
-(``spin`` turns in place, ``stomp`` steps in place with high steps). Offsets fade in and out over
-``BLEND`` seconds, so starting or ending a clip never jumps a joint target.
+(``step``, ``swing_height``: what the task-space ``spin`` and ``stomp`` of :mod:`embodiments.task_space`
+become on this robot). Offsets fade in and out over ``BLEND`` seconds, so starting or ending a clip never
+jumps a joint target.
 
 ``jump`` and ``hop`` are crouch-and-extend bounces with the feet kept on the ground: a flight phase is
 beyond this walking controller, and we do not pretend otherwise.
@@ -48,9 +49,6 @@ CLIPS: dict[str, Callable[[float], ClipFrame]] = {
                                  head_roll=-0.25 * _sin(p, 4), head_pitch=0.15 * _sin(p, 8), head_yaw=0.3 * _sin(p, 2)),
     "jump": lambda p: ClipFrame(height=-0.05 * _bump(p / 0.6) + 0.008 * _bump((p - 0.6) / 0.3),
                                 torso_pitch=0.12 * _bump(p / 0.6), head_pitch=-0.3 * _bump((p - 0.5) / 0.4)),
-    "spin": lambda p: ClipFrame(head_yaw=0.3 * _bump(p), step=(0.0, 0.0, 1.1, 0.5)),
-    "stomp": lambda p: ClipFrame(torso_pitch=0.08 * _bump(p), head_pitch=0.25 * _bump(p),
-                                 step=(0.0, 0.0, 0.0, 1.0), swing_height=0.07),
     "wiggle": lambda p: ClipFrame(torso_roll=0.03 * _sin(p, 6), head_roll=0.3 * _sin(p, 6), head_yaw=0.2 * _sin(p, 3)),
     "hop": lambda p: ClipFrame(height=-0.04 * _bump(p / 0.6) + 0.006 * _bump((p - 0.6) / 0.35),
                                torso_pitch=0.08 * _bump(p / 0.6)),
@@ -61,6 +59,6 @@ CLIPS: dict[str, Callable[[float], ClipFrame]] = {
 
 def player() -> ClipPlayer[ClipFrame | TaskFrame]:
     """The biped's behavior player: its clips and the task-space behaviors (:mod:`embodiments.task_space`:
-    ``nod``, ``head_shake``, ``peek``, ``look_away``, ``look_around``, ``bow``, ``sigh``, ``cower``), retargeted
-    onto the neck, their lean and crouch through the legs."""
+    ``nod``, ``head_shake``, ``peek``, ``look_away``, ``look_around``, ``bow``, ``sigh``, ``cower``, ``spin``,
+    ``stomp``), retargeted onto the neck, their lean, crouch and stepping through the legs."""
     return ClipPlayer({**CLIPS, **TASK_CLIPS}, BLEND)

@@ -39,14 +39,15 @@ CONTROLLERS = ("walker", "unitree")
 _C = G1ControllerConfig()
 #: The walker config (one instance: the capability table and the class share it).
 CONFIG = g1_walker_config()
-_BEHAVIORS, _UNSUPPORTED_BEHAVIORS = catalog_split({**CLIPS, **TASK_CLIPS}, UNSUPPORTED)
-_WALKER_UNSUPPORTED = {b: "turning in place is a walking command on the walker; its clips do not step" if b == "spin"
-                       else why for b, why in _UNSUPPORTED_BEHAVIORS.items()}
+# the walker plays the task-space behaviors (stepping ones included) over G1's joint-space clips; the policy
+# plays the joint-space clips alone
+_WALKER_BEHAVIORS, _WALKER_UNSUPPORTED = catalog_split({**CLIPS, **TASK_CLIPS}, {})
+_POLICY_BEHAVIORS, _POLICY_UNSUPPORTED = catalog_split(CLIPS, UNSUPPORTED)
 
 #: G1 on the generic walker: the walking ranges are what it delivers (docs/embodiments.md, "G1's two controllers").
 WALKER_CAPABILITIES = walker_capabilities(
     "g1", "Unitree G1 (29 DoF, example-robot-data) on the generic walker (ZMP preview, Pinocchio, mink IK)",
-    CONFIG, WalkRanges(vx=(-0.3, 0.5), vy=(-0.2, 0.2), yaw_rate=(-0.8, 0.8)), _BEHAVIORS,
+    CONFIG, WalkRanges(vx=(-0.3, 0.5), vy=(-0.2, 0.2), yaw_rate=(-0.8, 0.8)), _WALKER_BEHAVIORS,
     _WALKER_UNSUPPORTED, mass=33.3, height=1.32,
     head="no neck: head.yaw/pitch/roll turn the waist; stand mode stands still on both feet")
 
@@ -70,8 +71,8 @@ UNITREE_CAPABILITIES = Capabilities(
                    "waist_roll_joint in stand mode (added to head.roll, clipped)"),
         unsupported("gait.energy", "the walking policy has no gait-energy input"),
     ),
-    behaviors=_BEHAVIORS,
-    unsupported_behaviors=_UNSUPPORTED_BEHAVIORS,
+    behaviors=_POLICY_BEHAVIORS,
+    unsupported_behaviors=_POLICY_UNSUPPORTED,
     head="no neck: head.yaw/pitch/roll turn the waist (yaw +-0.5, pitch -0.15..0.3, roll +-0.15 rad); "
          "stand mode marches in place (the policy's zero command)",
     control_hz=50,

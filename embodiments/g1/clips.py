@@ -1,7 +1,9 @@
 """G1 behavior clips: arm and waist offsets (rad) over the walking policy, blended in and out.
 
 The policy keeps the legs balanced; the clips move only the waist (within the same safe ranges as the head
-channels) and the arms, so they never ask the legs for anything the policy was not trained on.
+channels) and the arms, so they never ask the legs for anything the policy was not trained on. On the
+generic walker G1 plays the task-space definitions (:mod:`embodiments.task_space`) of the behaviors that
+have one, ``spin`` and ``stomp`` included, and these clips for the rest.
 """
 
 from __future__ import annotations
@@ -41,7 +43,7 @@ CLIPS: dict[str, Callable[[float], dict[str, float]]] = {
     "cower": lambda p: {"waist_pitch_joint": 0.25 * _bump(p), **_both("elbow", 1.0 * _bump(p)),
                         **_both("shoulder_pitch", -0.5 * _bump(p))},
 }
-#: Behaviors G1 does not play, and why.
+#: Behaviors G1 does not play on Unitree's policy, and why (the walker plays them all).
 UNSUPPORTED = {"spin": "turning in place is a walking command for this policy; a clip cannot ask for it"}
 
 

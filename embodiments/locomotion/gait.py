@@ -72,6 +72,11 @@ class GaitConfig:
     start_delay: float = 0.0
 
 
+def swing_height(cfg: GaitConfig, energy: float) -> float:
+    """Peak foot lift (m) of a step at gait ``energy`` (0..1): linear from calm to energetic."""
+    return cfg.swing_height_calm + energy * (cfg.swing_height_energetic - cfg.swing_height_calm)
+
+
 def se2_compose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Pose ``b`` (expressed in frame ``a``) in the world: a (+) b."""
     c, s = math.cos(a[2]), math.sin(a[2])
@@ -229,7 +234,7 @@ class GaitPlanner:
         swing = OTHER[stance_side]
         to = self.plan_landing(stance_side, self.feet[stance_side], cmd, duration, square_up)
         c = self.cfg
-        height = c.swing_height_calm + cmd.energy * (c.swing_height_energetic - c.swing_height_calm)
+        height = swing_height(c, cmd.energy)
         return _Step(stance_side, duration, self.feet[swing].copy(), to, height)
 
     # ------------------------------------------------------------------ commands

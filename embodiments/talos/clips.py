@@ -1,8 +1,8 @@
 """TALOS behavior clips: neck, torso and arm offsets (rad) over the walker, blended in and out.
 
-The gaze and lean behaviors (``nod``, ``head_shake``, ``peek``, ``look_away``, ``look_around``, ``bow``, ``sigh``,
-``cower``) are not here: TALOS plays the task-space definitions of :mod:`embodiments.task_space`,
-retargeted onto its neck and arms."""
+The gaze, lean and stepping behaviors (``nod``, ``head_shake``, ``peek``, ``look_away``, ``look_around``,
+``bow``, ``sigh``, ``cower``, ``spin``, ``stomp``) are not here: TALOS plays the task-space definitions of
+:mod:`embodiments.task_space`, retargeted onto its neck and arms and stepped by the walker."""
 
 from __future__ import annotations
 
@@ -23,7 +23,6 @@ CLIPS: dict[str, Callable[[float], dict[str, float]]] = {
     "huff": lambda p: {"head_1_joint": -0.15 * _bump(p / 0.4), **_arms(4, -0.8 * _bump(p / 0.4))},
     "jump": lambda p: {**_arms(2, 0.6 * _bump(p), -1.0), "head_1_joint": -0.15 * _bump(p)},
     "hop": lambda p: {**_arms(2, 0.4 * _bump(p), -1.0)},
-    "stomp": lambda p: {**_arms(4, -0.6 * _bump(p)), "torso_2_joint": 0.1 * _bump(p)},
 }
-#: Behaviors TALOS does not play, and why.
-UNSUPPORTED = {"spin": "turning in place is a walking command on the walker; its clips do not step"}
+#: Behaviors TALOS does not play, and why (none: every catalog behavior has a clip or a task-space definition).
+UNSUPPORTED: dict[str, str] = {}

@@ -15,6 +15,16 @@ from embodiments.robot_data import UrdfRobot
 
 
 @dataclass(frozen=True)
+class WalkRanges:
+    """The walking command ranges a robot declares: what the walker delivers on it (m/s, m/s, rad/s; the
+    measured speeds are in ``benchmarks/embodiment_targets.py``'s table)."""
+
+    vx: tuple[float, float]
+    vy: tuple[float, float]
+    yaw_rate: tuple[float, float]
+
+
+@dataclass(frozen=True)
 class Sole:
     """A foot's sole: the body it is fixed to and the rectangle it touches the floor with.
 

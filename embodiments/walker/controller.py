@@ -22,12 +22,12 @@ from embodiments.behavior_player import ClipPlayer
 from embodiments.locomotion.anchor import move_plan
 from embodiments.locomotion.com_feedback import CoMFeedback
 from embodiments.locomotion.frames import mean_yaw, quat_of, rot, se2_mid, yaw_of_matrix
-from embodiments.locomotion.gait import OTHER, GaitPlanner, StepCommand
+from embodiments.locomotion.gait import OTHER, GaitPlanner, StepCommand, swing_height
 from embodiments.locomotion.preview import PreviewController, preview_gains
 from embodiments.retarget import TaskRetargeter
 from embodiments.robot_data import urdf_path
-from embodiments.task_space import TaskFrame
-from embodiments.walker.config import WalkerConfig
+from embodiments.task_space import Stepping, TaskFrame
+from embodiments.walker.config import WalkerConfig, WalkRanges
 from embodiments.walker.kinematics import Kinematics
 from embodiments.walker.whole_body_ik import SoleIK
 
@@ -62,9 +62,13 @@ class WalkerController:
     """Walk/stand controller of a configured biped (see the module docstring)."""
 
     def __init__(self, model: mujoco.MjModel, config: WalkerConfig,
-                 clips: Callable[[], ClipPlayer[dict[str, float] | TaskFrame]] | None = None) -> None:
+                 clips: Callable[[], ClipPlayer[dict[str, float] | TaskFrame]] | None = None,
+                 step_limits: WalkRanges | None = None) -> None:
+        """``step_limits``: the walking ranges the robot declares; a behavior's stepping pattern
+        (:class:`~embodiments.task_space.Stepping`) is clamped into them (None: not clamped)."""
         self.m = model
         self.cfg = config
+        self.step_limits = step_limits
         self.dt = config.dt
         names = tuple(model.joint(model.actuator_trnid[a, 0]).name for a in range(model.nu))
         self.joint_names = names
@@ -210,8 +214,14 @@ class WalkerController:
         task = raw.scaled(weight) if isinstance(raw, TaskFrame) else None
         offsets = {k: weight * v for k, v in raw.items()} if raw is not None and task is None else {}
         self.task_frame = task
-        self.gait.set_command(StepCommand(self._p("walk.vx"), self._p("walk.vy"), self._p("walk.yaw_rate"),
-                                          self._p("gait.energy")), self._walk)
+        stepping = task.step if task is not None else None
+        if stepping is None:
+            self.gait.set_command(StepCommand(self._p("walk.vx"), self._p("walk.vy"), self._p("walk.yaw_rate"),
+                                              self._p("gait.energy")), self._walk)
+        else:  # a behavior that steps: its pattern, within the declared ranges, for as long as it plays
+            self.gait.set_command(self._stepping_command(stepping), True)
+            if self.gait.step is not None:
+                self.gait.step.height = stepping.lift * swing_height(cfg.gait, stepping.energy)
         steps_before = self.gait.steps_taken
         feet = self.gait.update()
         if self.gait.steps_taken != steps_before:
@@ -263,6 +273,13 @@ class WalkerController:
         self.q_target = joints
         lead = cfg.balance.velocity_lead if not standing else 0.0
         data.ctrl[self._act] = np.clip(joints + lead * qdot, self._lo, self._hi)
+
+    def _stepping_command(self, s: Stepping) -> StepCommand:
+        lim = self.step_limits
+        if lim is None:
+            return StepCommand(s.vx, s.vy, s.yaw_rate, s.energy)
+        return StepCommand(float(np.clip(s.vx, *lim.vx)), float(np.clip(s.vy, *lim.vy)),
+                           float(np.clip(s.yaw_rate, *lim.yaw_rate)), s.energy)
 
     def _upper_targets(self, offsets: Mapping[str, float], standing: bool, lean: float = 0.0) -> np.ndarray:
         """Locked joints: rest + head channels (the torso ones only in stand, plus a task-space ``lean``) +

@@ -9,7 +9,6 @@ A subclass sets ``name``, ``head_body``, ``config`` and ``clips``, returns the t
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
 from typing import ClassVar
 
 import mujoco
@@ -20,23 +19,13 @@ from embodiments.mujoco_adapter import MujocoEmbodiment
 from embodiments.robot_data import build_urdf_robot
 from embodiments.scene import SceneConfig, add_track_camera
 from embodiments.task_space import TASK_CLIPS
-from embodiments.walker.config import WalkerConfig
+from embodiments.walker.config import WalkerConfig, WalkRanges
 from embodiments.walker.controller import WalkerController, add_soles
 from interface import CHANNEL_NAMES, SafetyConfig
 
 #: Blend time (s) of behavior clips at both ends.
 CLIP_BLEND = 0.25
 _GAZE_CHANNELS = ("head.pitch", "head.yaw", "head.roll", "torso.pitch", "torso.roll")
-
-
-@dataclass(frozen=True)
-class WalkRanges:
-    """The walking command ranges a robot declares: what the walker delivers on it (m/s, m/s, rad/s; the
-    measured speeds are in ``benchmarks/embodiment_targets.py``'s table)."""
-
-    vx: tuple[float, float]
-    vy: tuple[float, float]
-    yaw_rate: tuple[float, float]
 
 
 def walker_capabilities(name: str, description: str, config: WalkerConfig, walk: WalkRanges,
@@ -94,7 +83,15 @@ class WalkerEmbodiment(MujocoEmbodiment):
 
     def make_controller(self, model: mujoco.MjModel) -> WalkerController:
         clips = all_clips(type(self).clips, self.walker_config)
-        return WalkerController(model, self.walker_config, lambda: ClipPlayer(clips, CLIP_BLEND))
+        return WalkerController(model, self.walker_config, lambda: ClipPlayer(clips, CLIP_BLEND),
+                                step_limits=declared_walk_ranges(self.capabilities()))
+
+
+def declared_walk_ranges(caps: Capabilities) -> WalkRanges:
+    """The walking ranges a capability table declares (the physical ends of walk.vx, walk.vy, walk.yaw_rate):
+    what the walker clamps a behavior's stepping pattern to."""
+    ends = {c.channel: (c.at_low, c.at_high) for c in caps.channels}
+    return WalkRanges(ends["walk.vx"], ends["walk.vy"], ends["walk.yaw_rate"])
 
 
 def all_clips(clips: Mapping[str, Callable], config: WalkerConfig) -> dict[str, Callable]:

@@ -348,3 +348,32 @@ def test_train_runs_on_a_teleoperated_dataset_and_on_one_with_interventions(tmp_
         assert main(["train", "--data", str(data), "--out", str(run), "--config", "tiny", "--steps", "3",
                      "--threads", "1", "--quiet", "--json"]) == 0
         assert (run / "config.json").exists()
+
+
+def test_teleop_shows_its_session_in_the_browser_view(tmp_path, monkeypatch, capsys):
+    """``--viewer browser``: the real browser view (its own process) draws a teleop session with a takeover;
+    ``auto`` means that view for a person at a device and none for a script."""
+    from autoop.cli.teleop_cmd import viewer_kind
+    from autoop.teleop import viewers
+
+    opened = []
+    real = viewers.open_viewer
+
+    def keep(kind, **kw):
+        view = real(kind, **kw)
+        opened.append((kind, view))
+        return view
+
+    monkeypatch.setattr(viewers, "open_viewer", keep)
+    out = tmp_path / "viewed"
+    code = main(["teleop", "--out", str(out), "--device", "scripted", "--script", str(_takeover_script(tmp_path)),
+                 "--checkpoint", str(CHECKPOINT), "--seconds", "5", "--viewer", "browser", "--port", "0",
+                 "--threads", "1"])
+    assert code == 0
+    assert "ssh -L" in capsys.readouterr().out  # the tunnel line is announced
+    (kind, view), = opened
+    assert kind == "browser" and view.controls is None
+    assert 0 < view.frames_drawn <= view.frames_sent and not view._proc.is_alive()
+    assert Dataset.open(out).episode(0).meta.extra["interventions"] == [[100, 200]]
+    assert [viewer_kind("auto", d) for d in ("gamepad", "keyboard", "scripted")] == ["browser", "browser", "none"]
+    assert viewer_kind("mujoco", "scripted") == "mujoco"

@@ -13,6 +13,7 @@ DEVICE = a.Name(("gamepad", "keyboard", "scripted"), kind="input device")
 HUMAN = a.Name(("sim", "replay", "device"), kind="person source")
 SPLIT = a.Name(SPLITS, kind="split")
 DRIVER = a.Name(("model", "operator"), kind="driver")
+VIEWER = a.Name(("auto", "browser", "mujoco", "none"), kind="viewer")  # autoop.teleop.viewers.VIEWERS + auto
 #: One frame (s): the shortest episode.
 FRAME_SECONDS = 0.02
 
@@ -77,15 +78,35 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--record-input", type=a.OutPath("file"), default=None,
                    help="also save the device's input as a script that --device scripted replays")
     p.add_argument("--threads", type=a.COUNT, default=1, help="CPU threads for torch (default 1)")
+    p.add_argument("--viewer", type=VIEWER, default="auto",
+                   help="browser (a web page on 127.0.0.1:--port: the scene and the status), mujoco (MuJoCo's viewer, "
+                        "needs a display), none, or auto (default): browser with a gamepad or the keyboard, none with "
+                        "a script")
+    p.add_argument("--port", type=a.PORT, default=8080, help="port of the browser view on 127.0.0.1 (default 8080)")
     p.add_argument("--json", action="store_true", help="print the session report as JSON")
     p.set_defaults(func=run_teleop)
+
+
+def viewer_kind(viewer: str, device: str) -> str:
+    """The viewer ``--viewer`` asks for; ``auto``: the browser view for a person at a gamepad or keyboard,
+    none for a scripted stream."""
+    if viewer != "auto":
+        return viewer
+    return "none" if device == "scripted" else "browser"
 
 
 def run_teleop(args: argparse.Namespace) -> int:
     from autoop.teleop.cli_setup import build_session
 
+    from autoop.teleop.viewers import open_viewer
+
     setup = build_session(args)
-    report = setup.run()
+    viewer = open_viewer(viewer_kind(args.viewer, args.device), port=args.port)
+    try:
+        report = setup.run(observers=[viewer] if viewer is not None else [])
+    finally:
+        if viewer is not None:
+            viewer.close()
     if args.json:
         print_json(report.to_dict())
     else:

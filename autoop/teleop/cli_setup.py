@@ -7,6 +7,7 @@ to build and the set-up is testable without a command line.
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -16,7 +17,7 @@ import numpy as np
 from autoop.errors import AutoOpError
 from autoop.teleop.devices import InputDevice, RecordingDevice, open_device, save_script
 from autoop.teleop.persons import DrivenPerson, PersonSource, ReplayedPerson, SimulatedPerson
-from autoop.teleop.session import SessionConfig, SessionReport, run_session
+from autoop.teleop.session import Observer, SessionConfig, SessionReport, run_session
 
 
 @dataclass
@@ -32,10 +33,11 @@ class Setup:
     robot_start: np.ndarray | None = None
     record_input: Path | None = None
 
-    def run(self) -> SessionReport:
+    def run(self, observers: Sequence[Observer] = ()) -> SessionReport:
+        """Run the session; ``observers`` see every tick (a viewer, :mod:`autoop.teleop.viewers`)."""
         try:
             return run_session(self.out, self.config, self.device, self.person, model=self.model,
-                               labels=self.labels, robot_start=self.robot_start)
+                               observers=observers, labels=self.labels, robot_start=self.robot_start)
         finally:
             if self.record_input is not None and isinstance(self.device, RecordingDevice):
                 save_script(self.record_input, self.device.events())

@@ -99,7 +99,7 @@ def _stepping_run(robot, name: str | None, seconds: float, command: dict | None 
         yaw = yaw_of_matrix(robot.data.xmat[root].reshape(3, 3))
         turned += (yaw - prev + np.pi) % (2 * np.pi) - np.pi
         prev = yaw
-        lift = max(lift, max(robot.data.xpos[f][2] - z for f, z in zip(feet, z0)))
+        lift = max(lift, *(robot.data.xpos[f][2] - z for f, z in zip(feet, z0)))
         modes.append(robot.controller.mode)
     return turned, float(np.linalg.norm(robot.data.xpos[root][:2] - p0)), lift, modes, obs
 

@@ -97,7 +97,6 @@ def viewer_kind(viewer: str, device: str) -> str:
 
 def run_teleop(args: argparse.Namespace) -> int:
     from autoop.teleop.cli_setup import build_session
-
     from autoop.teleop.viewers import open_viewer
 
     setup = build_session(args)

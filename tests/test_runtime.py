@@ -343,3 +343,27 @@ def test_a_behavior_the_robot_does_not_play_is_dropped_and_counted():
         frames = [rt.step(i * DT, _pose(0, 0, 0.3, 0.0), human) for i in range(60)]
         assert any(f.behavior == "nod" for f in frames) is fired
         assert rt.stats.behaviors_dropped_for_robot == (0 if fired else rt.stats.plans)
+
+
+def test_mode_hold_keeps_a_mode_at_least_that_long_and_counts_what_it_held():
+    """Drawn modes of a 50/50 mode head flip at many plans; with ``mode_hold`` no switch comes sooner than
+    the hold after the last one (the scripted operator's own rule), and the held plans are counted."""
+    model = make_model()
+    with torch.no_grad():
+        model.network.mode_head.weight.zero_()
+        model.network.mode_head.bias.zero_()
+    human = _pose(1.5, 0.0, 1.7, np.pi)
+
+    def switch_ticks(hold: float, k: int):
+        rt = StreamingPredictor(model, "default", RuntimeConfig(discrete="sample", seed=4, replan_every=k,
+                                                                mode_hold=hold))
+        modes = [rt.step(i * DT, _pose(0, 0, 0.3, 0.0), human).mode for i in range(1500)]
+        return [i for i in range(1, len(modes)) if modes[i] != modes[i - 1]], rt.stats
+
+    free, stats = switch_ticks(0.0, 10)
+    assert min(np.diff(free)) == 10 and stats.mode_holds == 0  # a flip at the very next plan happens
+    held, stats = switch_ticks(1.0, 10)
+    assert held and min(np.diff(held)) >= 50 and stats.mode_holds > 0
+    assert len(held) < len(free)
+    with pytest.raises(ValueError, match="mode_hold"):
+        RuntimeConfig(mode_hold=-1.0)

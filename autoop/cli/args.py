@@ -129,6 +129,7 @@ SEED = Number(int, 0, SEED_MAX)  #: --seed, --train-seed
 SECONDS = Number(float, 0.0, low_open=True)  #: --seconds, --random-seconds, --max-gap, ...
 ALPHA = Number(float, 0.0, 0.5, low_open=True, high_open=True)  #: significance level (TOST uses 1 - 2 alpha)
 GUIDANCE = Number(float, 0.0)  #: classifier-free guidance weight w
+HOLD_SECONDS = Number(float, 0.0)  #: --mode-hold (0 allowed: no hold)
 TEMPERATURE = Number(float, 0.0, low_open=True)  #: --mode-temperature (a softmax temperature, > 0)
 MARGIN = Number(float, 0.0, 1.0, low_open=True, high_open=True)  #: an equivalence margin, a proportion
 PORT = Number(int, 0, 65535)  #: --port (0: a free one)

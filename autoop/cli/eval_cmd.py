@@ -35,6 +35,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--guidance", type=a.GUIDANCE, default=None, help="guidance weight (default: the model's)")
     p.add_argument("--discrete", choices=["argmax", "sample", "calibrated"], default=None,
                    help="how the runtime reads the mode and behavior heads (default: the checkpoint's own; docs/model.md)")
+    p.add_argument("--mode-hold", type=a.HOLD_SECONDS, default=None,
+                   help="seconds a mode is kept before a plan may switch it (default 0; the scripted operator holds 1)")
     p.add_argument("--workers", type=a.COUNT, default=None, help="processes (default: the available cores; with "
                    "--backend ray: the most rollouts in flight, default as many as the cluster's CPUs)")
     p.add_argument("--batch", type=a.COUNT, default=None,
@@ -151,7 +153,8 @@ def run(args: argparse.Namespace) -> int:
     def bar(results, total):
         return tqdm(results, total=total, desc="rollouts", unit="rollout", file=sys.stderr, disable=args.json)
 
-    rt = runtime_config(replan_every=args.replan_every, guidance=args.guidance, discrete=args.discrete)
+    rt = runtime_config(replan_every=args.replan_every, guidance=args.guidance, discrete=args.discrete,
+                        mode_hold=args.mode_hold)
     report = evaluate(args.data, policies, names, split=args.split, moods=moods, seeds=args.seeds,
                       seconds=args.seconds, runtime=rt, workers=args.workers, progress=bar,
                       keep_rollouts=args.out is not None or args.rrd is not None, backend=backend,

@@ -35,6 +35,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--guidance", type=a.GUIDANCE, default=None, help="guidance weight (default: the model's)")
     p.add_argument("--discrete", choices=["argmax", "sample", "calibrated"], default=None,
                    help="how the runtime reads the mode and behavior heads (default: the checkpoint's own)")
+    p.add_argument("--mode-hold", type=a.HOLD_SECONDS, default=None,
+                   help="seconds a mode is kept before a plan may switch it (default 0; the scripted operator holds 1)")
     p.add_argument("--no-observers", action="store_true", help="skip mood recognition and the discriminator")
     p.add_argument("--no-cache", action="store_true", help="run the scripted operator again, not from the cache")
     p.add_argument("--workers", type=a.COUNT, default=None, help="processes (default: the available cores)")
@@ -79,7 +81,8 @@ def run(args: argparse.Namespace) -> int:
         fset = open_set(args.set)
     else:
         fset = build_set(args.set, FIDELITY_V1, workers=args.workers, progress=bar("building the held-out set"))
-    rt = runtime_config(replan_every=args.replan_every, guidance=args.guidance, discrete=args.discrete)
+    rt = runtime_config(replan_every=args.replan_every, guidance=args.guidance, discrete=args.discrete,
+                        mode_hold=args.mode_hold)
     result = run_fidelity(fset, checkpoints, names, args.seeds, rt, args.workers, bar("rollouts"), backend,
                           use_cache=not args.no_cache)
     # windows of a study trial, shorter on a set of short episodes (a third of one)

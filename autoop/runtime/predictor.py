@@ -99,6 +99,10 @@ class RuntimeConfig:
             :mod:`autoop.model.calibration`: a temperature and offsets fitted on operator-labelled windows
             the model did not train on); a checkpoint without one is refused. Debouncing and the mode check
             apply to all three. None (the default): the checkpoint's own (``ModelConfig.discrete``).
+        mode_hold: seconds a mode is kept before a plan may switch it (0: a plan may switch it at once).
+            The scripted operator presses the mode button only after holding a mode 1 s; drawn modes
+            (``sample``, ``calibrated``) can flip at every plan, a command pattern no operator sent. A plan
+            whose mode would switch inside the hold keeps the current one (counted: ``mode_holds``).
     """
 
     replan_every: int | None = None
@@ -110,8 +114,12 @@ class RuntimeConfig:
     lead_frames: int = 5
     untracked_stand_after: float | None = 1.0
     discrete: str | None = None
+    mode_hold: float = 0.0
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.mode_hold, (int, float)) and not isinstance(self.mode_hold, bool)
+                and 0.0 <= self.mode_hold < float("inf")):
+            raise ValueError(f"runtime mode_hold: expected >= 0 seconds, got {self.mode_hold!r}")
         if self.discrete is not None and self.discrete not in DISCRETE:
             raise ValueError(f"runtime discrete: expected one of {', '.join(DISCRETE)}, got {self.discrete!r}")
         if self.replan_every is not None and (isinstance(self.replan_every, bool) or self.replan_every < 1):
@@ -143,6 +151,7 @@ class RuntimeStats:
     behaviors: dict[str, int] = field(default_factory=dict)
     behaviors_debounced: int = 0
     behaviors_dropped_for_mode: int = 0
+    mode_holds: int = 0
     behaviors_dropped_for_robot: int = 0
     mode_switches: int = 0
     no_command_ticks: int = 0
@@ -157,7 +166,7 @@ class RuntimeStats:
             "untracked": self.untracked, "bad_human": self.bad_human, "bad_robot": self.bad_robot,
             "nonfinite_plans": self.nonfinite_plans, "clamped_values": self.clamped_values,
             "behaviors": dict(self.behaviors), "behaviors_debounced": self.behaviors_debounced,
-            "behaviors_dropped_for_mode": self.behaviors_dropped_for_mode,
+            "behaviors_dropped_for_mode": self.behaviors_dropped_for_mode, "mode_holds": self.mode_holds,
             "behaviors_dropped_for_robot": self.behaviors_dropped_for_robot, "mode_switches": self.mode_switches,
             "no_command_ticks": self.no_command_ticks, "late_plans": self.late_plans,
             "untracked_stand_ticks": self.untracked_stand_ticks,
@@ -223,6 +232,7 @@ class StreamingPredictor:
         self._busy_until = -np.inf  # no behavior starts before this time (s): one is playing
         self._quiet_until: dict[str, float] = {}  # behavior -> no re-trigger before this time (s)
         self._mode = "stand"
+        self._mode_tick = 0  # the tick the current mode was first sent
         self._untracked_run = 0  # consecutive ticks without a tracked human
         self._begun: tuple[float, np.ndarray, bool] | None = None  # between begin() and end()
         self.stats = RuntimeStats()
@@ -312,6 +322,9 @@ class StreamingPredictor:
                 plan.mode_logits, self.mood, self._mode))]
         else:
             self._plan_mode = MODES[int(np.argmax(plan.mode_logits))]
+        if self._plan_mode != self._mode and (self._tick - self._mode_tick) * DT < self.config.mode_hold - 1e-9:
+            self._plan_mode = self._mode
+            self.stats.mode_holds += 1
         self._plan_behavior = self._pick_behavior(plan.behavior_logits, t)
 
     def _draw(self, p: np.ndarray | None) -> int:
@@ -490,6 +503,7 @@ class StreamingPredictor:
         if frame is not None and frame.mode != self._mode:
             self.stats.mode_switches += 1
             self._mode = frame.mode
+            self._mode_tick = self._tick
         self._history_append(row, frame)
         self.stats.ticks += 1
         self._tick += 1

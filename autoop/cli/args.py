@@ -382,3 +382,13 @@ def check_replan_every(replan_every: int | None, future_frames: int, checkpoint:
     if replan_every is not None and replan_every > future_frames:
         raise AutoOpError(f"--replan-every: expected an integer in [1, {future_frames}] (the window of "
                           f"{checkpoint}: {future_frames} frames), got {replan_every}")
+
+
+def check_operator(operator: str | None, model_config: Any, checkpoint: str | Path) -> None:
+    """``--as-operator`` against the loaded model's operator table, before any rollout."""
+    from autoop.errors import AutoOpError
+
+    try:
+        model_config.operator_index(operator)
+    except (LookupError, ValueError) as e:
+        raise AutoOpError(f"--as-operator: {checkpoint}: {e}") from None

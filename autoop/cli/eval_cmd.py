@@ -37,6 +37,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="how the runtime reads the mode and behavior heads (default: the checkpoint's own; docs/model.md)")
     p.add_argument("--mode-hold", type=a.HOLD_SECONDS, default=None,
                    help="seconds a mode is kept before a plan may switch it (default 0; the scripted operator holds 1)")
+    p.add_argument("--as-operator", default=None, metavar="ID",
+                   help="the operator a model trained with --condition-operator imitates (default: any operator)")
     p.add_argument("--workers", type=a.COUNT, default=None, help="processes (default: the available cores; with "
                    "--backend ray: the most rollouts in flight, default as many as the cluster's CPUs)")
     p.add_argument("--batch", type=a.COUNT, default=None,
@@ -144,6 +146,7 @@ def run(args: argparse.Namespace) -> int:
 
         model, _ = load_checkpoint(args.checkpoint)  # refuse a bad checkpoint before starting workers
         a.check_replan_every(args.replan_every, model.config.future_frames, args.checkpoint)
+        a.check_operator(args.as_operator, model.config, args.checkpoint)
         policies.append(str(args.checkpoint))
     if not args.no_scripted:
         policies.append(SCRIPTED)
@@ -154,7 +157,7 @@ def run(args: argparse.Namespace) -> int:
         return tqdm(results, total=total, desc="rollouts", unit="rollout", file=sys.stderr, disable=args.json)
 
     rt = runtime_config(replan_every=args.replan_every, guidance=args.guidance, discrete=args.discrete,
-                        mode_hold=args.mode_hold)
+                        mode_hold=args.mode_hold, operator=args.as_operator)
     report = evaluate(args.data, policies, names, split=args.split, moods=moods, seeds=args.seeds,
                       seconds=args.seconds, runtime=rt, workers=args.workers, progress=bar,
                       keep_rollouts=args.out is not None or args.rrd is not None, backend=backend,

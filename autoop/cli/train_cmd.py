@@ -33,6 +33,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--extra-windows", type=a.InPath("file"), action="append", default=None,
                    help="a file of label windows to add to the training windows (a DAgger round of "
                         "`autoop data dagger`); repeat for several rounds")
+    p.add_argument("--condition-operator", action="store_true",
+                   help="condition the model on the operator id of each episode, beside the mood (the data needs "
+                        "two operators or more; `autoop eval --as-operator ID` then imitates one of them)")
     p.add_argument("--threads", type=a.COUNT, default=None,
                    help="CPU threads for torch (default: torch's choice; 1 is faster on a busy machine)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -60,6 +63,8 @@ def run_train(args: argparse.Namespace) -> int:
         config = dataclasses.replace(config, steps=args.steps)
     if args.extra_windows:
         config = dataclasses.replace(config, extra_windows=tuple(str(f) for f in args.extra_windows))
+    if args.condition_operator:
+        config = dataclasses.replace(config, condition_on_operator=True)
     if args.threads is not None:
         import torch
 

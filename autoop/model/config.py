@@ -21,7 +21,8 @@ PRESETS: tuple[str, ...] = ("default", "tiny")
 HISTORY_TOKENS: tuple[str, ...] = ("single", "frame")
 #: Model config keys added after checkpoints were shipped, with the value that reproduces those checkpoints'
 #: behavior; :meth:`ModelConfig.from_dict` fills them in when absent.
-ADDED_LATER: dict[str, Any] = {"mode_switch_weight": 1.0, "discrete": "argmax"}
+ADDED_LATER: dict[str, Any] = {"mode_switch_weight": 1.0, "discrete": "argmax", "operators": (),
+                               "operator_drop": 0.0}
 #: How the discrete heads can be read at inference (``ModelConfig.discrete``, ``RuntimeConfig.discrete``).
 DISCRETE: tuple[str, ...] = ("argmax", "sample", "calibrated")
 
@@ -73,6 +74,13 @@ class ModelConfig:
             MLP into ONE token (31 tokens in all at N = 25: about half the attention and feed-forward work
             of ``"frame"``). ``"frame"``: one token per past frame and group, ``Linear`` per frame plus
             sinusoidal positions (59 tokens at N = 25).
+        operators: the operator ids the model is conditioned on (empty, the default: not conditioned). An
+            operator's learned embedding is added to the mood token (no token is added: the sequence and
+            the inference path stay as they are); index 0 of that table is "any operator", what the model
+            is given when no operator is named. Set from the training episodes' ``operator`` by the
+            trainer (``TrainConfig.condition_on_operator``), not by hand.
+        operator_drop: per-window probability, in training, of giving the model "any operator" instead of
+            the window's own, so that a conditioned model also runs unconditioned (on a new operator).
     """
 
     latent_dim: int = 128
@@ -96,8 +104,15 @@ class ModelConfig:
     history_tokens: str = "single"
     mode_switch_weight: float = 1.0
     discrete: str = "argmax"
+    operators: tuple[str, ...] = ()
+    operator_drop: float = 0.2
 
     def __post_init__(self) -> None:
+        if isinstance(self.operators, list):  # from JSON
+            object.__setattr__(self, "operators", tuple(self.operators))
+        ops = self.operators
+        if not isinstance(ops, tuple) or not all(isinstance(o, str) and o for o in ops) or len(set(ops)) != len(ops):
+            raise ValueError(f"model config operators: expected distinct non-empty operator ids, got {ops!r}")
         for name in ("latent_dim", "ff_dim", "num_heads", "num_layers", "past_frames", "future_frames",
                      "diffusion_steps"):
             v = getattr(self, name)
@@ -113,7 +128,7 @@ class ModelConfig:
         for name in ("diffusion", "use_human", "use_commands", "residual"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"model config {name}: expected true/false, got {getattr(self, name)!r}")  # noqa: TRY004
-        for name in ("dropout", "pe_dropout", "cond_mask_prob"):
+        for name in ("dropout", "pe_dropout", "cond_mask_prob", "operator_drop"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 <= v <= 1.0:
                 raise ValueError(f"model config {name}: expected a probability in [0, 1], got {v!r}")
@@ -142,6 +157,18 @@ class ModelConfig:
         """Tokens in the encoder's sequence: step, mood, 2 history groups, 2 queries, N outputs."""
         return int(self.diffusion) + 1 + 2 * self.history_length + 2 + self.future_frames
 
+    def operator_index(self, operator: str | None) -> int:
+        """The row of ``operator`` in the operator table (0: None, "any operator"); UnknownNameError for an
+        id the model was not conditioned on, ValueError for a model not conditioned on operators."""
+        if operator is None:
+            return 0
+        if not self.operators:
+            raise ValueError(f"operator {operator!r}: this model is not conditioned on operators (trained without "
+                             "condition_on_operator); leave the operator out")
+        if operator not in self.operators:
+            raise UnknownNameError("operator", operator, self.operators, "model")
+        return self.operators.index(operator) + 1
+
     @property
     def guided(self) -> bool:
         """Whether guidance on past commands applies (diffusion with past commands as a condition)."""
@@ -149,7 +176,9 @@ class ModelConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict of every field."""
-        return asdict(self)
+        d = asdict(self)
+        d["operators"] = list(self.operators)
+        return d
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> ModelConfig:

@@ -94,6 +94,20 @@ class CommandModel(nn.Module):
 
     # ------------------------------------------------------------------------------------------ checks
 
+    def _check_operator(self, operator: Tensor | None, b: int) -> Tensor | None:
+        """``operator`` checked against the config's operator table (None stays None)."""
+        if operator is None:
+            return None
+        if not self.config.operators:
+            raise ValueError("operator: this model is not conditioned on operators (trained without "
+                             "condition_on_operator)")
+        if tuple(operator.shape) != (b,) or operator.dtype != torch.int64:
+            raise ValueError(f"operator: expected an int64 tensor of shape ({b},), got {operator.dtype} "
+                             f"{tuple(operator.shape)}")
+        if b and (int(operator.min()) < 0 or int(operator.max()) > len(self.config.operators)):
+            raise ValueError(f"operator: rows must lie in 0..{len(self.config.operators)} (0: any operator)")
+        return operator
+
     def _check_inputs(self, human: Tensor, past: Tensor, mood: Tensor) -> int:
         m = self.config.past_frames
         if human.dim() != 3 or tuple(human.shape[1:]) != (m, HUMAN_FEATURES):
@@ -149,12 +163,17 @@ class CommandModel(nn.Module):
         if self.training and cfg.guided and cfg.cond_mask_prob > 0:
             gdev = generator.device if generator is not None else x0.device
             drop = (torch.rand(b, generator=generator, device=gdev) < cfg.cond_mask_prob).to(x0.device)
+        operator = self._check_operator(batch.get("operator"), b) if cfg.operators else None
+        if operator is not None and self.training and cfg.operator_drop > 0:
+            gdev = generator.device if generator is not None else x0.device
+            keep = (torch.rand(b, generator=generator, device=gdev) >= cfg.operator_drop).to(operator.device)
+            operator = operator * keep
         if self.diffusion is not None:
             t = self.diffusion.sample_t(b, generator, x0.device)
             x_t = self.diffusion.q_sample(x0, t, _randn(tuple(x0.shape), generator, x0))
-            out = self.network(x_t, t, human, past, mood, drop)
+            out = self.network(x_t, t, human, past, mood, drop, operator)
         else:
-            out = self.network(None, None, human, past, mood, None)
+            out = self.network(None, None, human, past, mood, None, operator)
         continuous = F.mse_loss(out.x0, x0)
         behavior_loss = F.cross_entropy(out.behavior_logits, behavior, weight=self.behavior_weights)
         mode_loss = self._mode_loss(out.mode_logits, mode, batch["past"])
@@ -209,7 +228,7 @@ class CommandModel(nn.Module):
     @torch.inference_mode()
     def predict(self, human: Tensor, past: Tensor, mood: Tensor,
                 generator: torch.Generator | Sequence[torch.Generator] | None = None,
-                guidance: float | None = None) -> Prediction:
+                guidance: float | None = None, operator: Tensor | None = None) -> Prediction:
         """Sample one window per sample (put the model in eval mode first for dropout-free results).
 
         Args:
@@ -221,26 +240,30 @@ class CommandModel(nn.Module):
             guidance: guidance weight ``w`` (None: ``config.guidance``); ``w = 1`` runs one pass per step,
                 otherwise the conditional and unconditional passes run in one batch of 2B. Ignored by
                 the baseline and by ``wo_commands`` (no command condition to guide on).
+            operator: ``(B,)`` int64 rows of the operator table (``config.operator_index``; 0: any operator),
+                for a model conditioned on operators; None: any operator.
 
         Returns:
             :class:`Prediction` with raw, unclamped commands and the masked behavior logits and the mode
             logits of the conditional pass at the last denoising step.
         """
         b = self._check_inputs(human, past, mood)
+        op = self._check_operator(operator, b)
         net, cfg = self.network, self.config
         h = self.normalizer.normalize_human(human.to(torch.float32))
         p = self.normalizer.normalize_past(past.to(torch.float32))
         if self.diffusion is None:
-            x0, queries = net.run(net.condition_tokens(h, p, mood), net.output_tokens(None, b), None)
+            x0, queries = net.run(net.condition_tokens(h, p, mood, None, op), net.output_tokens(None, b), None)
         else:
             w = cfg.guidance if guidance is None else float(guidance)
             guided = cfg.guided and w != 1.0
             if guided:
                 drop = torch.zeros(2 * b, dtype=torch.bool, device=h.device)
                 drop[b:] = True
-                cond = net.condition_tokens(torch.cat([h, h]), torch.cat([p, p]), torch.cat([mood, mood]), drop)
+                cond = net.condition_tokens(torch.cat([h, h]), torch.cat([p, p]), torch.cat([mood, mood]), drop,
+                                            None if op is None else torch.cat([op, op]))
             else:
-                cond = net.condition_tokens(h, p, mood)
+                cond = net.condition_tokens(h, p, mood, None, op)
             noise = self._noise((b, cfg.future_frames, NUM_CHANNELS), h, generator)
             if self.training or not self.fused_inference:  # the fused path assumes eval mode (no dropout)
                 x0, queries = self._plain_sample(cond, b, guided, w, noise)

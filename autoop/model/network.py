@@ -93,6 +93,8 @@ class CommandNetwork(nn.Module):
             self.human_encoder = nn.Linear(HUMAN_FEATURES, d)
             self.past_encoder = nn.Linear(PAST_FEATURES, d)
         self.mood_embedding = nn.Embedding(len(MOODS), d)
+        if config.operators:  # row 0: "any operator"; added to the mood token
+            self.operator_embedding = nn.Embedding(len(config.operators) + 1, d)
         self.null_human = nn.Parameter(torch.randn(d) * 0.02)
         self.null_commands = nn.Parameter(torch.randn(d) * 0.02)
         self.behavior_query = nn.Parameter(torch.randn(d) * 0.02)
@@ -119,7 +121,7 @@ class CommandNetwork(nn.Module):
     # ------------------------------------------------------------------------------------------ pieces
 
     def condition_tokens(self, human: Tensor, past: Tensor, mood: Tensor,
-                         drop_commands: Tensor | None = None) -> Tensor:
+                         drop_commands: Tensor | None = None, operator: Tensor | None = None) -> Tensor:
         """Mood, human, past-command and query tokens: ``(B, 1 + 2H + 2, d)``, H = ``config.history_length``.
 
         Args:
@@ -128,6 +130,8 @@ class CommandNetwork(nn.Module):
             mood: ``(B,)`` int64 mood indices.
             drop_commands: optional ``(B,)`` bool; True replaces that sample's past-command tokens by the
                 null token (classifier-free guidance). Ignored where the config never uses commands.
+            operator: optional ``(B,)`` int64 rows of the operator table (0: any operator; None: all 0).
+                Only for a config with ``operators``.
         """
         b = human.shape[0]
         cfg = self.config
@@ -145,6 +149,12 @@ class CommandNetwork(nn.Module):
         if not single:
             h_tok, p_tok = h_tok + self.pe_past, p_tok + self.pe_past
         mood_tok = self.mood_embedding(mood)[:, None]
+        if cfg.operators:
+            if operator is None:
+                operator = torch.zeros_like(mood)
+            mood_tok = mood_tok + self.operator_embedding(operator)[:, None]
+        elif operator is not None:
+            raise ValueError("operator: this network is not conditioned on operators")
         queries = torch.stack([self.behavior_query, self.mode_query]).expand(b, 2, d)
         return torch.cat([mood_tok, h_tok, p_tok, queries], dim=1)
 
@@ -185,10 +195,10 @@ class CommandNetwork(nn.Module):
     # ------------------------------------------------------------------------------------------ forward
 
     def forward(self, x_t: Tensor | None, t: Tensor | None, human: Tensor, past: Tensor, mood: Tensor,
-                drop_commands: Tensor | None = None) -> NetworkOutput:
+                drop_commands: Tensor | None = None, operator: Tensor | None = None) -> NetworkOutput:
         """One pass (training and tests). ``x_t (B, N, 10)`` and ``t (B,)`` int64 are None for the baseline."""
         b = human.shape[0]
-        cond = self.condition_tokens(human, past, mood, drop_commands)
+        cond = self.condition_tokens(human, past, mood, drop_commands, operator)
         step = None
         if self.config.diffusion:
             if t is None:

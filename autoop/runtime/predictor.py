@@ -103,6 +103,9 @@ class RuntimeConfig:
             The scripted operator presses the mode button only after holding a mode 1 s; drawn modes
             (``sample``, ``calibrated``) can flip at every plan, a command pattern no operator sent. A plan
             whose mode would switch inside the hold keeps the current one (counted: ``mode_holds``).
+        operator: the operator id to imitate, for a model conditioned on operators
+            (``ModelConfig.operators``); None: "any operator" (and the only value an unconditioned model
+            takes). An id the model was not conditioned on is refused, naming the ones it was.
     """
 
     replan_every: int | None = None
@@ -115,8 +118,11 @@ class RuntimeConfig:
     untracked_stand_after: float | None = 1.0
     discrete: str | None = None
     mode_hold: float = 0.0
+    operator: str | None = None
 
     def __post_init__(self) -> None:
+        if self.operator is not None and not (isinstance(self.operator, str) and self.operator):
+            raise ValueError(f"runtime operator: expected an operator id or None, got {self.operator!r}")
         if not (isinstance(self.mode_hold, (int, float)) and not isinstance(self.mode_hold, bool)
                 and 0.0 <= self.mode_hold < float("inf")):
             raise ValueError(f"runtime mode_hold: expected >= 0 seconds, got {self.mode_hold!r}")
@@ -193,6 +199,8 @@ class StreamingPredictor:
         self.playable = None if playable is None else frozenset(playable)
         self._mood = torch.tensor([mood_index(mood)], dtype=torch.int64)
         mc = model.config
+        row = mc.operator_index(config.operator)  # refuses an operator the model does not know
+        self._operator = torch.tensor([row], dtype=torch.int64) if mc.operators else None
         self.past_frames = mc.past_frames
         self.future_frames = mc.future_frames
         k = config.replan_every or self.future_frames
@@ -283,7 +291,8 @@ class StreamingPredictor:
         """One window from the model, smoothed onto the commands already sent; None if not finite.
         Touches no predictor state but the noise generator (safe in the planning thread)."""
         start = time.perf_counter()
-        pred = self.model.predict(human, past, self._mood, generator=self._gen, guidance=self.config.guidance)
+        pred = self.model.predict(human, past, self._mood, generator=self._gen, guidance=self.config.guidance,
+                                  operator=self._operator)
         return self._to_plan(pred, 0, sent, 1e3 * (time.perf_counter() - start))
 
     def _to_plan(self, pred: Any, i: int, sent: np.ndarray | None, ms: float) -> _Plan:
@@ -561,7 +570,9 @@ def plan_together(predictors: Sequence[StreamingPredictor]) -> list[_Plan]:
     human = torch.cat([r[0] for r in requests])
     past = torch.cat([r[1] for r in requests])
     mood = torch.cat([p._mood for p in predictors])
+    operator = torch.cat([p._operator for p in predictors]) if model.config.operators else None
     start = time.perf_counter()
-    pred = model.predict(human, past, mood, generator=[p._gen for p in predictors], guidance=guidance)
+    pred = model.predict(human, past, mood, generator=[p._gen for p in predictors], guidance=guidance,
+                         operator=operator)
     ms = 1e3 * (time.perf_counter() - start)
     return [p._to_plan(pred, i, r[2], ms) for i, (p, r) in enumerate(zip(predictors, requests))]

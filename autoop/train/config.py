@@ -62,6 +62,9 @@ class TrainConfig:
             by half a cosine; more steps into the same run continue on the longer schedule).
         extra_windows: files of label windows added to the training windows (DAgger rounds,
             :mod:`autoop.hri.dagger`); their bytes' hashes join the data fingerprint.
+        condition_on_operator: condition the model on the operator (``ModelConfig.operators``: the
+            training episodes' ``operator`` ids, sorted), beside the mood. Windows of ``extra_windows`` carry
+            no operator and are learned as "any operator".
     """
 
     model_preset: str = "default"
@@ -84,8 +87,12 @@ class TrainConfig:
     stride: int = 1
     lr_schedule: str = "constant"
     extra_windows: tuple[str, ...] = ()
+    condition_on_operator: bool = False
 
     def __post_init__(self) -> None:
+        if not isinstance(self.condition_on_operator, bool):
+            raise ConfigError(f"train config condition_on_operator: expected true/false, got "
+                              f"{self.condition_on_operator!r}")
         for name in ("steps", "batch_size", "val_max_windows", "eval_every", "checkpoint_every", "log_every",
                      "stride"):
             v = getattr(self, name)
@@ -111,7 +118,7 @@ class TrainConfig:
             raise ConfigError("train config model_overrides: expected a JSON object of model config fields")
         from autoop.model.config import ModelConfig  # imports torch (autoop.model): only when needed
 
-        allowed = {f.name for f in fields(ModelConfig)} - {"variant"}
+        allowed = {f.name for f in fields(ModelConfig)} - {"variant", "operators"}  # operators: from the data
         unknown = sorted(str(k) for k in self.model_overrides if k not in allowed)
         if unknown:
             raise ConfigError(f"train config model_overrides: unknown model config field(s) {', '.join(unknown)} "

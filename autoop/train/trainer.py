@@ -24,7 +24,7 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -78,6 +78,11 @@ class TrainData:
     split: Split
     train: WindowSet
     val: WindowSet
+    #: with ``condition_on_operator``: the operator ids (sorted) and each window's row in that table
+    #: (0: any operator, the rows of ``extra_windows``), else empty and None
+    operators: tuple[str, ...] = ()
+    train_operator: np.ndarray | None = None
+    val_operator: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -122,16 +127,40 @@ def prepare_data(data: str | Path, config: TrainConfig, model_cfg: ModelConfig, 
         raise DatasetError(ds.root, f"no training window: every training episode is shorter than "
                                     f"{m + n} frames (M + N)")
     val = dataset_windows(ds, split.val, m, n, stride=config.stride)
+    operators: tuple[str, ...] = ()
+    rows: tuple[np.ndarray | None, np.ndarray | None] = (None, None)
+    if config.condition_on_operator:
+        operators, rows = _operator_rows(ds, split.train, train, val)
     fingerprint = data_fingerprint(ds)
     if config.extra_windows:
         from autoop.hri.dagger import file_fingerprint, load_windows
 
         extra = [load_windows(p, m, n) for p in config.extra_windows]
+        n_own = len(train)
         train = concat_windows([train, *extra])
         fingerprint = "+".join([fingerprint, *(file_fingerprint(p) for p in config.extra_windows)])
+        if rows[0] is not None:  # label windows carry no operator: "any operator"
+            rows = (np.concatenate([rows[0], np.zeros(len(train) - n_own, dtype=np.int64)]), rows[1])
     for w in (train, val):
         _check_behaviors(ds, w)
-    return TrainData(str(ds.root), fingerprint, split, train, val)
+    return TrainData(str(ds.root), fingerprint, split, train, val, operators, *rows)
+
+
+def _operator_rows(ds: Dataset, train_episodes: list[int], train: WindowSet,
+                   val: WindowSet) -> tuple[tuple[str, ...], tuple[np.ndarray, np.ndarray]]:
+    """The training episodes' operator ids (sorted) and each window's row in that table (1-based; a
+    validation episode of an operator no training episode has gets 0, any operator)."""
+    metas = {i: ds.episodes[i].meta for i in range(len(ds.episodes))}
+    operators = tuple(sorted({metas[i].operator for i in train_episodes}))
+    if len(operators) < 2:
+        raise DatasetError(ds.root, f"condition_on_operator: the training episodes have {len(operators)} operator "
+                                    f"id(s) ({', '.join(operators) or 'none'}); conditioning needs at least two")
+    row = {o: k + 1 for k, o in enumerate(operators)}
+
+    def rows(w: WindowSet) -> np.ndarray:
+        return np.array([row.get(metas[int(e)].operator, 0) for e in w.episode], dtype=np.int64)
+
+    return operators, (rows(train), rows(val))
 
 
 def _check_behaviors(ds: Dataset, w: WindowSet) -> None:
@@ -224,8 +253,11 @@ class _Ema:
             target.copy_(value)
 
 
-def _to_torch(w: WindowSet) -> dict[str, torch.Tensor]:
-    return {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in w.arrays().items()}
+def _to_torch(w: WindowSet, operator: np.ndarray | None = None) -> dict[str, torch.Tensor]:
+    out = {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in w.arrays().items()}
+    if operator is not None:
+        out["operator"] = torch.from_numpy(np.ascontiguousarray(operator))
+    return out
 
 
 def _val_subset(n: int, limit: int) -> np.ndarray:
@@ -292,6 +324,8 @@ def _train(data: str | Path, run_dir: str | Path, config: TrainConfig, variant: 
     run_dir = Path(run_dir)
     model_cfg = config.model_config(variant)
     prepared = prepare_data(data, config, model_cfg, seed)
+    if prepared.operators:
+        model_cfg = replace(model_cfg, operators=prepared.operators)
     identity = run_identity(config, model_cfg, variant, seed, prepared)
     if world.distributed:  # another world size is another sequence of draws: not a resume of this run
         identity["world_size"] = world.size
@@ -316,9 +350,9 @@ def _train(data: str | Path, run_dir: str | Path, config: TrainConfig, variant: 
         return TrainResult(step=start, last_train=history.train[-1] if history.train else None,
                            last_val=history.val[-1] if history.val else None, seconds=0.0, **result_args)
 
-    train_t = _to_torch(prepared.train)
+    train_t = _to_torch(prepared.train, prepared.train_operator)
     val_t = {k: v[torch.from_numpy(_val_subset(len(prepared.val), config.val_max_windows))]
-             for k, v in _to_torch(prepared.val).items()} if len(prepared.val) else None
+             for k, v in _to_torch(prepared.val, prepared.val_operator).items()} if len(prepared.val) else None
     n_train = len(prepared.train)
     batch = min(config.batch_size, n_train)
     per_epoch = max(1, n_train // batch)

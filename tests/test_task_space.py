@@ -120,7 +120,7 @@ def test_the_stepping_behaviors_step_on_every_robot(robot):
     # stomp lifts the feet higher than the robot's own march in place at the same energy
     _, _, march, _, obs = _stepping_run(robot, None, 2.0, {"axes": {"gait.energy": 1.0}, "mode": "walk"})
     assert not obs.fallen
-    _, drift, stomp, modes, obs = _stepping_run(robot, "stomp", behavior("stomp").duration + 1.5)
+    _, drift, stomp, modes, obs = _stepping_run(robot, "stomp", behavior("stomp").duration + 3.0)
     assert not obs.fallen and drift < 0.08, drift
     assert stomp > 1.15 * march, (stomp, march)
     assert modes[-1] == "stand"

@@ -103,6 +103,10 @@ class WalkerConfig:
         gaze_body, hands, task_joints: how task-space behaviors (:mod:`embodiments.task_space`) play: the
             body whose orientation is the gaze, the hand bodies by side, and the joints the retargeter may
             move (a subset of ``lock``). Empty ``gaze_body``: the robot plays no task-space behavior.
+        behavior_min_steps: a behavior that steps (``spin``, ``stomp``) takes at least this many steps
+            before the walker comes to a stand, if its clip ends first. G1's start (0.5 s delay and the ZMP
+            shift) took 0.85 s of its 1 s ``stomp``: stopped mid-start it twisted, and fell when the operator
+            walked next.
         dt: controller period (s).
         gait: footsteps and timing.
         balance: feedback gains.
@@ -126,6 +130,7 @@ class WalkerConfig:
     gaze_body: str = ""
     hands: Mapping[str, str] = field(default_factory=dict)
     task_joints: tuple[str, ...] = ()
+    behavior_min_steps: int = 2
     dt: float = 0.01
     gait: GaitConfig = field(default_factory=GaitConfig)
     balance: BalanceConfig = field(default_factory=BalanceConfig)

@@ -115,6 +115,8 @@ class WalkerController:
         self.retarget = (TaskRetargeter(model, config.gaze_body, config.hands, config.task_joints, dt=config.dt)
                          if config.gaze_body else None)
         self.task_frame: TaskFrame | None = None  # the task-space frame played this tick (for tests, traces)
+        self._stepping: Stepping | None = None  # the stepping pattern walked now (a behavior's)
+        self._stepping_from = 0  # gait.steps_taken when it began
         self._physical: dict[str, float] = {}
         self._walk = False
         self._upper = np.zeros(len(names))  # slewed gaze + clip offsets of the locked joints
@@ -178,6 +180,7 @@ class WalkerController:
         self._com_offset = self.kin.com(q)[:2] - q[self._root_q:self._root_q + 2]
         self.preview.reset(self.gait.midpoint_zmp())
         self.clips.stop()
+        self._stepping = None
         self._physical = {}
         self._walk = False
         self._upper[:] = 0
@@ -214,7 +217,7 @@ class WalkerController:
         task = raw.scaled(weight) if isinstance(raw, TaskFrame) else None
         offsets = {k: weight * v for k, v in raw.items()} if raw is not None and task is None else {}
         self.task_frame = task
-        stepping = task.step if task is not None else None
+        stepping = self._stepping_now(task.step if task is not None else None)
         if stepping is None:
             self.gait.set_command(StepCommand(self._p("walk.vx"), self._p("walk.vy"), self._p("walk.yaw_rate"),
                                               self._p("gait.energy")), self._walk)
@@ -273,6 +276,18 @@ class WalkerController:
         self.q_target = joints
         lead = cfg.balance.velocity_lead if not standing else 0.0
         data.ctrl[self._act] = np.clip(joints + lead * qdot, self._lo, self._hi)
+
+    def _stepping_now(self, asked: Stepping | None) -> Stepping | None:
+        """The stepping pattern to walk with this tick: the behavior's, or, after it ended, the last one
+        until ``behavior_min_steps`` steps have been taken since it began."""
+        if asked is not None:
+            if self._stepping is None:
+                self._stepping_from = self.gait.steps_taken
+            self._stepping = asked
+        elif self._stepping is not None and not (
+                self.gait.walking and self.gait.steps_taken - self._stepping_from < self.cfg.behavior_min_steps):
+            self._stepping = None
+        return self._stepping
 
     def _stepping_command(self, s: Stepping) -> StepCommand:
         lim = self.step_limits

@@ -310,11 +310,28 @@ def test_sampled_mode_follows_the_heads_probabilities_calibrated_for_the_class_w
     human = _pose(1.5, 0.0, 1.7, np.pi)
     modes = {}
     for discrete in ("argmax", "sample"):
-        p = StreamingPredictor(model, "default", RuntimeConfig(replan_every=1, discrete=discrete, seed=3))
-        modes[discrete] = [p.step(i * DT, _pose(0, 0, 0.3, 0.0), human).mode for i in range(900)]
+        p = StreamingPredictor(model, "default", RuntimeConfig(discrete=discrete, seed=3))
+        modes[discrete] = [p.step(i * DT, _pose(0, 0, 0.3, 0.0), human).mode for i in range(9000)]
     assert set(modes["argmax"]) == {MODES[0]}
-    share = np.mean([m == MODES[0] for m in modes["sample"]])
+    share = np.mean([m == MODES[0] for m in modes["sample"]])  # 360 plans, each its own draw
     assert abs(share - 2 / 3) < 0.06, share
+
+
+def test_drawn_events_keep_their_rate_when_plans_come_more_often():
+    """A window's probabilities are for N frames; replanning every K < N frames scales each event's
+    probability by K / N, so the mode switches per second stay those of K = N (unscaled, K = 5 would switch
+    about five times as often) and the share of each mode stays the heads' (2/3 stand)."""
+    model = _even_heads(make_model())
+    human = _pose(1.5, 0.0, 1.7, np.pi)
+
+    def run(k: int):
+        p = StreamingPredictor(model, "default", RuntimeConfig(replan_every=k, discrete="sample", seed=5))
+        modes = [p.step(i * DT, _pose(0, 0, 0.3, 0.0), human).mode for i in range(15000)]
+        return p.stats.mode_switches, np.mean([m == MODES[0] for m in modes])
+
+    (every_window, share_n), (every_5, share_5) = run(None), run(5)
+    assert 0.7 < every_5 / every_window < 1.4, (every_window, every_5)
+    assert abs(share_5 - 2 / 3) < 0.08 and abs(share_n - 2 / 3) < 0.08, (share_n, share_5)
 
 
 def test_sampled_behaviors_fire_where_argmax_never_does_and_repeat_with_the_seed():

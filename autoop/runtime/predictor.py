@@ -94,7 +94,9 @@ class RuntimeConfig:
             ``behavior_threshold``. ``"sample"``: both drawn from the heads' probabilities calibrated for
             the training's class weights (a head trained with weighted cross-entropy outputs
             ``q_c ~ w_c p_c``; ``p_c ~ q_c / w_c`` is the estimate of the data's own frequency), with a
-            generator seeded from ``seed``; ``behavior_threshold`` is not used. ``"calibrated"``: drawn
+            generator seeded from ``seed``; ``behavior_threshold`` is not used; with K < N each event's
+            probability is scaled by K / N (a window's probabilities are for N frames, a plan is drawn
+            every K). ``"calibrated"``: drawn
             the same way from the checkpoint's fitted calibration (``RUN/calibration.json``,
             :mod:`autoop.model.calibration`: a temperature and offsets fitted on operator-labelled windows
             the model did not train on); a checkpoint without one is refused. Debouncing and the mode check
@@ -324,17 +326,29 @@ class StreamingPredictor:
         self._plan = plan.commands
         self._cursor = offset
         if self.discrete == "sample" or (self.discrete == "calibrated" and not self._calibration.calibrates_mode):
-            self._plan_mode = MODES[self._draw(_probabilities(plan.mode_logits, mode_read_weights(
-                self._mode_w, self._mode, self._switch_w)))]
+            self._plan_mode = MODES[self._draw(self._per_plan(_probabilities(plan.mode_logits, mode_read_weights(
+                self._mode_w, self._mode, self._switch_w)), MODES.index(self._mode)))]
         elif self.discrete == "calibrated":
-            self._plan_mode = MODES[self._draw(self._calibration.mode_probabilities(
-                plan.mode_logits, self.mood, self._mode))]
+            self._plan_mode = MODES[self._draw(self._per_plan(self._calibration.mode_probabilities(
+                plan.mode_logits, self.mood, self._mode), MODES.index(self._mode)))]
         else:
             self._plan_mode = MODES[int(np.argmax(plan.mode_logits))]
         if self._plan_mode != self._mode and (self._tick - self._mode_tick) * DT < self.config.mode_hold - 1e-9:
             self._plan_mode = self._mode
             self.stats.mode_holds += 1
         self._plan_behavior = self._pick_behavior(plan.behavior_logits, t)
+
+    def _per_plan(self, p: np.ndarray | None, stay: int) -> np.ndarray | None:
+        """Drawn events at the rate of the windows: a head's probabilities are for a window of N frames (a
+        behavior among its frames, the mode of most of them), and a plan is drawn every K; with K < N the
+        probability of every class but ``stay`` (no behavior, the current mode) is scaled by K / N, so that
+        events per second do not grow N / K times with the replanning."""
+        if p is None or self.replan_every >= self.future_frames:
+            return p
+        q = p * (self.replan_every / self.future_frames)
+        q[stay] = 0.0
+        q[stay] = max(0.0, 1.0 - float(q.sum()))
+        return q
 
     def _draw(self, p: np.ndarray | None) -> int:
         """A class drawn from probabilities ``p`` (class 0 when there are none: no finite logit)."""
@@ -373,8 +387,8 @@ class StreamingPredictor:
 
     def _pick_behavior(self, logits: np.ndarray, t: float) -> str | None:
         if self.discrete in ("sample", "calibrated"):
-            best = self._draw(_probabilities(logits, self._behavior_w) if self.discrete == "sample"
-                              else self._calibration.behavior_probabilities(logits, self.mood))
+            best = self._draw(self._per_plan(_probabilities(logits, self._behavior_w) if self.discrete == "sample"
+                                             else self._calibration.behavior_probabilities(logits, self.mood), 0))
             if best == 0:
                 return None
         else:

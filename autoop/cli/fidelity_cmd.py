@@ -36,7 +36,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--discrete", choices=["argmax", "sample", "calibrated"], default=None,
                    help="how the runtime reads the mode and behavior heads (default: the checkpoint's own)")
     p.add_argument("--mode-hold", type=a.HOLD_SECONDS, default=None,
-                   help="seconds a mode is kept before a plan may switch it (default 0; the scripted operator holds 1)")
+                   help="seconds a mode is kept before a plan may switch it (default: the checkpoint's; the scripted operator holds 1)")
     p.add_argument("--as-operator", default=None, metavar="ID",
                    help="the operator a model trained with --condition-operator imitates (default: any operator)")
     p.add_argument("--no-observers", action="store_true", help="skip mood recognition and the discriminator")

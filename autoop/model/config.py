@@ -22,7 +22,7 @@ HISTORY_TOKENS: tuple[str, ...] = ("single", "frame")
 #: Model config keys added after checkpoints were shipped, with the value that reproduces those checkpoints'
 #: behavior; :meth:`ModelConfig.from_dict` fills them in when absent.
 ADDED_LATER: dict[str, Any] = {"mode_switch_weight": 1.0, "discrete": "argmax", "operators": (),
-                               "operator_drop": 0.0}
+                               "operator_drop": 0.0, "mode_hold": 0.0}
 #: How the discrete heads can be read at inference (``ModelConfig.discrete``, ``RuntimeConfig.discrete``).
 DISCRETE: tuple[str, ...] = ("argmax", "sample", "calibrated")
 
@@ -69,6 +69,8 @@ class ModelConfig:
             guidance weight: ``"argmax"``, ``"sample"`` or ``"calibrated"`` (sampled from the heads' fitted
             calibration, ``RUN/calibration.json``: :mod:`autoop.model.calibration`); the runtime's
             ``autoop.runtime.RuntimeConfig.discrete`` overrides it when set. It does not change training.
+        mode_hold: the default of ``autoop.runtime.RuntimeConfig.mode_hold`` (s), an inference setting like
+            ``discrete``: how long a mode is kept before a plan may switch it. It does not change training.
         history_tokens: how the past M frames enter the sequence (docs/model.md "Network"). ``"single"``
             (default): the human history and the past commands are each flattened and encoded by their own
             MLP into ONE token (31 tokens in all at N = 25: about half the attention and feed-forward work
@@ -106,6 +108,7 @@ class ModelConfig:
     discrete: str = "argmax"
     operators: tuple[str, ...] = ()
     operator_drop: float = 0.2
+    mode_hold: float = 0.0
 
     def __post_init__(self) -> None:
         if isinstance(self.operators, list):  # from JSON
@@ -136,6 +139,9 @@ class ModelConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not v >= 0.0:
                 raise ValueError(f"model config {name}: expected a non-negative number, got {v!r}")
+        v = self.mode_hold
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v >= 0.0):
+            raise ValueError(f"model config mode_hold: expected >= 0 seconds, got {v!r}")
         v = self.mode_switch_weight
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0.0):
             raise ValueError(f"model config mode_switch_weight: expected a positive number, got {v!r}")

@@ -101,7 +101,8 @@ class RuntimeConfig:
             :mod:`autoop.model.calibration`: a temperature and offsets fitted on operator-labelled windows
             the model did not train on); a checkpoint without one is refused. Debouncing and the mode check
             apply to all three. None (the default): the checkpoint's own (``ModelConfig.discrete``).
-        mode_hold: seconds a mode is kept before a plan may switch it (0: a plan may switch it at once).
+        mode_hold: seconds a mode is kept before a plan may switch it (0: a plan may switch it at once;
+            None, the default: the checkpoint's own, ``ModelConfig.mode_hold``).
             The scripted operator presses the mode button only after holding a mode 1 s; drawn modes
             (``sample``, ``calibrated``) can flip at every plan, a command pattern no operator sent. A plan
             whose mode would switch inside the hold keeps the current one (counted: ``mode_holds``).
@@ -119,14 +120,15 @@ class RuntimeConfig:
     lead_frames: int = 5
     untracked_stand_after: float | None = 1.0
     discrete: str | None = None
-    mode_hold: float = 0.0
+    mode_hold: float | None = None
     operator: str | None = None
 
     def __post_init__(self) -> None:
         if self.operator is not None and not (isinstance(self.operator, str) and self.operator):
             raise ValueError(f"runtime operator: expected an operator id or None, got {self.operator!r}")
-        if not (isinstance(self.mode_hold, (int, float)) and not isinstance(self.mode_hold, bool)
-                and 0.0 <= self.mode_hold < float("inf")):
+        if self.mode_hold is not None and not (isinstance(self.mode_hold, (int, float))
+                                               and not isinstance(self.mode_hold, bool)
+                                               and 0.0 <= self.mode_hold < float("inf")):
             raise ValueError(f"runtime mode_hold: expected >= 0 seconds, got {self.mode_hold!r}")
         if self.discrete is not None and self.discrete not in DISCRETE:
             raise ValueError(f"runtime discrete: expected one of {', '.join(DISCRETE)}, got {self.discrete!r}")
@@ -215,6 +217,7 @@ class StreamingPredictor:
         self._switch_w = float(mc.mode_switch_weight)
         #: how this predictor reads the discrete heads: the runtime's choice, else the checkpoint's
         self.discrete = config.discrete or mc.discrete
+        self.mode_hold = mc.mode_hold if config.mode_hold is None else float(config.mode_hold)
         self._calibration = model.calibration
         if self.discrete == "calibrated" and self._calibration is None:
             raise ValueError("runtime discrete 'calibrated': this checkpoint has no calibration.json (fit one with "
@@ -333,7 +336,7 @@ class StreamingPredictor:
                 plan.mode_logits, self.mood, self._mode), MODES.index(self._mode)))]
         else:
             self._plan_mode = MODES[int(np.argmax(plan.mode_logits))]
-        if self._plan_mode != self._mode and (self._tick - self._mode_tick) * DT < self.config.mode_hold - 1e-9:
+        if self._plan_mode != self._mode and (self._tick - self._mode_tick) * DT < self.mode_hold - 1e-9:
             self._plan_mode = self._mode
             self.stats.mode_holds += 1
         self._plan_behavior = self._pick_behavior(plan.behavior_logits, t)

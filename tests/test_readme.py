@@ -189,16 +189,11 @@ OUTPUTS = ("my_dataset/meta/info.json", "lab_motion/meta/info.json", "scripted_t
 
 #: Numbers README.md quotes, and the file it names as their source (each must hold the number).
 QUOTED = {
-    "79.8": "docs/model.md", "56.3": "docs/model.md", "91.0": "docs/model.md", "94.3": "docs/model.md",
-    "155.7": "docs/model.md", "90.9": "docs/model.md", "91.3": "docs/model.md", "143.3": "docs/model.md",
-    "94.0": "docs/model.md", "0.62": "docs/model.md", "78.4": "autoop/checkpoints/default/README.md",
-    "57.1": "autoop/checkpoints/default/README.md", "146.5": "autoop/checkpoints/default/README.md",
-    "113.6": "autoop/checkpoints/default/README.md", "84.5": "autoop/checkpoints/default/README.md",
-    "96.0 %": "autoop/checkpoints/default/README.md", "84.7 %": "autoop/checkpoints/default/README.md",
-    "94.3 %": "docs/evaluation.md", "89.2 %": "docs/evaluation.md", "0.41": "autoop/checkpoints/default/README.md",
-    "1086 s": "autoop/checkpoints/default/README.md",
+    **dict.fromkeys(("73.5", "135.1", "116.2", "83.0", "62.7", "157.0", "136.2", "68.9", "69.2", "126.6",
+                     "113.3", "81.4", "60.7", "151.4", "137.5", "71.7", "95.2 %", "99.6 %", "83.4 %", "89.7 %",
+                     "4944 s", "37-minute"), "autoop/checkpoints/default/README.md"),
+    **dict.fromkeys(("93.1", "95.6", "87.6", "86.7", "29 of 150"), "docs/model.md"),
     "70 minutes": "docs/fidelity.md", "14.4 minutes": "docs/fidelity.md",
-    "37-minute": "autoop/checkpoints/default/README.md",
     "20 times": "docs/robustness.md", "25 episodes": "docs/robustness.md", "12 episodes": "docs/robustness.md",
     "0.23 x": "docs/bdx.md", "97-131 s": "docs/hri-data.md", "about 5 min": "docs/studies.md",
     "about 5 minutes on 2 cores": "autoop/cli/demo_cmd.py",

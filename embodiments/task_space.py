@@ -19,6 +19,7 @@ import numpy as np
 
 from embodiments.behavior_player import bump as _bump
 from embodiments.behavior_player import wave as _sin
+from embodiments.locomotion.gait import GaitConfig, swing_height
 
 
 @dataclass(frozen=True)
@@ -40,6 +41,10 @@ class Stepping:
     yaw_rate: float = 0.0
     energy: float = 0.5
     lift: float = 1.0
+
+    def swing_height(self, gait: GaitConfig) -> float:
+        """Peak foot lift (m) of these steps on a robot with footstep settings ``gait``."""
+        return self.lift * swing_height(gait, self.energy)
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ any simulator or model work, and the same value gets the same message from every
 :class:`Parser` is the ``argparse.ArgumentParser`` of the command and its subcommands: it prints errors as
 ``autoop: error: OPTION: ...``. :func:`check_args` holds the rules between options, run after parsing.
 Checks that need the model (``--replan-every`` against its window) are made by the command once it has
-loaded the checkpoint, before any rollout (:func:`check_replan_every`).
+loaded the checkpoint, before any rollout (:func:`check_runtime_options`).
 """
 
 from __future__ import annotations
@@ -375,20 +375,36 @@ def check_args(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Non
         parser.error("--no-scripted: nothing to evaluate: give --checkpoint or drop --no-scripted")
 
 
-def check_replan_every(replan_every: int | None, future_frames: int, checkpoint: str | Path) -> None:
-    """``--replan-every`` K against the loaded model's window N (1 <= K <= N), before any rollout."""
+def add_runtime_options(p: argparse.ArgumentParser) -> None:
+    """How the runtime reads a checkpoint (``eval``, ``fidelity``): ``--replan-every``, ``--guidance``,
+    ``--discrete``, ``--mode-hold``, ``--as-operator``; :func:`runtime_overrides` collects them and
+    :func:`check_runtime_options` checks them against the loaded model."""
+    p.add_argument("--replan-every", type=FRAMES, default=None, help="K: frames executed per plan (default: N)")
+    p.add_argument("--guidance", type=GUIDANCE, default=None, help="guidance weight (default: the model's)")
+    p.add_argument("--discrete", choices=["argmax", "sample", "calibrated"], default=None,
+                   help="how the runtime reads the mode and behavior heads (default: the checkpoint's own; docs/model.md)")
+    p.add_argument("--mode-hold", type=HOLD_SECONDS, default=None,
+                   help="seconds a mode is kept before a plan may switch it (default: the checkpoint's; the scripted operator holds 1)")
+    p.add_argument("--as-operator", default=None, metavar="ID",
+                   help="the operator a model trained with --condition-operator imitates (default: any operator)")
+
+
+def runtime_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """The :class:`~autoop.runtime.RuntimeConfig` fields :func:`add_runtime_options` set (None: not given)."""
+    return {"replan_every": args.replan_every, "guidance": args.guidance, "discrete": args.discrete,
+            "mode_hold": args.mode_hold, "operator": args.as_operator}
+
+
+def check_runtime_options(args: argparse.Namespace, model_config: Any, checkpoint: str | Path) -> None:
+    """The runtime options against the loaded model, before any rollout: ``--replan-every`` K within its
+    window N (1 <= K <= N), ``--as-operator`` in its operator table."""
     from autoop.errors import AutoOpError
 
-    if replan_every is not None and replan_every > future_frames:
-        raise AutoOpError(f"--replan-every: expected an integer in [1, {future_frames}] (the window of "
-                          f"{checkpoint}: {future_frames} frames), got {replan_every}")
-
-
-def check_operator(operator: str | None, model_config: Any, checkpoint: str | Path) -> None:
-    """``--as-operator`` against the loaded model's operator table, before any rollout."""
-    from autoop.errors import AutoOpError
-
+    n = model_config.future_frames
+    if args.replan_every is not None and args.replan_every > n:
+        raise AutoOpError(f"--replan-every: expected an integer in [1, {n}] (the window of {checkpoint}: {n} "
+                          f"frames), got {args.replan_every}")
     try:
-        model_config.operator_index(operator)
+        model_config.operator_index(args.as_operator)
     except (LookupError, ValueError) as e:
         raise AutoOpError(f"--as-operator: {checkpoint}: {e}") from None

@@ -31,14 +31,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seeds", type=a.COUNT, default=3, help="seeds per episode (0..S-1)")
     p.add_argument("--seconds", type=a.SECONDS, default=None, help="cut each rollout to this long (s)")
     p.add_argument("--no-scripted", action="store_true", help="skip the scripted-operator reference")
-    p.add_argument("--replan-every", type=a.FRAMES, default=None, help="K: frames executed per plan (default: N)")
-    p.add_argument("--guidance", type=a.GUIDANCE, default=None, help="guidance weight (default: the model's)")
-    p.add_argument("--discrete", choices=["argmax", "sample", "calibrated"], default=None,
-                   help="how the runtime reads the mode and behavior heads (default: the checkpoint's own; docs/model.md)")
-    p.add_argument("--mode-hold", type=a.HOLD_SECONDS, default=None,
-                   help="seconds a mode is kept before a plan may switch it (default: the checkpoint's; the scripted operator holds 1)")
-    p.add_argument("--as-operator", default=None, metavar="ID",
-                   help="the operator a model trained with --condition-operator imitates (default: any operator)")
+    a.add_runtime_options(p)
     p.add_argument("--workers", type=a.COUNT, default=None, help="processes (default: the available cores; with "
                    "--backend ray: the most rollouts in flight, default as many as the cluster's CPUs)")
     p.add_argument("--batch", type=a.COUNT, default=None,
@@ -145,8 +138,7 @@ def run(args: argparse.Namespace) -> int:
         from autoop.model import load_checkpoint
 
         model, _ = load_checkpoint(args.checkpoint)  # refuse a bad checkpoint before starting workers
-        a.check_replan_every(args.replan_every, model.config.future_frames, args.checkpoint)
-        a.check_operator(args.as_operator, model.config, args.checkpoint)
+        a.check_runtime_options(args, model.config, args.checkpoint)
         policies.append(str(args.checkpoint))
     if not args.no_scripted:
         policies.append(SCRIPTED)
@@ -156,8 +148,7 @@ def run(args: argparse.Namespace) -> int:
     def bar(results, total):
         return tqdm(results, total=total, desc="rollouts", unit="rollout", file=sys.stderr, disable=args.json)
 
-    rt = runtime_config(replan_every=args.replan_every, guidance=args.guidance, discrete=args.discrete,
-                        mode_hold=args.mode_hold, operator=args.as_operator)
+    rt = runtime_config(**a.runtime_overrides(args))
     report = evaluate(args.data, policies, names, split=args.split, moods=moods, seeds=args.seeds,
                       seconds=args.seconds, runtime=rt, workers=args.workers, progress=bar,
                       keep_rollouts=args.out is not None or args.rrd is not None, backend=backend,

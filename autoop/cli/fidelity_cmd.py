@@ -31,14 +31,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=a.OutPath("dir"), required=True, help="folder for the results (refused if it holds some)")
     p.add_argument("--embodiment", type=a.embodiment(("all",)), default="all", help="robot name, or 'all' (default) for every one built here")
     p.add_argument("--seeds", type=a.COUNT, default=2, help="evaluation seeds per episode (default 2)")
-    p.add_argument("--replan-every", type=a.FRAMES, default=None, help="K: frames executed per plan (default: N)")
-    p.add_argument("--guidance", type=a.GUIDANCE, default=None, help="guidance weight (default: the model's)")
-    p.add_argument("--discrete", choices=["argmax", "sample", "calibrated"], default=None,
-                   help="how the runtime reads the mode and behavior heads (default: the checkpoint's own)")
-    p.add_argument("--mode-hold", type=a.HOLD_SECONDS, default=None,
-                   help="seconds a mode is kept before a plan may switch it (default: the checkpoint's; the scripted operator holds 1)")
-    p.add_argument("--as-operator", default=None, metavar="ID",
-                   help="the operator a model trained with --condition-operator imitates (default: any operator)")
+    a.add_runtime_options(p)
     p.add_argument("--no-observers", action="store_true", help="skip mood recognition and the discriminator")
     p.add_argument("--no-cache", action="store_true", help="run the scripted operator again, not from the cache")
     p.add_argument("--workers", type=a.COUNT, default=None, help="processes (default: the available cores)")
@@ -67,8 +60,7 @@ def run(args: argparse.Namespace) -> int:
         raise AutoOpError("--checkpoint: the same checkpoint twice (each is one training seed)")
     for c in checkpoints:
         model, _ = load_checkpoint(c)  # refuse a bad checkpoint before any rollout
-        a.check_replan_every(args.replan_every, model.config.future_frames, c)
-        a.check_operator(args.as_operator, model.config, c)
+        a.check_runtime_options(args, model.config, c)
     names, skipped = usable_embodiments(None if args.embodiment == "all" else (args.embodiment,))
     if args.embodiment != "all" and skipped:
         raise AutoOpError(f"embodiment {args.embodiment!r} cannot be built here: {skipped[args.embodiment]}")
@@ -84,8 +76,7 @@ def run(args: argparse.Namespace) -> int:
         fset = open_set(args.set)
     else:
         fset = build_set(args.set, FIDELITY_V1, workers=args.workers, progress=bar("building the held-out set"))
-    rt = runtime_config(replan_every=args.replan_every, guidance=args.guidance, discrete=args.discrete,
-                        mode_hold=args.mode_hold, operator=args.as_operator)
+    rt = runtime_config(**a.runtime_overrides(args))
     result = run_fidelity(fset, checkpoints, names, args.seeds, rt, args.workers, bar("rollouts"), backend,
                           use_cache=not args.no_cache)
     # windows of a study trial, shorter on a set of short episodes (a third of one)

@@ -65,15 +65,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run_play_cmd(args: argparse.Namespace) -> int:
     from autoop.teleop.play_setup import build_play
-    from autoop.teleop.viewers import open_viewer
+    from autoop.teleop.viewers import viewing
 
     setup = build_play(args)
-    viewer = open_viewer(args.viewer, controls=setup.controls, port=args.port)
-    try:
-        report = setup.run(observers=[viewer] if viewer is not None else [])
-    finally:
-        if viewer is not None:
-            viewer.close()
+    with viewing(args.viewer, controls=setup.controls, port=args.port) as observers:
+        report = setup.run(observers=observers)
     if args.json:
         print_json(report.to_dict())
     else:

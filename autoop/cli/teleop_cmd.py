@@ -97,15 +97,11 @@ def viewer_kind(viewer: str, device: str) -> str:
 
 def run_teleop(args: argparse.Namespace) -> int:
     from autoop.teleop.cli_setup import build_session
-    from autoop.teleop.viewers import open_viewer
+    from autoop.teleop.viewers import viewing
 
     setup = build_session(args)
-    viewer = open_viewer(viewer_kind(args.viewer, args.device), port=args.port)
-    try:
-        report = setup.run(observers=[viewer] if viewer is not None else [])
-    finally:
-        if viewer is not None:
-            viewer.close()
+    with viewing(viewer_kind(args.viewer, args.device), port=args.port) as observers:
+        report = setup.run(observers=observers)
     if args.json:
         print_json(report.to_dict())
     else:

@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
@@ -175,3 +176,15 @@ def open_viewer(kind: str, *, controls: PlayControls | None = None, port: int = 
             announce(line)
         return view
     raise ViewerError(f"unknown viewer {kind!r}; known: {', '.join(VIEWERS)}")
+
+
+@contextmanager
+def viewing(kind: str, **options: Any) -> Iterator[list[Viewer]]:
+    """The observers a session runs with: the viewer ``kind`` (:func:`open_viewer` with ``options``) in a
+    list, empty for ``none``; the viewer is closed when the block ends, however it ends."""
+    viewer = open_viewer(kind, **options)
+    try:
+        yield [viewer] if viewer is not None else []
+    finally:
+        if viewer is not None:
+            viewer.close()

@@ -150,17 +150,13 @@ def _operator_rows(ds: Dataset, train_episodes: list[int], train: WindowSet,
                    val: WindowSet) -> tuple[tuple[str, ...], tuple[np.ndarray, np.ndarray]]:
     """The training episodes' operator ids (sorted) and each window's row in that table (1-based; a
     validation episode of an operator no training episode has gets 0, any operator)."""
-    metas = {i: ds.episodes[i].meta for i in range(len(ds.episodes))}
-    operators = tuple(sorted({metas[i].operator for i in train_episodes}))
+    operators = tuple(sorted({ds.episodes[i].meta.operator for i in train_episodes}))
     if len(operators) < 2:
         raise DatasetError(ds.root, f"condition_on_operator: the training episodes have {len(operators)} operator "
                                     f"id(s) ({', '.join(operators) or 'none'}); conditioning needs at least two")
     row = {o: k + 1 for k, o in enumerate(operators)}
-
-    def rows(w: WindowSet) -> np.ndarray:
-        return np.array([row.get(metas[int(e)].operator, 0) for e in w.episode], dtype=np.int64)
-
-    return operators, (rows(train), rows(val))
+    of_episode = np.array([row.get(e.meta.operator, 0) for e in ds.episodes], dtype=np.int64)
+    return operators, (of_episode[train.episode], of_episode[val.episode])
 
 
 def _check_behaviors(ds: Dataset, w: WindowSet) -> None:

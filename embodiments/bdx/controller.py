@@ -31,7 +31,7 @@ from embodiments.bdx.model import (
 from embodiments.locomotion.anchor import move_plan
 from embodiments.locomotion.com_feedback import CoMFeedback
 from embodiments.locomotion.frames import mean_yaw, quat_of, rot, se2_mid, yaw_of_matrix
-from embodiments.locomotion.gait import OTHER, GaitConfig, GaitPlanner, StepCommand, swing_height
+from embodiments.locomotion.gait import OTHER, GaitConfig, GaitPlanner, StepCommand
 from embodiments.locomotion.leg_ik import solve_leg
 from embodiments.locomotion.preview import GRAVITY, PreviewController, preview_gains
 from embodiments.retarget import TaskRetargeter
@@ -238,7 +238,7 @@ class BipedController:
             s = task.step
             clip = ClipFrame(torso_pitch=task.lean, height=-task.crouch,
                              step=None if s is None else (s.vx, s.vy, s.yaw_rate, s.energy),
-                             swing_height=None if s is None else s.lift * swing_height(cfg.gait, s.energy))
+                             swing_height=None if s is None else s.swing_height(cfg.gait))
         else:
             clip = raw.scaled(weight) if raw is not None else ClipFrame()
         walk = cmd.walk

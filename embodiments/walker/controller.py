@@ -22,7 +22,7 @@ from embodiments.behavior_player import ClipPlayer
 from embodiments.locomotion.anchor import move_plan
 from embodiments.locomotion.com_feedback import CoMFeedback
 from embodiments.locomotion.frames import mean_yaw, quat_of, rot, se2_mid, yaw_of_matrix
-from embodiments.locomotion.gait import OTHER, GaitPlanner, StepCommand, swing_height
+from embodiments.locomotion.gait import OTHER, GaitPlanner, StepCommand
 from embodiments.locomotion.preview import PreviewController, preview_gains
 from embodiments.retarget import TaskRetargeter
 from embodiments.robot_data import urdf_path
@@ -224,7 +224,7 @@ class WalkerController:
         else:  # a behavior that steps: its pattern, within the declared ranges, for as long as it plays
             self.gait.set_command(self._stepping_command(stepping), True)
             if self.gait.step is not None:
-                self.gait.step.height = stepping.lift * swing_height(cfg.gait, stepping.energy)
+                self.gait.step.height = stepping.swing_height(cfg.gait)
         steps_before = self.gait.steps_taken
         feet = self.gait.update()
         if self.gait.steps_taken != steps_before:

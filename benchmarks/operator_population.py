@@ -46,8 +46,8 @@ from collections import Counter
 
 import numpy as np
 
+from autoop.eval.modality import SITUATIONS, channel_value, matched_situation, modality
 from autoop.hri.collect import CollectConfig, _run_jobs, plan_jobs
-from autoop.hri.operator import POLICIES
 from interface import MODES, MOODS, channel_index, to_heading_frame
 
 YAW, VY = channel_index("walk.yaw_rate"), channel_index("walk.vy")
@@ -93,47 +93,24 @@ def probe(kind: str, situation: str, episodes: int, caps) -> dict[str, np.ndarra
 
 
 def situations(episodes: list) -> dict[str, dict]:
-    """Per matched situation: the channel samples, their episode ids, and (ahead-far) the stand share."""
-    out = {"ahead-far": {"walk.yaw_rate": [], "walk.vy": [], "episodes": set(), "stand": []},
-           "close-turn-away": {"walk.yaw_rate x sign(bearing)": [], "episodes": set()}}
+    """Per matched situation (:func:`autoop.eval.modality.matched_situation`): the channel samples of the
+    walking frames, their episode ids, and (ahead-far) the stand share."""
+    out = {sit: {**{ch: [] for ch in chans}, "episodes": set(), "stand": []} for sit, chans in SITUATIONS.items()}
     walk = MODES.index("walk")
     for i, ep in enumerate(episodes):
-        pol = POLICIES[ep.meta.mood]
         axes, mode = np.asarray(ep.commands.axes), np.asarray(ep.commands.mode)
         for k in np.nonzero(ep.human_tracked)[0]:
             x, y = to_heading_frame(ep.human_pose[k], ep.robot_pose[k])[:2]
-            dist, bearing = math.hypot(x, y), math.atan2(y, x)
-            if pol.distance is not None and abs(bearing) < 0.1 and 0.5 <= dist - pol.distance <= 2.0:
-                s = out["ahead-far"]
-                s["stand"].append(mode[k] != walk)
-                if mode[k] == walk:
-                    s["walk.yaw_rate"].append(axes[k, YAW])
-                    s["walk.vy"].append(axes[k, VY])
-                    s["episodes"].add(i)
-            elif (pol.flee_distance is not None and dist < pol.flee_distance and 0.05 <= abs(bearing) <= 0.95
-                  and mode[k] == walk):
-                s = out["close-turn-away"]
-                s["walk.yaw_rate x sign(bearing)"].append(axes[k, YAW] * math.copysign(1.0, bearing))
+            sit = matched_situation(ep.meta.mood, x, y)
+            if sit is None:
+                continue
+            s = out[sit]
+            s["stand"].append(mode[k] != walk)
+            if mode[k] == walk:
+                for ch in SITUATIONS[sit]:
+                    s[ch].append(float(channel_value(ch, axes[k], math.atan2(y, x))))
                 s["episodes"].add(i)
     return out
-
-
-def modality(x: np.ndarray, seed: int) -> dict[str, float]:
-    """Minority-sign share, Sarle's bimodality coefficient, BIC gain of 2-3 Gaussian components over 1."""
-    from scipy.stats import kurtosis, skew
-    from sklearn.mixture import GaussianMixture
-
-    n = len(x)
-    big = x[np.abs(x) > 0.3]
-    minority = float(min((big > 0).sum(), (big < 0).sum()) / len(big)) if len(big) else float("nan")
-    if n < 10 or np.std(x) < 1e-9:
-        return {"n": n, "minority_sign": minority, "bc": float("nan"), "dbic": float("nan"), "k": 1}
-    g, k = skew(x), kurtosis(x)  # excess kurtosis
-    bc = float((g**2 + 1) / (k + 3 * (n - 1) ** 2 / ((n - 2) * (n - 3))))
-    bics = [GaussianMixture(c, reg_covar=0.01, random_state=seed, n_init=2).fit(x[:, None]).bic(x[:, None])
-            for c in (1, 2, 3)]
-    best = int(np.argmin(bics))
-    return {"n": n, "minority_sign": minority, "bc": bc, "dbic": float((bics[0] - min(bics)) / n), "k": best + 1}
 
 
 def recognition(by_kind: dict[str, list], seed: int) -> dict[str, dict[str, float]]:
@@ -219,8 +196,8 @@ def main() -> None:
         for ch in chans:
             for kind in KINDS:
                 m = modality(probes[kind][sit][ch], args.seed)
-                print(f"| {sit} | {ch} | {kind} | {m['n']} | {m['minority_sign']:.2f} | {m['bc']:.2f} | "
-                      f"{m['dbic']:.3f} ({m['k']}) |")
+                print(f"| {sit} | {ch} | {kind} | {m.n} | {m.minority_sign:.2f} | {m.bimodality:.2f} | "
+                      f"{m.dbic:.3f} ({m.components}) |")
     by_kind = {k: collect(k, args.minutes, args.episode_seconds, args.seed, args.workers) for k in KINDS}
     print(f"collected {sum(len(v) for v in by_kind.values())} episodes in {time.perf_counter() - t0:.0f} s "
           f"({args.minutes:g} min per mood and kind, bdx, seed {args.seed}); falls: "
@@ -230,14 +207,13 @@ def main() -> None:
     print("\n| situation | channel | operators | frames | episodes | minority sign | bimodality coef. | "
           "BIC gain / frame (components) |")
     print("|---|---|---|---|---|---|---|---|")
-    for sit, chans in (("ahead-far", ("walk.yaw_rate", "walk.vy")),
-                       ("close-turn-away", ("walk.yaw_rate x sign(bearing)",))):
+    for sit, chans in SITUATIONS.items():
         for ch in chans:
             for kind in KINDS:
                 s = sits[kind][sit]
                 m = modality(np.asarray(s[ch], float), args.seed)
-                print(f"| {sit} | {ch} | {kind} | {m['n']} | {len(s['episodes'])} | {m['minority_sign']:.2f} | "
-                      f"{m['bc']:.2f} | {m['dbic']:.3f} ({m['k']}) |")
+                print(f"| {sit} | {ch} | {kind} | {m.n} | {len(s['episodes'])} | {m.minority_sign:.2f} | "
+                      f"{m.bimodality:.2f} | {m.dbic:.3f} ({m.components}) |")
     print("\nahead-far, share of frames standing (waiting): "
           + ", ".join(f"{k} {np.mean(sits[k]['ahead-far']['stand']):.2f}" for k in KINDS))
 

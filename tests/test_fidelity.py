@@ -118,3 +118,36 @@ def test_the_command_writes_its_table_figure_and_json_and_refuses_a_used_folder(
     assert main(["data", "collect", "--out", str(tmp_path / "d"), "--seed", str(FIDELITY_V1.parts[1].seed),
                  "--minutes", "default=0.1"]) == 2
     assert "fidelity benchmark's held-out set fidelity-v1/outside-ranges" in capsys.readouterr().err
+
+
+def test_a_population_can_be_the_reference_and_is_cached_apart(tiny):
+    from autoop.errors import AutoOpError
+    from autoop.eval.fidelity_report import markdown
+    from autoop.eval.rollout import ScriptedPolicy
+    from autoop.hri.population import PopulationOperator
+
+    fset, run = tiny
+    pop = run_fidelity(fset, [CK], ["bdx"], seeds=1, workers=1, operators="multimodal")
+    assert pop.operators == "multimodal"
+    folders = {p.name for p in (fset.root / "operator-rollouts").iterdir()}
+    assert any(f.endswith("-multimodal") for f in folders) and any(not f.endswith("-multimodal") for f in folders)
+    key = lambda r: (r["part"], r["episode"], r["seed"])  # noqa: E731
+    scripted = {key(r): r for r in run.rows if r["policy"] == SCRIPTED and r["seed"] == 0}
+    ours = {key(r): r for r in pop.rows if r["policy"] == SCRIPTED}
+    assert ours.keys() == scripted.keys()  # the same motion and seeds, other operators
+    assert any(ours[k]["fae_deg"] != scripted[k]["fae_deg"] for k in ours)
+    again = run_fidelity(fset, [], ["bdx"], seeds=1, workers=1, operators="multimodal")  # from its own cache
+    assert sorted((key(r), r["fae_deg"]) for r in again.rows if r["policy"] == SCRIPTED) == sorted(
+        (k, r["fae_deg"]) for k, r in ours.items())
+    assert "`multimodal` population" in markdown(summarize(pop, with_observers=False))
+    policy = ScriptedPolicy("multimodal")
+    import embodiments
+
+    robot = embodiments.make("bdx")
+    try:
+        policy.reset("sad", robot, 3)
+    finally:
+        robot.close()
+    assert isinstance(policy.operator, PopulationOperator)
+    with pytest.raises(AutoOpError, match="unknown operators 'crowd'; known: scripted"):
+        run_fidelity(fset, [], ["bdx"], seeds=1, operators="crowd")

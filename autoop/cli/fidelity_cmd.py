@@ -33,6 +33,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seeds", type=a.COUNT, default=2, help="evaluation seeds per episode (default 2)")
     a.add_runtime_options(p)
     p.add_argument("--no-observers", action="store_true", help="skip mood recognition and the discriminator")
+    p.add_argument("--operators", default="scripted",
+                   help="the reference the checkpoints are paired with: scripted (default), or a population of "
+                        "named operators (multimodal: one drawn per episode and seed), for checkpoints trained on "
+                        "`autoop data collect --operators` data")
     p.add_argument("--no-cache", action="store_true", help="run the scripted operator again, not from the cache")
     p.add_argument("--workers", type=a.COUNT, default=None, help="processes (default: the available cores)")
     scale.add_arguments(p)
@@ -50,9 +54,11 @@ def run(args: argparse.Namespace) -> int:
     from autoop.eval.fidelity_report import figure, markdown
     from autoop.eval.fidelity_set import FIDELITY_V1, SET_FILE, build_set, open_set
     from autoop.eval.fidelity_stats import DISCRIMINATOR_WINDOW_S, MOOD_WINDOW_S, summarize
+    from autoop.hri.population import check_operators
     from autoop.model import default_checkpoint, load_checkpoint
 
     t0 = time.perf_counter()
+    check_operators(args.operators)
     if args.out.exists() and any(args.out.iterdir()):
         raise AutoOpError(f"{args.out}: already holds files; choose a new --out (nothing is overwritten)")
     checkpoints = [str(c) for c in (args.checkpoint or [default_checkpoint()])]
@@ -78,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
         fset = build_set(args.set, FIDELITY_V1, workers=args.workers, progress=bar("building the held-out set"))
     rt = runtime_config(**a.runtime_overrides(args))
     result = run_fidelity(fset, checkpoints, names, args.seeds, rt, args.workers, bar("rollouts"), backend,
-                          use_cache=not args.no_cache)
+                          use_cache=not args.no_cache, operators=args.operators)
     # windows of a study trial, shorter on a set of short episodes (a third of one)
     third = fset.spec.episode_seconds / 3
     doc = summarize(result, with_observers=not args.no_observers, mood_window_s=min(MOOD_WINDOW_S, third),

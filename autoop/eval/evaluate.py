@@ -59,7 +59,8 @@ def usable_embodiments(wanted: tuple[str, ...] | None = None) -> tuple[list[str]
 
 @dataclass(frozen=True)
 class EvalJob:
-    """One rollout: ``policy`` is a checkpoint directory or :data:`SCRIPTED`."""
+    """One rollout: ``policy`` is a checkpoint directory or :data:`SCRIPTED`; ``operators`` picks which
+    operators :data:`SCRIPTED` stands for (``"scripted"``, or a population of :mod:`autoop.hri.population`)."""
 
     policy: str
     embodiment: str
@@ -68,6 +69,7 @@ class EvalJob:
     seconds: float | None
     runtime: RuntimeConfig
     keep_rollout: bool = False
+    operators: str = "scripted"
 
 
 @dataclass
@@ -197,7 +199,7 @@ class _Worker:
         from autoop.eval.rollout import ModelPolicy, ScriptedPolicy
 
         if job.policy == SCRIPTED:
-            return ScriptedPolicy()
+            return ScriptedPolicy(job.operators)
         if job.policy not in self.models:
             from autoop.model import load_checkpoint
 

@@ -101,6 +101,8 @@ class FidelityRun:
     seeds: int
     runtime: dict[str, Any]
     rows: list[dict[str, Any]] = field(default_factory=list)
+    #: who the reference rows (policy ``scripted``) are: the scripted operator or a population's operators
+    operators: str = "scripted"
     rollouts: dict[tuple, Rollout] = field(default_factory=dict)
     wall_s: dict[str, float] = field(default_factory=dict)
 
@@ -135,20 +137,29 @@ def stand_still_rows(fset: FidelitySet, embodiments: Sequence[str]) -> list[dict
 def run_fidelity(fset: FidelitySet, checkpoints: Sequence[str], embodiments: Sequence[str],
                  seeds: int = DEFAULT_SEEDS, runtime: RuntimeConfig | None = None, workers: int | None = None,
                  progress: Callable[[Iterable[dict], int], Iterable[dict]] | None = None,
-                 backend: Backend | None = None, use_cache: bool = True) -> FidelityRun:
+                 backend: Backend | None = None, use_cache: bool = True,
+                 operators: str = "scripted") -> FidelityRun:
     """Every rollout of the benchmark (see the module docstring); scripted rollouts from the cache where
-    present (``use_cache``), the rest run and the scripted ones cached."""
+    present (``use_cache``), the rest run and the scripted ones cached. ``operators``: the reference the
+    checkpoints are paired with, the scripted operator or a population of :mod:`autoop.hri.population`
+    (``"multimodal"``: one of its operators drawn per episode and seed, for models trained on such data)."""
+    from autoop.hri.population import SCRIPTED as SCRIPTED_OPERATORS
+    from autoop.hri.population import check_operators
+
     runtime = runtime or RuntimeConfig()
     if seeds < 1:
         raise ValueError(f"seeds: expected at least 1 evaluation seed, got {seeds}")
+    check_operators(operators)
     from dataclasses import asdict
 
     out = FidelityRun(str(fset.root), fset.spec.version, fset.set_hash, [str(c) for c in checkpoints],
-                      list(embodiments), seeds, asdict(runtime))
+                      list(embodiments), seeds, asdict(runtime), operators=operators)
     version = code_version()
     for part, ds in fset.parts.items():
-        # keyed by the code and by this part's recorded motion: a rebuilt part never reads stale rollouts
-        cache = fset.root / "operator-rollouts" / f"{version}-{fset.part_hashes[part]}"
+        # keyed by the code, the operators and this part's recorded motion: a rebuilt part never reads stale
+        # rollouts (the scripted operator's folders keep their old names)
+        kind = "" if operators == SCRIPTED_OPERATORS else f"-{operators}"
+        cache = fset.root / "operator-rollouts" / f"{version}-{fset.part_hashes[part]}{kind}"
         jobs: list[EvalJob] = []
         for emb in embodiments:
             for i in range(len(ds)):
@@ -159,7 +170,7 @@ def run_fidelity(fset: FidelitySet, checkpoints: Sequence[str], embodiments: Seq
                         out.rows.append(_row(SCRIPTED, emb, part, i, r))
                         out.rollouts[(SCRIPTED, emb, part, i, s)] = r
                     else:
-                        jobs.append(EvalJob(SCRIPTED, emb, i, s, None, runtime, True))
+                        jobs.append(EvalJob(SCRIPTED, emb, i, s, None, runtime, True, operators))
                     jobs += [EvalJob(str(c), emb, i, s, None, runtime, True) for c in checkpoints]
         t0 = time.perf_counter()
         for row in run_jobs(ds.root, jobs, workers, progress, backend):

@@ -54,6 +54,9 @@ def markdown(doc: dict[str, Any]) -> str:
              f"Checkpoints ({len(ck)} training seed(s) of one recipe): " + ", ".join(f"`{c}`" for c in ck) + ".",
              (f"Evaluation seeds per episode: {doc['seeds']}. Degrees, metres, per minute; model - operator is "
              "paired on the same human motion and seeds, its interval a bootstrap over episodes."), ""]
+    if doc.get("operators", "scripted") != "scripted":
+        lines[-1:-1] = [(f"The operator: the `{doc['operators']}` population, one of its operators drawn per "
+                         "episode and seed (`--operators`).")]
     for emb, e in doc["embodiment"].items():
         lines += [f"## {emb}", "", HEAD, "|" + "---|" * 15]
         lines += [_row(mood, g) for mood, g in e["moods"].items()]

@@ -224,7 +224,7 @@ def summarize(run: FidelityRun, with_observers: bool = True, seed: int = 0, mood
     doc: dict[str, Any] = {
         "set": {"root": run.set_root, "version": run.set_version, "set_hash": run.set_hash},
         "checkpoints": ck, "embodiments": run.embodiments, "seeds": run.seeds, "runtime": run.runtime,
-        "wall_s": run.wall_s, "embodiment": {},
+        "operators": run.operators, "wall_s": run.wall_s, "embodiment": {},
     }
     for emb in run.embodiments:
         mine = [r for r in run.rows if r["embodiment"] == emb]

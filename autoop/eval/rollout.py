@@ -76,15 +76,26 @@ class ModelPolicy:
 
 
 class ScriptedPolicy:
-    """The scripted expert operator of :mod:`autoop.hri.operator` (what the recordings were made with)."""
+    """The scripted expert operator of :mod:`autoop.hri.operator` (what the recordings were made with), or
+    an operator of a population (:mod:`autoop.hri.population`, ``operators="multimodal"``) drawn per reset
+    seed as a collection draws one per episode: the reference for a model trained on such a collection."""
 
     name = "scripted"
 
+    def __init__(self, operators: str = "scripted") -> None:
+        from autoop.hri.population import check_operators
+
+        check_operators(operators)
+        self.operators = operators
+
     def reset(self, mood: str, robot: Embodiment, seed: int) -> None:
         from autoop.hri.operator import ScriptedOperator, sample_style
+        from autoop.hri.population import SCRIPTED, make_operator
 
         rng = np.random.default_rng(seed)
-        self.operator = ScriptedOperator(mood, robot.capabilities(), rng, sample_style(rng))
+        style = sample_style(rng)  # drawn for both kinds, as a collection does
+        self.operator = (ScriptedOperator(mood, robot.capabilities(), rng, style) if self.operators == SCRIPTED
+                         else make_operator(self.operators, mood, robot.capabilities(), rng, seed))
 
     def act(self, t: float, robot_pose: np.ndarray, human_pose: np.ndarray | None, obs: Observation) -> CommandFrame:
         local = None if human_pose is None else to_heading_frame(human_pose, robot_pose)

@@ -43,7 +43,7 @@ def _folds(labels: Sequence[str], groups: Sequence[object], cfg: ObserverConfig)
                          f"replayed human motions), to hold one out: {', '.join(map(str, few))} "
                          f"{'has' if len(few) == 1 else 'have'} 1; record more episodes of "
                          f"{'it' if len(few) == 1 else 'them'}")
-    k = max(2, min(cfg.folds, min(per_label.values())))
+    k = max(2, min(cfg.folds, *per_label.values()))
     return StratifiedGroupKFold(n_splits=k, shuffle=True, random_state=cfg.seed)
 
 

@@ -77,5 +77,5 @@ def test_grouped_folds_need_two_groups():
     assert _folds(["a", "a", "b", "b"], [0, 1, 2, 3], ObserverConfig()).n_splits == 2
     # two groups in all, but label "b" lives in one of them: sklearn's raw "n_splits=2 cannot be greater
     # than the number of members in each class" before
-    with pytest.raises(ValueError, match="every label in at least 2 groups .*: b has 1; record more"):
+    with pytest.raises(ValueError, match=r"every label in at least 2 groups .*: b has 1; record more"):
         _folds(["a", "a", "b", "b"], [0, 1, 2, 2], ObserverConfig())

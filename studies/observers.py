@@ -36,14 +36,13 @@ def _folds(labels: Sequence[str], groups: Sequence[object], cfg: ObserverConfig)
     if len(set(groups)) < 2:
         raise ValueError(f"grouped cross-validation holds each group (a recording or replayed human motion) out "
                          f"as a whole and needs at least 2 groups; got {len(set(groups))}")
-    per_label = {c: len({g for g, lab in zip(groups, labels) if lab == c}) for c in sorted(set(labels))}
-    few = [c for c, n in per_label.items() if n < 2]
-    if few:
-        raise ValueError(f"grouped cross-validation needs every label in at least 2 groups (recordings or "
-                         f"replayed human motions), to hold one out: {', '.join(map(str, few))} "
-                         f"{'has' if len(few) == 1 else 'have'} 1; record more episodes of "
-                         f"{'it' if len(few) == 1 else 'them'}")
-    k = max(2, min(cfg.folds, *per_label.values()))
+    n_groups = min(len({g for g, lab in zip(groups, labels) if lab == c}) for c in set(labels))
+    k = max(2, min(cfg.folds, n_groups))
+    windows = {c: list(labels).count(c) for c in sorted(set(labels))}
+    if all(n < k for n in windows.values()):  # sklearn's raw "n_splits=2 cannot be greater than ..." otherwise
+        raise ValueError(f"grouped cross-validation in {k} folds needs a label with at least {k} windows; every "
+                         f"label has fewer ({', '.join(f'{c}: {n}' for c, n in windows.items())}): record longer "
+                         f"or more episodes")
     return StratifiedGroupKFold(n_splits=k, shuffle=True, random_state=cfg.seed)
 
 

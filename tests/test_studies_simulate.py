@@ -75,7 +75,8 @@ def test_grouped_folds_need_two_groups():
     with pytest.raises(ValueError, match="at least 2 groups; got 1"):
         _folds(["a", "a", "b", "b"], [7, 7, 7, 7], ObserverConfig())
     assert _folds(["a", "a", "b", "b"], [0, 1, 2, 3], ObserverConfig()).n_splits == 2
-    # two groups in all, but label "b" lives in one of them: sklearn's raw "n_splits=2 cannot be greater
-    # than the number of members in each class" before
-    with pytest.raises(ValueError, match=r"every label in at least 2 groups .*: b has 1; record more"):
-        _folds(["a", "a", "b", "b"], [0, 1, 2, 2], ObserverConfig())
+    assert _folds(["a", "a", "b", "b"], [0, 1, 2, 2], ObserverConfig()).n_splits == 2  # b in one group: fine
+    # one window per label (short episodes): sklearn's raw "n_splits=2 cannot be greater than the number of
+    # members in each class" before
+    with pytest.raises(ValueError, match=r"needs a label with at least 2 windows; every label has fewer \(a: 1, b: 1"):
+        _folds(["a", "b"], [0, 1], ObserverConfig())

@@ -89,13 +89,10 @@ class ScriptedPolicy:
         self.operators = operators
 
     def reset(self, mood: str, robot: Embodiment, seed: int) -> None:
-        from autoop.hri.operator import ScriptedOperator, sample_style
-        from autoop.hri.population import SCRIPTED, make_operator
+        from autoop.hri.population import episode_operator
 
-        rng = np.random.default_rng(seed)
-        style = sample_style(rng)  # drawn for both kinds, as a collection does
-        self.operator = (ScriptedOperator(mood, robot.capabilities(), rng, style) if self.operators == SCRIPTED
-                         else make_operator(self.operators, mood, robot.capabilities(), rng, seed))
+        self.operator = episode_operator(self.operators, mood, robot.capabilities(), np.random.default_rng(seed),
+                                         seed)
 
     def act(self, t: float, robot_pose: np.ndarray, human_pose: np.ndarray | None, obs: Observation) -> CommandFrame:
         local = None if human_pose is None else to_heading_frame(human_pose, robot_pose)

@@ -29,8 +29,8 @@ from autoop.data.episode import Episode, EpisodeMeta
 from autoop.data.store import Dataset, DatasetWriter
 from autoop.errors import AutoOpError
 from autoop.hri.human import Participant, SimulatedHuman, sample_participants
-from autoop.hri.operator import ScriptedOperator, sample_style
-from autoop.hri.population import SCRIPTED, PopulationOperator, check_operators, make_operator
+from autoop.hri.operator import ScriptedOperator
+from autoop.hri.population import SCRIPTED, PopulationOperator, check_operators, episode_operator
 from autoop.hri.scenarios import TRAINING, scenario
 from autoop.scale import PROCESS, Backend, check, imap_unordered
 from interface import MOODS, CommandBatch, quat_from_yaw, to_heading_frame
@@ -236,9 +236,7 @@ def start_episode(job: Job, embodiment: str, scenario_name: str = TRAINING, oper
         human = SimulatedHuman(job.participant, volume, rng, scenario(scenario_name).habits)
         head = human.reset()
         robot.set_human(head)
-        style = sample_style(rng)
-        operator = (ScriptedOperator(job.mood, robot.capabilities(), rng, style) if operators == SCRIPTED
-                    else make_operator(operators, job.mood, robot.capabilities(), rng, job.seed))
+        operator = episode_operator(operators, job.mood, robot.capabilities(), rng, job.seed)
     except BaseException:
         robot.close()
         raise

@@ -37,7 +37,7 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 
 from autoop.errors import AutoOpError
-from autoop.hri.operator import POLICIES, MoodPolicy, OperatorStyle, ScriptedOperator
+from autoop.hri.operator import POLICIES, MoodPolicy, OperatorStyle, ScriptedOperator, sample_style
 from embodiments.capabilities import Capabilities
 from interface import behavior, channel_index, wrap_angle
 
@@ -358,3 +358,15 @@ def make_operator(operators: str, mood: str, capabilities: Capabilities, rng: np
     profile = pop.draw(decisions)
     return PopulationOperator(mood, capabilities, rng, profile, decisions)
 
+
+
+def episode_operator(operators: str, mood: str, capabilities: Capabilities, rng: np.random.Generator,
+                     seed: int) -> ScriptedOperator:
+    """The operator who drives an episode with seed ``seed``: the scripted operator of ``mood`` with a style
+    drawn from the episode generator ``rng``, or (``operators`` a population) one of the population's
+    operators from :func:`make_operator`. The style is drawn from ``rng`` for both kinds, so the episode
+    generator makes the same draws whoever drives (a collection and the benchmark's reference alike)."""
+    style = sample_style(rng)
+    if operators == SCRIPTED:
+        return ScriptedOperator(mood, capabilities, rng, style)
+    return make_operator(operators, mood, capabilities, rng, seed)

@@ -1,4 +1,4 @@
-"""DAgger with the scripted operator as the expert: take-over, a labelled round, training on it."""
+"""DAgger with a scripted operator as the expert (or a population's): take-over, a labelled round, training on it."""
 
 from __future__ import annotations
 
@@ -171,3 +171,22 @@ def test_the_commands_collect_a_round_and_train_on_it(tmp_path, capsys):
                  "--config", "tiny", "--steps", "2", "--seed", "0", "--quiet"]) == 0
     assert "+sha256:" in json.loads((tmp_path / "run" / "config.json").read_text())["data_fingerprint"]
     assert main(["data", "dagger", "--checkpoint", CK, "--out", str(out)]) == 2  # never overwritten
+
+
+def test_a_population_round_is_labelled_by_the_operator_a_collection_would_draw(tmp_path):
+    from autoop.data.store import Dataset
+    from autoop.hri.collect import collect
+
+    plan = dict(minutes={"default": 0.2, "sad": 0.1}, seed=23, episode_seconds=6.0, test_fraction=0.0,
+                operators="multimodal")
+    report = collect_round(DaggerConfig(CK, CollectConfig(**plan), label_every=20), tmp_path / "r.npz", workers=1)
+    collect(tmp_path / "ds", CollectConfig(**plan), workers=1)
+    drawn = {e.meta.extra["job"]: e.meta.operator for e in Dataset.open(tmp_path / "ds")}
+    meta = json.loads(np.load(tmp_path / "r.npz")["meta"].tobytes().decode())
+    labelled = {s["job"]: s["operator"] for s in meta["episodes"]}
+    assert report.episodes == 3 and labelled == drawn and set(drawn.values()) <= {"op_a", "op_b", "op_c"}
+    assert meta["config"]["episodes"]["operators"] == "multimodal"
+    scripted = {**plan, "minutes": {"sad": 0.1}, "operators": "scripted"}
+    collect_round(DaggerConfig(CK, CollectConfig(**scripted), label_every=20), tmp_path / "s.npz", workers=1)
+    names = [s["operator"] for s in json.loads(np.load(tmp_path / "s.npz")["meta"].tobytes().decode())["episodes"]]
+    assert names == ["scripted-sad"]

@@ -107,6 +107,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     dag.add_argument("--seed", type=a.SEED, default=1, help="seeds the episodes (use seeds no collection used)")
     dag.add_argument("--episode-seconds", type=a.at_least(MIN_EPISODE_SECONDS), default=60.0, help="length of one episode, s")
     dag.add_argument("--embodiment", type=a.embodiment(), default="bdx", help="robot to drive")
+    dag.add_argument("--operators", type=a.Name(_operator_kinds, kind="operator kind"), default="scripted",
+                     help="who labels: scripted (default) or a population (multimodal: one of its operators per "
+                          "episode, drawn as `data collect --operators` draws it), for a model trained on its data")
     dag.add_argument("--label-every", type=a.FRAMES, default=5, help="frames between label windows")
     dag.add_argument("--discrete", choices=["argmax", "sample", "calibrated"], default=None,
                      help="how the driving model's runtime reads its discrete heads (default: the checkpoint's own)")
@@ -259,7 +262,7 @@ def run_dagger(args: argparse.Namespace) -> int:
     load_checkpoint(args.checkpoint)  # a bad checkpoint is refused before any episode
     runtime = {} if args.discrete is None else {"discrete": args.discrete}
     episodes = CollectConfig(args.minutes, seed=args.seed, episode_seconds=args.episode_seconds,
-                             embodiment=args.embodiment, test_fraction=0.0)
+                             embodiment=args.embodiment, test_fraction=0.0, operators=args.operators)
     cfg = DaggerConfig(str(args.checkpoint), episodes, label_every=args.label_every, runtime=runtime)
 
     def bar(results, total):

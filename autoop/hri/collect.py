@@ -30,7 +30,13 @@ from autoop.data.store import Dataset, DatasetWriter
 from autoop.errors import AutoOpError
 from autoop.hri.human import Participant, SimulatedHuman, sample_participants
 from autoop.hri.operator import ScriptedOperator
-from autoop.hri.population import SCRIPTED, PopulationOperator, check_operators, episode_operator
+from autoop.hri.population import (
+    SCRIPTED,
+    PopulationOperator,
+    check_operators,
+    episode_operator,
+    operator_name,
+)
 from autoop.hri.scenarios import TRAINING, scenario
 from autoop.scale import PROCESS, Backend, check, imap_unordered
 from interface import MOODS, CommandBatch, quat_from_yaw, to_heading_frame
@@ -284,7 +290,7 @@ def run_job(job: Job, cfg: CollectConfig) -> EpisodeResult:
                       "decisions": [d.as_dict() for d in operator.decisions if d.t < keep * DT]}
     meta = EpisodeMeta(
         mood=job.mood, embodiment=cfg.embodiment,
-        operator=operator.profile.name if isinstance(operator, PopulationOperator) else f"scripted-{job.mood}",
+        operator=operator_name(operator),
         participant=job.participant.id,
         source="sim", seed=job.seed,
         extra={"job": job.index, "split": job.split, "fell": fell, "fall_time": fall_time,

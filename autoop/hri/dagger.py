@@ -1,9 +1,10 @@
-"""Closed-loop data aggregation (DAgger) with the scripted operator as the expert.
+"""Closed-loop data aggregation (DAgger) with a scripted operator as the expert.
 
 A trained model drives the robot in MuJoCo while a simulated person reacts to it (as in a collection,
 :mod:`autoop.hri.collect`, but the model, not the operator, is in the loop). Beside it runs a *shadow*
-operator of the episode's mood: every tick it perceives what the operator would (the person in the
-robot-heading frame, the robot's velocity and mode) and then takes the command the model sent as its own
+operator of the episode's mood (the scripted one, or one of a population's: ``CollectConfig.operators``):
+every tick it perceives what the operator would (the person in the robot-heading frame, the robot's
+velocity and mode) and then takes the command the model sent as its own
 (:meth:`~autoop.hri.operator.ScriptedOperator.take_over`: its sticks, its mode and the time that mode was
 entered, and the cooldown of the behaviors the model fired; its own unexecuted presses leave no trace). Every
 ``label_every`` frames from frame M on, a copy of the shadow is let loose for N frames on what actually
@@ -33,6 +34,7 @@ from autoop.digest import file_sha256
 from autoop.errors import AutoOpError
 from autoop.hri.collect import FALL_MARGIN, CollectConfig, Job, plan_jobs, start_episode
 from autoop.hri.operator import ScriptedOperator
+from autoop.hri.population import operator_name
 from autoop.scale import Backend, imap_unordered
 from interface import MODES, behavior_id, mood_index, to_heading_frame
 from interface.timing import DT
@@ -88,11 +90,13 @@ def run_episode(job: Job, cfg: DaggerConfig, model: Any) -> tuple[dict[str, np.n
     from autoop.runtime import RuntimeConfig, StreamingPredictor
 
     m, n = model.config.past_frames, model.config.future_frames
-    start = start_episode(job, cfg.episodes.embodiment, cfg.episodes.scenario)
+    start = start_episode(job, cfg.episodes.embodiment, cfg.episodes.scenario, cfg.episodes.operators)
     robot, obs, volume, human, head, shadow = (start.robot, start.obs, start.volume, start.human, start.head,
                                                start.operator)
     # the shadow draws from a stream of its own: the episode (the person, the model) does not depend on
-    # how the labels are made, so two labelling rules compare on the same episodes
+    # how the labels are made, so two labelling rules compare on the same episodes. A population's
+    # operator keeps its decision generator (one reaction drawn per situation, as when it drives): every
+    # label copy inherits the reactions the shadow has drawn so far and draws the next one as it would.
     shadow.rng = np.random.default_rng([job.seed, 0x5AD0])
     try:
         predictor = StreamingPredictor(model, job.mood, RuntimeConfig(**{**dict(cfg.runtime), "seed": job.seed}),
@@ -140,7 +144,7 @@ def run_episode(job: Job, cfg: DaggerConfig, model: Any) -> tuple[dict[str, np.n
     p = past_rows(np.array(axes), np.array(walk, dtype=bool))
     windows = (_label_windows(h, p, [s for s, _ in done], [c for _, c in done], m, mood_index(job.mood), job.index)
                if done else None)
-    summary = {"job": job.index, "mood": job.mood, "seconds": len(axes) * DT, "fell": fell_at is not None,
+    summary = {"job": job.index, "mood": job.mood, "operator": operator_name(shadow), "seconds": len(axes) * DT, "fell": fell_at is not None,
                "windows": len(done), "fae_deg": facing_angle_error(np.array(robots), np.array(humans)),
                "walk_fraction": float(np.mean(walk)),
                "label_walk_fraction": float(np.mean(windows["mode"] == MODES.index("walk"))) if done else float("nan")}

@@ -359,6 +359,11 @@ def make_operator(operators: str, mood: str, capabilities: Capabilities, rng: np
     return PopulationOperator(mood, capabilities, rng, profile, decisions)
 
 
+def operator_name(operator: ScriptedOperator) -> str:
+    """The id an episode records as its ``meta.operator``: the profile's name for a population's
+    operator, ``scripted-<mood>`` for the scripted one."""
+    return operator.profile.name if isinstance(operator, PopulationOperator) else f"scripted-{operator.mood}"
+
 
 def episode_operator(operators: str, mood: str, capabilities: Capabilities, rng: np.random.Generator,
                      seed: int) -> ScriptedOperator:

@@ -60,6 +60,21 @@ def test_eval_cli_renders_a_video_of_the_first_rollout(trained, tmp_path, capsys
     assert np.std(frames[-1]) > 5  # a rendered scene, not a blank image
 
 
+def test_eval_can_take_a_population_as_the_reference(trained, capsys):
+    data, _ = trained
+    docs = {}
+    for kind in ("scripted", "multimodal"):
+        assert main(["eval", "--data", str(data), "--seeds", "1", "--seconds", "3", "--workers", "1", "--json",
+                     "--operators", kind]) == 0
+        docs[kind] = json.loads(capsys.readouterr().out)
+    assert docs["multimodal"]["operators"] == "multimodal" and docs["scripted"]["operators"] == "scripted"
+    rows = {k: [(r["episode"], r["msd"]) for r in d["rollouts"]] for k, d in docs.items()}
+    assert [e for e, _ in rows["scripted"]] == [e for e, _ in rows["multimodal"]]
+    assert rows["scripted"] != rows["multimodal"]  # other operators drove the same replayed people
+    assert main(["eval", "--data", str(data), "--operators", "crowd"]) == 2
+    assert "unknown operator kind 'crowd'" in capsys.readouterr().err
+
+
 def test_eval_cli_refuses_bad_names(trained, capsys):
     data, run = trained
     assert main(["eval", "--checkpoint", str(run), "--data", str(data), "--embodiment", "robodog"]) == 2

@@ -338,6 +338,17 @@ def mood(extra: tuple[str, ...] = ()) -> Name:
     return Name(tuple(MOODS), extra, "mood")
 
 
+def operators() -> Name:
+    """Who operates: ``scripted`` (one scripted operator per mood) or a named operator population."""
+
+    def kinds() -> list[str]:
+        from autoop.hri.population import operator_kinds
+
+        return list(operator_kinds())
+
+    return Name(kinds, (), "operator kind")
+
+
 def _variants() -> tuple[str, ...]:
     from autoop.model.config import VARIANTS
 

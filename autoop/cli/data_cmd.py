@@ -27,12 +27,6 @@ def _scenarios() -> list[str]:
     return list(SCENARIOS)
 
 
-def _operator_kinds() -> list[str]:
-    from autoop.hri.population import operator_kinds
-
-    return list(operator_kinds())
-
-
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("data", help="import operator logs and inspect datasets",
                        description="Import operator logs into AutoOp datasets (LeRobotDataset v3) and inspect them.")
@@ -82,7 +76,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     col.add_argument("--scenario", type=a.Name(_scenarios, kind="scenario"), default="training",
                      help="kind of simulated people: training (default), outside-ranges, ignores-robot, stands-long, "
                           "passes-close (autoop/hri/scenarios.py)")
-    col.add_argument("--operators", type=a.Name(_operator_kinds, kind="operator kind"), default="scripted",
+    col.add_argument("--operators", type=a.operators(), default="scripted",
                      help="who drives: scripted (default: one scripted operator per mood) or multimodal (named "
                           "operators op_a, op_b, op_c whose reactions differ for the same situation, one per "
                           "episode; autoop/hri/population.py, docs/hri-data.md)")
@@ -107,7 +101,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     dag.add_argument("--seed", type=a.SEED, default=1, help="seeds the episodes (use seeds no collection used)")
     dag.add_argument("--episode-seconds", type=a.at_least(MIN_EPISODE_SECONDS), default=60.0, help="length of one episode, s")
     dag.add_argument("--embodiment", type=a.embodiment(), default="bdx", help="robot to drive")
-    dag.add_argument("--operators", type=a.Name(_operator_kinds, kind="operator kind"), default="scripted",
+    dag.add_argument("--operators", type=a.operators(), default="scripted",
                      help="who labels: scripted (default) or a population (multimodal: one of its operators per "
                           "episode, drawn as `data collect --operators` draws it), for a model trained on its data")
     dag.add_argument("--label-every", type=a.FRAMES, default=5, help="frames between label windows")

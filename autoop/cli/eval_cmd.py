@@ -31,6 +31,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seeds", type=a.COUNT, default=3, help="seeds per episode (0..S-1)")
     p.add_argument("--seconds", type=a.SECONDS, default=None, help="cut each rollout to this long (s)")
     p.add_argument("--no-scripted", action="store_true", help="skip the scripted-operator reference")
+    p.add_argument("--operators", type=a.operators(), default="scripted",
+                   help="who the reference rows (policy 'scripted') are: the scripted operator (default) or a "
+                        "population's operators (multimodal: one drawn per episode and seed), for a checkpoint "
+                        "trained on `autoop data collect --operators` data")
     a.add_runtime_options(p)
     p.add_argument("--workers", type=a.COUNT, default=None, help="processes (default: the available cores; with "
                    "--backend ray: the most rollouts in flight, default as many as the cluster's CPUs)")
@@ -152,7 +156,7 @@ def run(args: argparse.Namespace) -> int:
     report = evaluate(args.data, policies, names, split=args.split, moods=moods, seeds=args.seeds,
                       seconds=args.seconds, runtime=rt, workers=args.workers, progress=bar,
                       keep_rollouts=args.out is not None or args.rrd is not None, backend=backend,
-                      batch=DEFAULT_BATCH if args.batch is None else args.batch)
+                      batch=DEFAULT_BATCH if args.batch is None else args.batch, operators=args.operators)
     from autoop.eval.evaluate import transfer_notes
 
     notes = transfer_notes(names)
@@ -160,7 +164,8 @@ def run(args: argparse.Namespace) -> int:
         from autoop.eval.plots import plot_trajectories
 
         args.out.mkdir(parents=True, exist_ok=True)
-        (args.out / "eval.json").write_text(json.dumps({**report.to_dict(), "not_transferred": notes}, indent=2))
+        (args.out / "eval.json").write_text(json.dumps({**report.to_dict(), "operators": args.operators,
+                                                        "not_transferred": notes}, indent=2))
         md = markdown(report.summary) + "\n"
         if falls_line(report.rows):
             md += "\n" + falls_line(report.rows) + "\n"
@@ -179,7 +184,7 @@ def run(args: argparse.Namespace) -> int:
     if args.rrd is not None:
         _rrd(args, report.rows, policies[0], names[0])
     if args.json:
-        print_json({**report.to_dict(), "not_transferred": notes})
+        print_json({**report.to_dict(), "operators": args.operators, "not_transferred": notes})
         return 0
     rows = []
     for policy, per_emb in report.summary.items():
@@ -193,6 +198,8 @@ def run(args: argparse.Namespace) -> int:
                  "RTF"], rows))
     if falls_line(report.rows):
         print("\n" + falls_line(report.rows))
+    if args.operators != "scripted" and not args.no_scripted:
+        print(f"\nthe 'scripted' rows are the {args.operators} population's operators, one drawn per episode and seed")
     for name, lines in notes.items():
         if lines:
             print(f"\nnot transferred to {name}:\n  " + "\n  ".join(lines))

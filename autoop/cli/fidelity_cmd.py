@@ -33,7 +33,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seeds", type=a.COUNT, default=2, help="evaluation seeds per episode (default 2)")
     a.add_runtime_options(p)
     p.add_argument("--no-observers", action="store_true", help="skip mood recognition and the discriminator")
-    p.add_argument("--operators", default="scripted",
+    p.add_argument("--operators", type=a.operators(), default="scripted",
                    help="the reference the checkpoints are paired with: scripted (default), or a population of "
                         "named operators (multimodal: one drawn per episode and seed), for checkpoints trained on "
                         "`autoop data collect --operators` data")

@@ -140,15 +140,20 @@ def no_episodes_message(dataset: Dataset, split: str, moods: Sequence[str]) -> s
 
 def plan_eval(dataset: Dataset, policies: Sequence[str], embodiments: Sequence[str], split: str,
               moods: Sequence[str], seeds: int, seconds: float | None = None,
-              runtime: RuntimeConfig | None = None, keep_rollouts: bool = False) -> list[EvalJob]:
+              runtime: RuntimeConfig | None = None, keep_rollouts: bool = False,
+              operators: str = "scripted") -> list[EvalJob]:
     """Every rollout of an evaluation, deterministic in its arguments (seeds are 0..seeds-1); with
-    ``keep_rollouts`` the seed-0 rollouts return their trajectories."""
+    ``keep_rollouts`` the seed-0 rollouts return their trajectories; ``operators``: who :data:`SCRIPTED`
+    stands for (:class:`EvalJob`)."""
+    from autoop.hri.population import check_operators
+
+    check_operators(operators)
     runtime = runtime or RuntimeConfig()
     if seeds < 1:
         raise AutoOpError("--seeds must be at least 1")
     episodes = select_episodes(dataset, split, moods)
-    return [EvalJob(p, e, i, s, seconds, runtime, keep_rollouts and s == 0) for p in policies for e in embodiments
-            for i in episodes for s in range(seeds)]
+    return [EvalJob(p, e, i, s, seconds, runtime, keep_rollouts and s == 0, operators) for p in policies
+            for e in embodiments for i in episodes for s in range(seeds)]
 
 
 #: Most rollouts run side by side in a worker, their plans batched (``--batch``).
@@ -299,11 +304,12 @@ def evaluate(data: str | Path, policies: Sequence[str], embodiments: Sequence[st
              runtime: RuntimeConfig | None = None, workers: int | None = None,
              progress: Callable[[Iterable[dict], int], Iterable[dict]] | None = None,
              keep_rollouts: bool = False, backend: Backend | None = None,
-             batch: int = DEFAULT_BATCH) -> EvalReport:
+             batch: int = DEFAULT_BATCH, operators: str = "scripted") -> EvalReport:
     """Plan, run (on ``backend``, default the process pool; ``batch`` rollouts of a checkpoint side by side
     per worker, their model calls batched: :func:`group_jobs`) and summarize an evaluation (see the module
     docstring)."""
-    jobs = plan_eval(Dataset.open(data), policies, embodiments, split, moods, seeds, seconds, runtime, keep_rollouts)
+    jobs = plan_eval(Dataset.open(data), policies, embodiments, split, moods, seeds, seconds, runtime, keep_rollouts,
+                     operators)
     rows = sorted(run_jobs(data, jobs, workers, progress, backend, batch),
                   key=lambda r: (r["policy"], r["embodiment"], r["episode"], r["seed"]))
     return EvalReport(rows, summarize(rows))

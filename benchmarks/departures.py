@@ -59,8 +59,7 @@ def main() -> None:
                  "seed": args.seed, "embodiment": args.embodiment, "moods": {}}
     t0 = time.time()
     try:
-        for mood in args.moods.split(","):
-            chosen = [i for i, e in enumerate(ds.episodes) if e.meta.mood == mood][: args.episodes]
+        for mood, chosen in fset.first_of_each_mood(args.part, args.episodes, args.moods.split(",")).items():
             runs: dict[str, list] = {"model": [], "operator": []}
             for i in chosen:
                 episode = ds.episode(i)

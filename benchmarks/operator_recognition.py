@@ -65,8 +65,7 @@ def main() -> None:
     torch.set_num_threads(1)
     fset = open_set(args.set)
     ds = fset.parts[args.part]
-    chosen = [i for mood in ("default", "happy", "sad", "angry", "shy")
-              for i in [k for k, e in enumerate(ds.episodes) if e.meta.mood == mood][: args.episodes]]
+    chosen = [i for per_mood in fset.first_of_each_mood(args.part, args.episodes).values() for i in per_mood]
     model = None
     if args.checkpoint:
         model = load_checkpoint(args.checkpoint)[0]

@@ -39,6 +39,11 @@ def test_the_set_is_what_its_spec_says_and_refuses_another(tiny):
     with pytest.raises(Exception, match="another definition"):
         build_set(fset.root, FIDELITY_V1)
     assert reserved_seed(FIDELITY_V1.parts[0].seed) == "fidelity-v1/training" and reserved_seed(0) is None
+    first = fset.first_of_each_mood("training", 1)
+    assert list(first) == ["default", "sad"] and all(len(v) == 1 for v in first.values())
+    assert all(fset.parts["training"].episodes[v[0]].meta.mood == m for m, v in first.items())
+    assert fset.first_of_each_mood("training", 5, ["sad"]) == {"sad": [i for i in range(4) if
+                                                                 fset.parts["training"].episodes[i].meta.mood == "sad"]}
 
 
 def test_model_and_operator_run_on_the_same_motion_and_seeds_beside_the_stand_still_reference(tiny):

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -104,6 +104,13 @@ class FidelitySet:
 
     def episodes(self, part: str) -> list[int]:
         return list(range(len(self.parts[part])))
+
+    def first_of_each_mood(self, part: str, per_mood: int, moods: Sequence[str] | None = None) -> dict[str, list[int]]:
+        """The first ``per_mood`` episode indices of ``part`` of each mood (``moods``, default the spec's),
+        in index order: a fixed subset for diagnostics that run fewer episodes than the benchmark."""
+        episodes = self.parts[part].episodes
+        return {m: [i for i, e in enumerate(episodes) if e.meta.mood == m][:per_mood]
+                for m in (self.spec.moods if moods is None else moods)}
 
 
 def content_hashes(parts: dict[str, Dataset]) -> tuple[str, dict[str, str]]:

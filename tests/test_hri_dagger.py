@@ -135,7 +135,7 @@ def test_a_round_labels_the_states_the_model_visits(round_file):
         DaggerConfig(CK, CollectConfig({"default": 0.1}, seed=916_001))
 
 
-def test_training_adds_the_round_to_its_windows_and_fingerprint(round_file, tmp_path):
+def test_training_adds_the_round_to_its_windows_and_fingerprint(round_file, tmp_path, monkeypatch):
     out, report = round_file
     data = tmp_path / "ds"
     with DatasetWriter(data) as writer:
@@ -149,6 +149,16 @@ def test_training_adds_the_round_to_its_windows_and_fingerprint(round_file, tmp_
     assert more.train_windows == base.train_windows + report.windows
     saved = json.loads((tmp_path / "b" / "config.json").read_text())
     assert saved["data_fingerprint"].count("+sha256:") == 1
+    from autoop.hri import dagger
+
+    reads = []
+    real = dagger.load_windows
+    monkeypatch.setattr(dagger, "load_windows", lambda *a: reads.append(a[0]) or real(*a))
+    thrice = train(data, tmp_path / "w", config_from_dict({**cfg.to_dict(), "extra_windows": [str(out)] * 3}),
+                   progress=False)
+    assert thrice.train_windows == base.train_windows + 3 * report.windows and reads == [str(out)]  # read once
+    weighted = json.loads((tmp_path / "w" / "config.json").read_text())["data_fingerprint"]
+    assert weighted.count("+sha256:") == 3 and weighted.startswith(saved["data_fingerprint"])
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"junk")
     with pytest.raises(AutoOpError, match="not a readable DAgger window file"):

@@ -135,10 +135,11 @@ def prepare_data(data: str | Path, config: TrainConfig, model_cfg: ModelConfig, 
     if config.extra_windows:
         from autoop.hri.dagger import file_fingerprint, load_windows
 
-        extra = [load_windows(p, m, n) for p in config.extra_windows]
+        # a file given k times (a round weighted k-fold) is read and hashed once, its windows repeated
+        loaded = {p: (load_windows(p, m, n), file_fingerprint(p)) for p in dict.fromkeys(config.extra_windows)}
         n_own = len(train)
-        train = concat_windows([train, *extra])
-        fingerprint = "+".join([fingerprint, *(file_fingerprint(p) for p in config.extra_windows)])
+        train = concat_windows([train, *(loaded[p][0] for p in config.extra_windows)])
+        fingerprint = "+".join([fingerprint, *(loaded[p][1] for p in config.extra_windows)])
         if rows[0] is not None:  # label windows carry no operator: "any operator"
             rows = (np.concatenate([rows[0], np.zeros(len(train) - n_own, dtype=np.int64)]), rows[1])
     for w in (train, val):

@@ -31,7 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from interface import NUM_CHANNELS, ValidationError, channel_index, wrap_angle, yaw_of
+from autoop.eval.metrics import bearings
+from interface import NUM_CHANNELS, ValidationError, channel_index
 
 #: Distance band edges, m: close (< 1.2), conversational (1.2-2.5), far (>= 2.5).
 DISTANCE_EDGES_M = (1.2, 2.5)
@@ -62,13 +63,9 @@ class Situations:
 
 def situations(robot_poses: np.ndarray, human_poses: np.ndarray) -> Situations:
     """The situation of every frame of world-frame ``(T, 7)`` robot root and human head poses."""
-    r, h = np.asarray(robot_poses, dtype=np.float64), np.asarray(human_poses, dtype=np.float64)
-    if r.ndim != 2 or r.shape[1] != 7 or r.shape != h.shape:
-        raise ValidationError("poses", f"robot {r.shape}, human {h.shape}", "expected two (T, 7) arrays of one T")
-    d = h[:, :2] - r[:, :2]
+    bearing = bearings(robot_poses, human_poses)  # checks both arrays
+    d = np.asarray(human_poses, dtype=np.float64)[:, :2] - np.asarray(robot_poses, dtype=np.float64)[:, :2]
     dist = np.hypot(d[:, 0], d[:, 1])
-    bearing = np.degrees(wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - yaw_of(r[:, 3:])))
-    bearing = np.where(dist < 1e-9, 0.0, bearing)
     di = np.searchsorted(DISTANCE_EDGES_M, dist, side="right")
     bi = np.searchsorted(BEARING_EDGES_DEG, np.abs(bearing), side="right")
     return Situations(dist, bearing, di * (len(BEARING_EDGES_DEG) + 1) + bi)

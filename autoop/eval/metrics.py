@@ -31,17 +31,22 @@ def _poses(poses: np.ndarray, name: str) -> np.ndarray:
     return p
 
 
-def facing_angles(robot_poses: np.ndarray, human_poses: np.ndarray) -> np.ndarray:
-    """``(T,)`` absolute facing angle (deg, 0..180) of each frame; 0 where human and robot coincide."""
+def bearings(robot_poses: np.ndarray, human_poses: np.ndarray) -> np.ndarray:
+    """``(T,)`` signed bearing (deg, -180..180] of the human head from the robot's heading, in the ground
+    plane: + on the robot's left (counter-clockwise), 0 ahead and where human and robot coincide."""
     r = _poses(robot_poses, "robot_poses")
     h = _poses(human_poses, "human_poses")
     if len(r) != len(h):
         raise ValidationError("human_poses", len(h), f"expected {len(r)} frames, as robot_poses")
     d = h[:, :2] - r[:, :2]
-    bearing = np.arctan2(d[:, 1], d[:, 0])
-    err = np.abs(np.angle(np.exp(1j * (bearing - yaw_of(r[:, 3:])))))
-    err[np.hypot(d[:, 0], d[:, 1]) < 1e-9] = 0.0
-    return np.degrees(err)
+    bearing = np.angle(np.exp(1j * (np.arctan2(d[:, 1], d[:, 0]) - yaw_of(r[:, 3:]))))
+    bearing[np.hypot(d[:, 0], d[:, 1]) < 1e-9] = 0.0
+    return np.degrees(bearing)
+
+
+def facing_angles(robot_poses: np.ndarray, human_poses: np.ndarray) -> np.ndarray:
+    """``(T,)`` absolute facing angle (deg, 0..180) of each frame; 0 where human and robot coincide."""
+    return np.abs(bearings(robot_poses, human_poses))
 
 
 def facing_angle_error(robot_poses: np.ndarray, human_poses: np.ndarray) -> float:

@@ -144,8 +144,8 @@ def run_episode(job: Job, cfg: DaggerConfig, model: Any) -> tuple[dict[str, np.n
     p = past_rows(np.array(axes), np.array(walk, dtype=bool))
     windows = (_label_windows(h, p, [s for s, _ in done], [c for _, c in done], m, mood_index(job.mood), job.index)
                if done else None)
-    summary = {"job": job.index, "mood": job.mood, "operator": operator_name(shadow), "seconds": len(axes) * DT, "fell": fell_at is not None,
-               "windows": len(done), "fae_deg": facing_angle_error(np.array(robots), np.array(humans)),
+    summary = {"job": job.index, "mood": job.mood, "operator": operator_name(shadow), "seconds": len(axes) * DT,
+               "fell": fell_at is not None, "windows": len(done), "fae_deg": facing_angle_error(np.array(robots), np.array(humans)),
                "walk_fraction": float(np.mean(walk)),
                "label_walk_fraction": float(np.mean(windows["mode"] == MODES.index("walk"))) if done else float("nan")}
     return windows, summary

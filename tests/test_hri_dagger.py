@@ -7,17 +7,19 @@ import json
 
 import numpy as np
 import pytest
+import torch
 
 import embodiments
 from autoop.cli.main import main
 from autoop.data.store import DatasetWriter
 from autoop.errors import AutoOpError
 from autoop.hri.collect import CollectConfig
-from autoop.hri.dagger import DaggerConfig, collect_round, load_windows
+from autoop.hri.dagger import WINDOW_FIELDS, DaggerConfig, collect_round, load_windows, save_windows
 from autoop.hri.operator import OperatorStyle, ScriptedOperator
 from autoop.model import default_checkpoint
+from autoop.model.checkpoint import load_checkpoint
 from autoop.train.config import config_from_dict
-from autoop.train.trainer import train
+from autoop.train.trainer import prepare_data, train
 from factories import make_episode
 from interface import CHANNEL_NAMES, channel_index, mood_index
 
@@ -159,6 +161,21 @@ def test_training_adds_the_round_to_its_windows_and_fingerprint(round_file, tmp_
     assert thrice.train_windows == base.train_windows + 3 * report.windows and reads == [str(out)]  # read once
     weighted = json.loads((tmp_path / "w" / "config.json").read_text())["data_fingerprint"]
     assert weighted.count("+sha256:") == 3 and weighted.startswith(saved["data_fingerprint"])
+    # held once, drawn three times: the same run as a file that holds the windows three times over
+    held = prepare_data(data, config_from_dict({**cfg.to_dict(), "extra_windows": [str(out)] * 3}),
+                        cfg.model_config("ours"), seed=0)
+    assert len(held.train) == base.train_windows + report.windows and held.draws_per_epoch == thrice.train_windows
+    w = load_windows(out, 15, 25)
+    save_windows(tmp_path / "x3.npz", {f: np.concatenate([getattr(w, f)] * 3) for f in WINDOW_FIELDS}, {})
+    copies = train(data, tmp_path / "x3", config_from_dict({**cfg.to_dict(),
+                                                            "extra_windows": [str(tmp_path / "x3.npz")]}),
+                   progress=False)
+    assert copies.train_windows == thrice.train_windows
+    (a, _), (b, _) = load_checkpoint(tmp_path / "w"), load_checkpoint(tmp_path / "x3")
+    for k, v in a.normalizer.to_dict().items():
+        assert v == pytest.approx(b.normalizer.to_dict()[k], rel=1e-6), k
+    for (name, x), (_, y) in zip(a.state_dict().items(), b.state_dict().items(), strict=True):
+        assert torch.allclose(x, y, rtol=1e-4, atol=1e-6), name
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"junk")
     with pytest.raises(AutoOpError, match="not a readable DAgger window file"):

@@ -38,6 +38,20 @@ def test_fit_uses_tracked_frames_and_floors_the_std():
         Normalizer.fit(human[..., :7], past, future)
 
 
+def test_repeats_count_a_window_as_often_as_copies_of_it_would():
+    _, human, past, future = _fitted(1)
+    repeats = np.random.default_rng(2).integers(0, 4, size=40)
+    repeats[0] = 1
+    weighted = Normalizer.fit(human, past, future, repeats)
+    copies = Normalizer.fit(*(np.repeat(a, repeats, axis=0) for a in (human, past, future)))
+    for k, v in weighted.to_dict().items():
+        np.testing.assert_allclose(v, copies.to_dict()[k], rtol=1e-5, atol=1e-7, err_msg=k)
+    assert weighted.to_dict() != Normalizer.fit(human, past, future).to_dict()
+    for bad in (np.ones(39, dtype=int), np.full(40, 0.5), -np.ones(40, dtype=int), np.zeros(40, dtype=int)):
+        with pytest.raises(ValueError, match="repeats must be 40 non-negative integers"):
+            Normalizer.fit(human, past, future, bad)
+
+
 def test_json_round_trip_is_exact():
     n = _fitted()[0]
     back = Normalizer.from_dict(json.loads(json.dumps(n.to_dict())))

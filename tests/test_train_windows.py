@@ -150,6 +150,11 @@ def test_class_weights():
     np.testing.assert_allclose(class_weights(np.zeros(0, dtype=int), 2), [1.0, 1.0])
     with pytest.raises(ValueError, match="labels"):
         class_weights(np.array([3]), 3)
+    labels = np.array([0, 1, 1, 2])
+    np.testing.assert_allclose(class_weights(labels, 3, repeats=np.array([4, 1, 0, 2])),
+                               class_weights(np.array([0, 0, 0, 0, 1, 2, 2]), 3))
+    with pytest.raises(ValueError, match="4 labels and 3 repeats"):
+        class_weights(labels, 3, repeats=np.ones(3))
 
 
 def test_fingerprint_changes_with_the_data(tmp_path):

@@ -35,14 +35,20 @@ _FIELDS: dict[str, int] = {
 }
 
 
-def _stats(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Mean and floored std over all leading axes of ``x (..., D)``, computed in float64."""
+def _stats(x: np.ndarray, weights: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and floored std over all leading axes of ``x (..., D)``, computed in float64; ``weights`` (one
+    per row of the flattened ``x``) count each row that many times."""
     flat = np.asarray(x, dtype=np.float64).reshape(-1, x.shape[-1])
     if flat.shape[0] == 0:
         raise ValueError("cannot fit normalization statistics on zero samples")
-    mean = flat.mean(axis=0)
-    std = np.maximum(flat.std(axis=0), STD_FLOOR)
-    return mean.astype(np.float32), std.astype(np.float32)
+    if weights is None:
+        mean = flat.mean(axis=0)
+        std = flat.std(axis=0)
+    else:
+        w = np.asarray(weights, dtype=np.float64)[:, None]
+        mean = (w * flat).sum(axis=0) / w.sum()
+        std = np.sqrt((w * (flat - mean) ** 2).sum(axis=0) / w.sum())
+    return mean.astype(np.float32), np.maximum(std, STD_FLOOR).astype(np.float32)
 
 
 def _affine(t: torch.Tensor, mean: torch.Tensor, std: torch.Tensor, dim: int, inverse: bool) -> torch.Tensor:
@@ -90,26 +96,40 @@ class Normalizer:
         object.__setattr__(self, "_torch", {name: torch.from_numpy(getattr(self, name).copy()) for name in _FIELDS})
 
     @classmethod
-    def fit(cls, human: np.ndarray, past: np.ndarray, future: np.ndarray) -> Normalizer:
+    def fit(cls, human: np.ndarray, past: np.ndarray, future: np.ndarray,
+            repeats: np.ndarray | None = None) -> Normalizer:
         """Fit on training windows: ``human (S, M, 8)``, ``past (S, M, 11)``, ``future (S, N, 10)``, raw units.
 
         The human statistics use only tracked frames (``human[..., 7] > 0.5``) when there are any: untracked
-        frames repeat the last tracked pose and would bias the spread.
+        frames repeat the last tracked pose and would bias the spread. ``repeats (S,)`` (non-negative
+        integers, not all zero) counts window ``s`` ``repeats[s]`` times, as if it were in the set that often.
         """
         human = np.asarray(human)
         past = np.asarray(past)
         future = np.asarray(future)
+        if repeats is not None:
+            repeats = np.asarray(repeats)
+            if (repeats.shape != (human.shape[0],) or not np.issubdtype(repeats.dtype, np.integer)
+                    or (repeats < 0).any() or not repeats.any()):
+                raise ValueError(f"normalizer fit: repeats must be {human.shape[0]} non-negative integers, not all "
+                                 f"zero (one per window), got shape {repeats.shape} dtype {repeats.dtype}")
         for name, arr, dim in (("human", human, HUMAN_DIM + 1), ("past", past, PAST_DIM + 1),
                                ("future", future, FUTURE_DIM)):
             if arr.ndim != 3 or arr.shape[-1] != dim:
                 raise ValueError(f"normalizer fit: {name} must have shape (S, frames, {dim}), got {arr.shape}")
         pose = human[..., :HUMAN_DIM].reshape(-1, HUMAN_DIM)
         tracked = human[..., HUMAN_DIM].reshape(-1) > 0.5
+
+        def per_frame(frames: int) -> np.ndarray | None:
+            return None if repeats is None else np.repeat(repeats, frames)
+
+        pose_w = per_frame(human.shape[1])
         if tracked.any():
             pose = pose[tracked]
-        hm, hs = _stats(pose)
-        pm, ps = _stats(past[..., :PAST_DIM])
-        fm, fs = _stats(future)
+            pose_w = None if pose_w is None else pose_w[tracked]
+        hm, hs = _stats(pose, pose_w)
+        pm, ps = _stats(past[..., :PAST_DIM], per_frame(past.shape[1]))
+        fm, fs = _stats(future, per_frame(future.shape[1]))
         return cls(hm, hs, pm, ps, fm, fs)
 
     # ------------------------------------------------------------------------------------------ JSON

@@ -61,7 +61,8 @@ class TrainConfig:
         lr_schedule: ``"constant"`` (``lr`` throughout) or ``"cosine"`` (``lr`` decayed to 0 over ``steps``
             by half a cosine; more steps into the same run continue on the longer schedule).
         extra_windows: files of label windows added to the training windows (DAgger rounds,
-            :mod:`autoop.hri.dagger`); their bytes' hashes join the data fingerprint.
+            :mod:`autoop.hri.dagger`); their bytes' hashes join the data fingerprint. A file given k times
+            is held once and drawn k times as often (a round weighted k-fold).
         condition_on_operator: condition the model on the operator (``ModelConfig.operators``: the
             training episodes' ``operator`` ids, sorted), beside the mood. Windows of ``extra_windows`` carry
             no operator and are learned as "any operator".

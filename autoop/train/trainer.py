@@ -83,6 +83,18 @@ class TrainData:
     operators: tuple[str, ...] = ()
     train_operator: np.ndarray | None = None
     val_operator: np.ndarray | None = None
+    #: the row of ``train`` each draw of an epoch takes, when a window file is given more than once (a
+    #: round weighted k-fold is drawn k times as often, its windows held once); None: every row once
+    draws: np.ndarray | None = None
+
+    @property
+    def draws_per_epoch(self) -> int:
+        """Training windows drawn per epoch, repeats included."""
+        return len(self.train) if self.draws is None else len(self.draws)
+
+    def repeats(self) -> np.ndarray | None:
+        """``(len(train),)`` how often each training row is drawn per epoch (None: once each)."""
+        return None if self.draws is None else np.bincount(self.draws, minlength=len(self.train))
 
 
 @dataclass(frozen=True)
@@ -132,19 +144,26 @@ def prepare_data(data: str | Path, config: TrainConfig, model_cfg: ModelConfig, 
     if config.condition_on_operator:
         operators, rows = _operator_rows(ds, split.train, train, val)
     fingerprint = data_fingerprint(ds)
+    draws = None
     if config.extra_windows:
         from autoop.hri.dagger import file_fingerprint, load_windows
 
-        # a file given k times (a round weighted k-fold) is read and hashed once, its windows repeated
+        # a file given k times (a round weighted k-fold) is read, hashed and held once and drawn k times as
+        # often: the draws of an epoch are those of the files' windows concatenated in the order given
         loaded = {p: (load_windows(p, m, n), file_fingerprint(p)) for p in dict.fromkeys(config.extra_windows)}
         n_own = len(train)
-        train = concat_windows([train, *(loaded[p][0] for p in config.extra_windows)])
+        first_row = dict(zip(loaded, np.cumsum([n_own, *(len(w) for w, _ in loaded.values())]).tolist(),
+                             strict=False))
+        train = concat_windows([train, *(w for w, _ in loaded.values())])
         fingerprint = "+".join([fingerprint, *(loaded[p][1] for p in config.extra_windows)])
+        if len(loaded) < len(config.extra_windows):
+            draws = np.concatenate([np.arange(n_own), *(first_row[p] + np.arange(len(loaded[p][0]))
+                                                         for p in config.extra_windows)])
         if rows[0] is not None:  # label windows carry no operator: "any operator"
             rows = (np.concatenate([rows[0], np.zeros(len(train) - n_own, dtype=np.int64)]), rows[1])
     for w in (train, val):
         _check_behaviors(ds, w)
-    return TrainData(str(ds.root), fingerprint, split, train, val, operators, *rows)
+    return TrainData(str(ds.root), fingerprint, split, train, val, operators, *rows, draws=draws)
 
 
 def _operator_rows(ds: Dataset, train_episodes: list[int], train: WindowSet,
@@ -287,12 +306,12 @@ def build_model(model_cfg: ModelConfig, data: TrainData, seed: int) -> torch.nn.
     """The model with its normalizer and class weights fitted on the training windows, seeded init."""
     from autoop.model.model import CommandModel, continuous_target
 
-    w = data.train
-    normalizer = Normalizer.fit(w.human, w.past, continuous_target(w.future, w.past, model_cfg))
+    w, repeats = data.train, data.repeats()
+    normalizer = Normalizer.fit(w.human, w.past, continuous_target(w.future, w.past, model_cfg), repeats)
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(stream_seed(seed, _MODEL, 0))
-        return CommandModel(model_cfg, normalizer, torch.from_numpy(behavior_weights(w)),
-                            torch.from_numpy(mode_weights(w)))
+        return CommandModel(model_cfg, normalizer, torch.from_numpy(behavior_weights(w, repeats)),
+                            torch.from_numpy(mode_weights(w, repeats)))
 
 
 def train(data: str | Path, run_dir: str | Path, config: TrainConfig, *, variant: str = "ours", seed: int = 0,
@@ -341,7 +360,7 @@ def _train(data: str | Path, run_dir: str | Path, config: TrainConfig, variant: 
         start = int(record["step"])
         history = History.read(run_dir).until(start)
         pending = record["loop"].get("pending", pending)
-    result_args = {"run_dir": run_dir, "start_step": start, "train_windows": len(prepared.train),
+    result_args = {"run_dir": run_dir, "start_step": start, "train_windows": prepared.draws_per_epoch,
                    "val_windows": len(prepared.val)}
     if start >= config.steps:
         return TrainResult(step=start, last_train=history.train[-1] if history.train else None,
@@ -350,7 +369,8 @@ def _train(data: str | Path, run_dir: str | Path, config: TrainConfig, variant: 
     train_t = _to_torch(prepared.train, prepared.train_operator)
     val_t = {k: v[torch.from_numpy(_val_subset(len(prepared.val), config.val_max_windows))]
              for k, v in _to_torch(prepared.val, prepared.val_operator).items()} if len(prepared.val) else None
-    n_train = len(prepared.train)
+    n_train = prepared.draws_per_epoch
+    draws = None if prepared.draws is None else torch.from_numpy(prepared.draws)
     batch = min(config.batch_size, n_train)
     per_epoch = max(1, n_train // batch)
     # under torchrun: this rank's slice of each global batch, its own draws, the loss through DDP
@@ -369,7 +389,7 @@ def _train(data: str | Path, run_dir: str | Path, config: TrainConfig, variant: 
         save_checkpoint(run_dir, ema.model, extra={
             "seed": int(seed), "steps": step, "data": prepared.dataset, "data_fingerprint": prepared.fingerprint,
             "split": prepared.split.to_dict(), "train_config": config.to_dict(),
-            "train_windows": len(prepared.train), "val_windows": len(prepared.val),
+            "train_windows": prepared.draws_per_epoch, "val_windows": len(prepared.val),
             "val_loss": history.val[-1] if history.val else None,
             **({"world_size": world.size} if world.distributed else {}),
         })
@@ -396,6 +416,8 @@ def _train(data: str | Path, run_dir: str | Path, config: TrainConfig, variant: 
                     perm = np.random.default_rng(stream_seed(seed, _BATCH, epoch)).permutation(n_train)
                     perm_epoch = epoch
                 idx = torch.from_numpy(perm[pos * batch:(pos + 1) * batch])
+                if draws is not None:
+                    idx = draws[idx]
                 b = augment_batch({k: v[idx] for k, v in train_t.items()}, height_aug=config.height_aug,
                                   command_aug=config.command_aug, command_aug_prob=config.command_aug_prob,
                                   past_std=model.normalizer.past_std, mode_aug_prob=config.mode_aug_prob,

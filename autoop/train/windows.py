@@ -267,7 +267,8 @@ def split_episodes(source: Dataset | Sequence[Episode], seed: int, val_fraction:
 # --------------------------------------------------------------------------------------------- weights
 
 
-def class_weights(labels: np.ndarray, num_classes: int, cap: float = MAX_CLASS_WEIGHT) -> np.ndarray:
+def class_weights(labels: np.ndarray, num_classes: int, cap: float = MAX_CLASS_WEIGHT,
+                  repeats: np.ndarray | None = None) -> np.ndarray:
     """Square-root inverse-frequency weights ``(num_classes,)`` float32 over ``labels`` (docs/model.md, "Losses").
 
     ``sqrt(n_max / n_c)`` for the classes that occur (the most frequent class gets 1), capped at ``cap``.
@@ -275,12 +276,15 @@ def class_weights(labels: np.ndarray, num_classes: int, cap: float = MAX_CLASS_W
     is ~98% of the behavior targets, so it got weight ~0.001 against 0.2-3 for the events and the head is
     pushed to predict an event in most windows; the square root keeps the rare events ~20-40x heavier than
     ``none`` without making every window an event. Classes that never occur get 1.0: they are never a
-    training target and 1.0 keeps a validation loss on them finite.
+    training target and 1.0 keeps a validation loss on them finite. ``repeats`` (one non-negative integer
+    per label) counts each label that many times.
     """
     labels = np.asarray(labels, dtype=np.int64).reshape(-1)
     if labels.size and (labels.min() < 0 or labels.max() >= num_classes):
         raise ValueError(f"class weights: labels must be in 0..{num_classes - 1}")
-    counts = np.bincount(labels, minlength=num_classes).astype(np.float64)
+    if repeats is not None and np.shape(repeats) != labels.shape:
+        raise ValueError(f"class weights: {labels.size} labels and {np.size(repeats)} repeats")
+    counts = np.bincount(labels, weights=repeats, minlength=num_classes).astype(np.float64)
     weights = np.ones(num_classes, dtype=np.float64)
     seen = counts > 0
     if seen.any():
@@ -288,14 +292,14 @@ def class_weights(labels: np.ndarray, num_classes: int, cap: float = MAX_CLASS_W
     return weights.astype(np.float32)
 
 
-def behavior_weights(windows: WindowSet) -> np.ndarray:
-    """``(16,)`` behavior class weights of the training windows."""
-    return class_weights(windows.behavior, NUM_BEHAVIOR_CLASSES)
+def behavior_weights(windows: WindowSet, repeats: np.ndarray | None = None) -> np.ndarray:
+    """``(16,)`` behavior class weights of the training windows (each counted ``repeats`` times)."""
+    return class_weights(windows.behavior, NUM_BEHAVIOR_CLASSES, repeats=repeats)
 
 
-def mode_weights(windows: WindowSet) -> np.ndarray:
-    """``(2,)`` mode class weights of the training windows."""
-    return class_weights(windows.mode, len(MODES))
+def mode_weights(windows: WindowSet, repeats: np.ndarray | None = None) -> np.ndarray:
+    """``(2,)`` mode class weights of the training windows (each counted ``repeats`` times)."""
+    return class_weights(windows.mode, len(MODES), repeats=repeats)
 
 
 # --------------------------------------------------------------------------------------------- fingerprint

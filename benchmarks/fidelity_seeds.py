@@ -1,0 +1,209 @@
+"""Recipes over their training seeds, from one ``autoop fidelity`` result per seed, and two recipes paired.
+
+Each result holds one checkpoint (one training seed) run on the same set against the same cached operator
+rollouts (refused otherwise: different ``set_hash``, operators or operator rows). Per recipe and mood
+(the set's training part), for FAE, TE, MSD, walk fraction, switches and behaviors per minute:
+
+- the model - operator difference of the recipe (each episode: the mean over its seeds' checkpoints) with
+  a 95 % bootstrap interval over episodes (:func:`autoop.eval.fidelity_stats.group_stats`);
+- the difference of each training seed, their mean and a t-interval over the seeds (n = 3 gives a wide
+  one: that is the point), and the worst seed (farthest from the operator);
+- the observers of each seed's result (mood recognition, operator discriminator), mean and worst.
+
+With ``--b``: recipe B - recipe A per mood, paired on the episodes (bootstrap over episodes), and the
+same difference per training seed (seed i of B against seed i of A, as listed).
+
+    python benchmarks/fidelity_seeds.py --a fidT_s0 fidT_s1 fidT_s2 --b fidO_s0 fidO_s1 fidO_s2 \\
+        --names transformer ours [--embodiment bdx] [--json out.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import stats as sps
+
+from autoop.eval.evaluate import SCRIPTED
+from autoop.eval.fidelity import STAND_STILL
+from autoop.eval.fidelity_stats import group_stats
+from studies.stats import mean_ci
+
+METRICS = ("fae_deg", "te_m", "msd", "walk_fraction", "mode_switches_per_min", "behaviors_per_min")
+ALL = "all moods"
+
+
+def load(folder: Path) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """A result's fidelity.json and its training-part rows."""
+    try:
+        doc = json.loads((folder / "fidelity.json").read_text())
+        rows = [json.loads(line) for line in (folder / "rollouts.jsonl").read_text().splitlines()]
+    except (OSError, ValueError) as e:
+        raise SystemExit(f"{folder}: not a readable fidelity result ({e})") from None
+    if len(doc["checkpoints"]) != 1:
+        raise SystemExit(f"{folder}: holds {len(doc['checkpoints'])} checkpoints; give one result per training seed")
+    return doc, [r for r in rows if r["part"] == "training"]
+
+
+def merge(results: list[tuple[dict, list[dict]]], emb: str) -> tuple[list[dict], list[str]]:
+    """The rows of every result on ``emb``: the checkpoints' own, and the operator and stand-still rows
+    once (checked equal across the results)."""
+    first_doc, first_rows = results[0]
+
+    def reference(rows: list[dict]) -> dict[tuple, float]:
+        return {(r["policy"], r["mood"], r["episode"], r["seed"]): r["fae_deg"] for r in rows
+                if r["embodiment"] == emb and r["policy"] in (SCRIPTED, STAND_STILL)}
+
+    ref = reference(first_rows)
+    rows = [r for r in first_rows if r["embodiment"] == emb and r["policy"] in (SCRIPTED, STAND_STILL)]
+    checkpoints = []
+    for doc, rs in results:
+        for key in ("set_hash",):
+            if doc["set"][key] != first_doc["set"][key]:
+                raise SystemExit(f"results of different sets: {doc['set'][key]} against {first_doc['set'][key]}")
+        if doc.get("operators") != first_doc.get("operators") or doc["seeds"] != first_doc["seeds"]:
+            raise SystemExit("results against different operators or evaluation seeds: "
+                             f"{doc.get('operators')}/{doc['seeds']} against "
+                             f"{first_doc.get('operators')}/{first_doc['seeds']}")
+        other = reference(rs)
+        if other.keys() != ref.keys() or any(abs(other[k] - ref[k]) > 1e-9 for k in ref):
+            raise SystemExit(f"{doc['checkpoints'][0]}: its operator rollouts are not the others' (another "
+                             "code version's cache?); rerun the results against one cache")
+        ck = doc["checkpoints"][0]
+        if ck in checkpoints:
+            raise SystemExit(f"checkpoint {ck} is given twice")
+        checkpoints.append(ck)
+        rows += [r for r in rs if r["embodiment"] == emb and r["policy"] == ck]
+    return rows, checkpoints
+
+
+def t_interval(values: list[float]) -> tuple[float, float]:
+    """95 % t-interval of the mean over training seeds (nan for one seed)."""
+    x = np.asarray(values, dtype=float)
+    if x.size < 2:
+        return (float("nan"), float("nan"))
+    half = sps.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / np.sqrt(x.size)
+    return (float(x.mean() - half), float(x.mean() + half))
+
+
+def recipe(rows: list[dict], checkpoints: list[str], docs: list[dict], emb: str) -> dict[str, Any]:
+    """Per mood (and all moods): group_stats of the recipe, the per-seed differences and their t-interval."""
+    moods = list(dict.fromkeys(r["mood"] for r in rows if r["policy"] == SCRIPTED))
+    out: dict[str, Any] = {}
+    for mood in [*moods, ALL]:
+        sub = [r for r in rows if mood == ALL or r["mood"] == mood]  # episode ids are unique in the part
+        g = group_stats(sub, checkpoints)
+        m_out = {}
+        for m in METRICS:
+            e = g["metrics"][m]
+            per_seed = [p["diff"] for p in e["per_checkpoint"]]
+            m_out[m] = {"operator": e["operator"], "model": e["model"], "diff": e["diff"], "diff_ci": e["diff_ci"],
+                        "per_seed": per_seed, "seed_t_interval": list(t_interval(per_seed)),
+                        "worst_seed": max(per_seed, key=abs)}
+        out[mood] = m_out
+    obs = []
+    for doc in docs:
+        o = doc["embodiment"][emb].get("observers") or {}
+        mr = o.get("mood_recognition", {})
+        dc = o.get("discriminator", {})
+        obs.append({"mood_recognition": mr.get("model"), "operator_mood_recognition": mr.get("operator"),
+                    "discriminator": dc.get("accuracy")})
+    out["observers"] = obs
+    # one number a seed: the mean over the moods of |model - operator| (the signed pooled gap cancels:
+    # sad turns away too little where default faces too little)
+    out["mean_abs_gap_over_moods"] = {m: [float(np.mean([abs(out[mood][m]["per_seed"][k]) for mood in moods]))
+                                          for k in range(len(checkpoints))] for m in METRICS}
+    return out
+
+
+def paired(rows_a: list[dict], cks_a: list[str], rows_b: list[dict], cks_b: list[str]) -> dict[str, Any]:
+    """B - A per mood: over episodes (each recipe's mean over its seeds), and per training-seed pair."""
+    def per_ep(rows: list[dict], policies: list[str], m: str) -> dict[tuple, float]:
+        vals: dict[tuple, list[float]] = {}
+        for r in rows:
+            if r["policy"] in policies:
+                vals.setdefault((r["mood"], r["episode"]), []).append(float(r[m]))
+        return {k: float(np.mean(v)) for k, v in vals.items()}
+
+    moods = list(dict.fromkeys(r["mood"] for r in rows_a if r["policy"] == SCRIPTED))
+    out: dict[str, Any] = {}
+    for m in METRICS:
+        a, b = per_ep(rows_a, cks_a, m), per_ep(rows_b, cks_b, m)
+        seeds = [(per_ep(rows_a, [ca], m), per_ep(rows_b, [cb], m)) for ca, cb in zip(cks_a, cks_b, strict=False)]
+        for mood in [*moods, ALL]:
+            keys = sorted(k for k in set(a) & set(b) if mood == ALL or k[0] == mood)
+            d = [b[k] - a[k] for k in keys]
+            per_seed = [float(np.mean([sb[k] - sa[k] for k in keys])) for sa, sb in seeds]
+            out.setdefault(mood, {})[m] = {"diff": float(np.mean(d)), "diff_ci": list(mean_ci(d)),
+                                           "per_seed": per_seed, "seed_t_interval": list(t_interval(per_seed))}
+    return out
+
+
+def _cell(e: dict, d: int) -> str:
+    lo, hi = e["diff_ci"]
+    seeds = "/".join(f"{v:+.{d}f}" for v in e["per_seed"])
+    return f"{e['diff']:+.{d}f} [{lo:+.{d}f}, {hi:+.{d}f}] ({seeds})"
+
+
+DIGITS = {"fae_deg": 1, "te_m": 2, "msd": 2, "walk_fraction": 2, "mode_switches_per_min": 1, "behaviors_per_min": 1}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--a", type=Path, nargs="+", required=True, help="recipe A: one fidelity result per seed")
+    ap.add_argument("--b", type=Path, nargs="+", default=None, help="recipe B, its seeds in A's order")
+    ap.add_argument("--names", nargs=2, default=("A", "B"))
+    ap.add_argument("--embodiment", default="bdx")
+    ap.add_argument("--json", type=Path, default=None)
+    args = ap.parse_args()
+    loaded_a = [load(f) for f in args.a]
+    rows_a, cks_a = merge(loaded_a, args.embodiment)
+    recipes = {args.names[0]: recipe(rows_a, cks_a, [d for d, _ in loaded_a], args.embodiment)}
+    doc: dict[str, Any] = {"embodiment": args.embodiment, "a": [str(f) for f in args.a], "recipes": recipes}
+    if args.b:
+        loaded_b = [load(f) for f in args.b]
+        rows_b, cks_b = merge(loaded_b + loaded_a[:1], args.embodiment)  # same operator rows as A's
+        rows_b = [r for r in rows_b if r["policy"] not in cks_a]
+        cks_b = [c for c in cks_b if c not in cks_a]
+        recipes[args.names[1]] = recipe(rows_b, cks_b, [d for d, _ in loaded_b], args.embodiment)
+        doc["b"] = [str(f) for f in args.b]
+        doc["b_minus_a"] = paired(rows_a, cks_a, rows_b, cks_b)
+    print(f"{args.embodiment}: model - operator, mean over training seeds [95 % CI over episodes] "
+          "(each seed's difference)\n")
+    print("| recipe | mood | " + " | ".join(METRICS) + " |")
+    print("|---|---|" + "---|" * len(METRICS))
+    for name, r in recipes.items():
+        for mood, ms in r.items():
+            if mood not in ("observers", "mean_abs_gap_over_moods"):
+                print(f"| {name} | {mood} | " + " | ".join(_cell(ms[m], DIGITS[m]) for m in METRICS) + " |")
+    print()
+    for name, r in recipes.items():
+        obs = r["observers"]
+        mr = [o["mood_recognition"] for o in obs]
+        dc = [o["discriminator"] for o in obs]
+        print(f"{name}: mood recognition {'/'.join(f'{v:.1%}' for v in mr)} (operator "
+              f"{obs[0]['operator_mood_recognition']:.1%}); discriminator {'/'.join(f'{v:.1%}' for v in dc)} "
+              f"(mean {np.mean(dc):.1%}, worst {max(dc):.1%})")
+        gaps = r["mean_abs_gap_over_moods"]
+        print("  mean over moods of |model - operator|, each seed: " + "; ".join(
+            f"{m} {'/'.join(f'{v:.{DIGITS[m]}f}' for v in gaps[m])}" for m in METRICS))
+    if args.b:
+        print(f"\n{args.names[1]} - {args.names[0]}, paired on the episodes [95 % CI] (each seed pair's difference; "
+              "t-interval over seed pairs)\n")
+        print("| mood | " + " | ".join(METRICS) + " |")
+        print("|---|" + "---|" * len(METRICS))
+        for mood, ms in doc["b_minus_a"].items():
+            cells = []
+            for m in METRICS:
+                lo, hi = ms[m]["seed_t_interval"]
+                cells.append(f"{_cell(ms[m], DIGITS[m])} t[{lo:+.{DIGITS[m]}f}, {hi:+.{DIGITS[m]}f}]")
+            print(f"| {mood} | " + " | ".join(cells) + " |")
+    if args.json:
+        args.json.write_text(json.dumps(doc, indent=1))
+
+
+if __name__ == "__main__":
+    main()

@@ -193,7 +193,7 @@ QUOTED = {
                      "113.3", "81.4", "60.7", "151.4", "137.5", "71.7", "95.2 %", "99.6 %", "83.4 %", "89.7 %",
                      "4944 s", "37-minute"), "autoop/checkpoints/default/README.md"),
     **dict.fromkeys(("93.1", "95.6", "87.6", "86.7", "29 of 150"), "docs/model.md"),
-    **dict.fromkeys(("83 %", "43 %", "92.5 %", "1.1-1.4 m", "6.1 deg", "20.7 deg", "91.4 %"), "docs/evaluation.md"),
+    **dict.fromkeys(("83 %", "43 %", "92.5 %", "1.1-1.4 m", "6.1 deg", "20.7 deg", "91.4 %", "35.2 %"), "docs/evaluation.md"),
     **dict.fromkeys(("7 %", "57 %"), "docs/model.md"),
     **dict.fromkeys(("\u22125.5", "\u22126.9", "\u22122.3", "4 of 70"), "docs/evaluation.md"),  # U+2212 minus
     "70 minutes": "docs/fidelity.md", "14.4 minutes": "docs/fidelity.md",

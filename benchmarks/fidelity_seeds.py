@@ -29,7 +29,7 @@ from scipy import stats as sps
 
 from autoop.eval.evaluate import SCRIPTED
 from autoop.eval.fidelity import STAND_STILL
-from autoop.eval.fidelity_stats import group_stats
+from autoop.eval.fidelity_stats import group_stats, per_episode
 from studies.stats import mean_ci
 
 METRICS = ("fae_deg", "te_m", "msd", "walk_fraction", "mode_switches_per_min", "behaviors_per_min")
@@ -61,9 +61,9 @@ def merge(results: list[tuple[dict, list[dict]]], emb: str) -> tuple[list[dict],
     rows = [r for r in first_rows if r["embodiment"] == emb and r["policy"] in (SCRIPTED, STAND_STILL)]
     checkpoints = []
     for doc, rs in results:
-        for key in ("set_hash",):
-            if doc["set"][key] != first_doc["set"][key]:
-                raise SystemExit(f"results of different sets: {doc['set'][key]} against {first_doc['set'][key]}")
+        if doc["set"]["set_hash"] != first_doc["set"]["set_hash"]:
+            raise SystemExit(f"results of different sets: {doc['set']['set_hash']} against "
+                             f"{first_doc['set']['set_hash']}")
         if doc.get("operators") != first_doc.get("operators") or doc["seeds"] != first_doc["seeds"]:
             raise SystemExit("results against different operators or evaluation seeds: "
                              f"{doc.get('operators')}/{doc['seeds']} against "
@@ -121,20 +121,15 @@ def recipe(rows: list[dict], checkpoints: list[str], docs: list[dict], emb: str)
 
 def paired(rows_a: list[dict], cks_a: list[str], rows_b: list[dict], cks_b: list[str]) -> dict[str, Any]:
     """B - A per mood: over episodes (each recipe's mean over its seeds), and per training-seed pair."""
-    def per_ep(rows: list[dict], policies: list[str], m: str) -> dict[tuple, float]:
-        vals: dict[tuple, list[float]] = {}
-        for r in rows:
-            if r["policy"] in policies:
-                vals.setdefault((r["mood"], r["episode"]), []).append(float(r[m]))
-        return {k: float(np.mean(v)) for k, v in vals.items()}
-
-    moods = list(dict.fromkeys(r["mood"] for r in rows_a if r["policy"] == SCRIPTED))
+    mood_of = {r["episode"]: r["mood"] for r in rows_a if r["policy"] == SCRIPTED}  # ids unique in the part
+    moods = list(dict.fromkeys(mood_of.values()))
     out: dict[str, Any] = {}
     for m in METRICS:
-        a, b = per_ep(rows_a, cks_a, m), per_ep(rows_b, cks_b, m)
-        seeds = [(per_ep(rows_a, [ca], m), per_ep(rows_b, [cb], m)) for ca, cb in zip(cks_a, cks_b, strict=False)]
+        a, b = per_episode(rows_a, cks_a, m), per_episode(rows_b, cks_b, m)
+        seeds = [(per_episode(rows_a, ca, m), per_episode(rows_b, cb, m))
+                 for ca, cb in zip(cks_a, cks_b, strict=False)]
         for mood in [*moods, ALL]:
-            keys = sorted(k for k in set(a) & set(b) if mood == ALL or k[0] == mood)
+            keys = sorted(k for k in set(a) & set(b) if mood == ALL or mood_of[k] == mood)
             d = [b[k] - a[k] for k in keys]
             per_seed = [float(np.mean([sb[k] - sa[k] for k in keys])) for sa, sb in seeds]
             out.setdefault(mood, {})[m] = {"diff": float(np.mean(d)), "diff_ci": list(mean_ci(d)),
@@ -160,14 +155,14 @@ def main() -> None:
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args()
     loaded_a = [load(f) for f in args.a]
-    rows_a, cks_a = merge(loaded_a, args.embodiment)
+    loaded_b = [load(f) for f in args.b or ()]
+    rows, cks = merge(loaded_a + loaded_b, args.embodiment)  # one operator reference for both recipes
+    cks_a, cks_b = cks[:len(loaded_a)], cks[len(loaded_a):]
+    rows_a = [r for r in rows if r["policy"] not in cks_b]
+    rows_b = [r for r in rows if r["policy"] not in cks_a]
     recipes = {args.names[0]: recipe(rows_a, cks_a, [d for d, _ in loaded_a], args.embodiment)}
     doc: dict[str, Any] = {"embodiment": args.embodiment, "a": [str(f) for f in args.a], "recipes": recipes}
     if args.b:
-        loaded_b = [load(f) for f in args.b]
-        rows_b, cks_b = merge(loaded_b + loaded_a[:1], args.embodiment)  # same operator rows as A's
-        rows_b = [r for r in rows_b if r["policy"] not in cks_a]
-        cks_b = [c for c in cks_b if c not in cks_a]
         recipes[args.names[1]] = recipe(rows_b, cks_b, [d for d, _ in loaded_b], args.embodiment)
         doc["b"] = [str(f) for f in args.b]
         doc["b_minus_a"] = paired(rows_a, cks_a, rows_b, cks_b)

@@ -34,7 +34,7 @@ DISCRIMINATOR_MAX: float = 0.65
 EQUIVALENCE_MARGIN: float = 0.15
 
 
-def _per_episode(rows: Sequence[dict], policy: str | Sequence[str], metric: str) -> dict[int, float]:
+def per_episode(rows: Sequence[dict], policy: str | Sequence[str], metric: str) -> dict[int, float]:
     """episode -> mean over seeds (and over the given policies) of ``metric``."""
     policies = {policy} if isinstance(policy, str) else set(policy)
     vals: dict[int, list[float]] = {}
@@ -62,14 +62,14 @@ def group_stats(rows: Sequence[dict], checkpoints: Sequence[str], seed: int = 0)
     out: dict[str, Any] = {"episodes": len({r["episode"] for r in rows if r["policy"] == SCRIPTED}),
                            "metrics": {}}
     for m in METRICS:
-        op = _per_episode(rows, SCRIPTED, m)
-        stand = _per_episode(rows, STAND_STILL, m)
-        model = _per_episode(rows, checkpoints, m)
+        op = per_episode(rows, SCRIPTED, m)
+        stand = per_episode(rows, STAND_STILL, m)
+        model = per_episode(rows, checkpoints, m)
         eps = sorted(set(op) & set(model))
         d = [model[e] - op[e] for e in eps]
         per_ck = []
         for c in checkpoints:
-            mc = _per_episode(rows, c, m)
+            mc = per_episode(rows, c, m)
             dc = [mc[e] - op[e] for e in eps if e in mc]
             per_ck.append({"checkpoint": c, "mean": float(np.mean([mc[e] for e in eps if e in mc])),
                            "diff": float(np.mean(dc)), "diff_ci": list(mean_ci(dc, seed))})

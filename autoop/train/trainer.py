@@ -152,8 +152,9 @@ def prepare_data(data: str | Path, config: TrainConfig, model_cfg: ModelConfig, 
         # often: the draws of an epoch are those of the files' windows concatenated in the order given
         loaded = {p: (load_windows(p, m, n), file_fingerprint(p)) for p in dict.fromkeys(config.extra_windows)}
         n_own = len(train)
-        first_row = dict(zip(loaded, np.cumsum([n_own, *(len(w) for w, _ in loaded.values())]).tolist(),
-                             strict=False))
+        first_row, row = {}, n_own
+        for p, (w, _) in loaded.items():
+            first_row[p], row = row, row + len(w)
         train = concat_windows([train, *(w for w, _ in loaded.values())])
         fingerprint = "+".join([fingerprint, *(loaded[p][1] for p in config.extra_windows)])
         if len(loaded) < len(config.extra_windows):

@@ -28,56 +28,12 @@ import numpy as np
 from scipy import stats as sps
 
 from autoop.eval.evaluate import SCRIPTED
-from autoop.eval.fidelity import STAND_STILL
+from autoop.eval.fidelity_results import FidelityResultError, load_result, merge_results, observer_scores
 from autoop.eval.fidelity_stats import group_stats, per_episode
 from studies.stats import mean_ci
 
 METRICS = ("fae_deg", "te_m", "msd", "walk_fraction", "mode_switches_per_min", "behaviors_per_min")
 ALL = "all moods"
-
-
-def load(folder: Path) -> tuple[dict[str, Any], list[dict[str, Any]]]:
-    """A result's fidelity.json and its training-part rows."""
-    try:
-        doc = json.loads((folder / "fidelity.json").read_text())
-        rows = [json.loads(line) for line in (folder / "rollouts.jsonl").read_text().splitlines()]
-    except (OSError, ValueError) as e:
-        raise SystemExit(f"{folder}: not a readable fidelity result ({e})") from None
-    if len(doc["checkpoints"]) != 1:
-        raise SystemExit(f"{folder}: holds {len(doc['checkpoints'])} checkpoints; give one result per training seed")
-    return doc, [r for r in rows if r["part"] == "training"]
-
-
-def merge(results: list[tuple[dict, list[dict]]], emb: str) -> tuple[list[dict], list[str]]:
-    """The rows of every result on ``emb``: the checkpoints' own, and the operator and stand-still rows
-    once (checked equal across the results)."""
-    first_doc, first_rows = results[0]
-
-    def reference(rows: list[dict]) -> dict[tuple, float]:
-        return {(r["policy"], r["mood"], r["episode"], r["seed"]): r["fae_deg"] for r in rows
-                if r["embodiment"] == emb and r["policy"] in (SCRIPTED, STAND_STILL)}
-
-    ref = reference(first_rows)
-    rows = [r for r in first_rows if r["embodiment"] == emb and r["policy"] in (SCRIPTED, STAND_STILL)]
-    checkpoints = []
-    for doc, rs in results:
-        if doc["set"]["set_hash"] != first_doc["set"]["set_hash"]:
-            raise SystemExit(f"results of different sets: {doc['set']['set_hash']} against "
-                             f"{first_doc['set']['set_hash']}")
-        if doc.get("operators") != first_doc.get("operators") or doc["seeds"] != first_doc["seeds"]:
-            raise SystemExit("results against different operators or evaluation seeds: "
-                             f"{doc.get('operators')}/{doc['seeds']} against "
-                             f"{first_doc.get('operators')}/{first_doc['seeds']}")
-        other = reference(rs)
-        if other.keys() != ref.keys() or any(abs(other[k] - ref[k]) > 1e-9 for k in ref):
-            raise SystemExit(f"{doc['checkpoints'][0]}: its operator rollouts are not the others' (another "
-                             "code version's cache?); rerun the results against one cache")
-        ck = doc["checkpoints"][0]
-        if ck in checkpoints:
-            raise SystemExit(f"checkpoint {ck} is given twice")
-        checkpoints.append(ck)
-        rows += [r for r in rs if r["embodiment"] == emb and r["policy"] == ck]
-    return rows, checkpoints
 
 
 def t_interval(values: list[float]) -> tuple[float, float]:
@@ -104,14 +60,7 @@ def recipe(rows: list[dict], checkpoints: list[str], docs: list[dict], emb: str)
                         "per_seed": per_seed, "seed_t_interval": list(t_interval(per_seed)),
                         "worst_seed": max(per_seed, key=abs)}
         out[mood] = m_out
-    obs = []
-    for doc in docs:
-        o = doc["embodiment"][emb].get("observers") or {}
-        mr = o.get("mood_recognition", {})
-        dc = o.get("discriminator", {})
-        obs.append({"mood_recognition": mr.get("model"), "operator_mood_recognition": mr.get("operator"),
-                    "discriminator": dc.get("accuracy")})
-    out["observers"] = obs
+    out["observers"] = [observer_scores(doc, emb) for doc in docs]
     # one number a seed: the mean over the moods of |model - operator| (the signed pooled gap cancels:
     # sad turns away too little where default faces too little)
     out["mean_abs_gap_over_moods"] = {m: [float(np.mean([abs(out[mood][m]["per_seed"][k]) for mood in moods]))
@@ -154,9 +103,12 @@ def main() -> None:
     ap.add_argument("--embodiment", default="bdx")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args()
-    loaded_a = [load(f) for f in args.a]
-    loaded_b = [load(f) for f in args.b or ()]
-    rows, cks = merge(loaded_a + loaded_b, args.embodiment)  # one operator reference for both recipes
+    try:
+        loaded_a = [load_result(f) for f in args.a]
+        loaded_b = [load_result(f) for f in args.b or ()]
+        rows, cks = merge_results(loaded_a + loaded_b, args.embodiment)  # one operator reference for both
+    except FidelityResultError as e:
+        raise SystemExit(str(e)) from None
     cks_a, cks_b = cks[:len(loaded_a)], cks[len(loaded_a):]
     rows_a = [r for r in rows if r["policy"] not in cks_b]
     rows_b = [r for r in rows if r["policy"] not in cks_a]

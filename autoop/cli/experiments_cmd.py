@@ -34,6 +34,22 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--threads", type=a.COUNT, default=1,
                    help="torch threads for training (default 1: on a shared 2-core machine two threads wait for each other)")
     t.set_defaults(func=run_table)
+    f = esub.add_parser("fidelity-table", help="the paper's table from fidelity results, over training seeds",
+                        description="Puts `autoop fidelity` results (one checkpoint each: one training seed of one "
+                                    "variant, all against one cached operator reference) into the paper's table: "
+                                    "per variant the mean and SD over training seeds, model - operator with "
+                                    "intervals over episodes, the observers, and each of the paper's orderings "
+                                    "decided as holds, reversed or undecided (docs/evaluation.md). Writes "
+                                    "OUT/table.md and OUT/table.json.")
+    f.add_argument("--variant", dest="variants", type=_variant_results, action="append", required=True,
+                   metavar="NAME=RESULT[,RESULT...]",
+                   help="a variant and its fidelity results, one per training seed (repeat for each variant; "
+                        "seed i of each variant is paired with seed i of the others)")
+    f.add_argument("--out", type=a.OutPath("dir"), required=True, help="folder for table.md and table.json")
+    f.add_argument("--mood", type=a.mood(("all",)), default="default",
+                   help="the mood the table is of (default: default, as the paper's; all: every mood pooled)")
+    f.add_argument("--embodiment", type=a.embodiment(), default="bdx")
+    f.set_defaults(func=run_fidelity_table)
     d = esub.add_parser("diversity", help="the diversity figure: K runs from one start with a fixed human",
                         description="Runs the model K times (one seed each) from the same start with a person standing "
                                     "still, and overlays the robot's x-y paths in a PNG.")
@@ -50,6 +66,38 @@ def _table_variants() -> list[str]:
     from autoop.eval.experiments import TABLE_ROWS
 
     return [v for v, _ in TABLE_ROWS]
+
+
+def _variant_results(text: str) -> tuple[str, list[str]]:
+    """``NAME=DIR[,DIR...]`` with a known variant name."""
+    name, sep, dirs = text.partition("=")
+    if not sep or not dirs.strip(","):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected NAME=RESULT[,RESULT...] (a variant and its "
+                                         "fidelity result folders)")
+    known = _table_variants()
+    if name not in known:
+        raise argparse.ArgumentTypeError(f"unknown variant {name!r}; known: {', '.join(known)}")
+    return name, [d for d in dirs.split(",") if d]
+
+
+def run_fidelity_table(args: argparse.Namespace) -> int:
+    import json
+
+    from autoop.eval.fidelity_table import fidelity_table, markdown
+
+    results: dict[str, list[str]] = {}
+    for name, dirs in args.variants:
+        if name in results:
+            print(f"autoop experiments fidelity-table: variant {name!r} is given twice", file=sys.stderr)
+            return 2
+        results[name] = dirs
+    doc = fidelity_table(results, embodiment=args.embodiment, mood=args.mood)
+    args.out.mkdir(parents=True, exist_ok=True)
+    md = markdown(doc)
+    (args.out / "table.md").write_text(md)
+    (args.out / "table.json").write_text(json.dumps(doc, indent=1))
+    print(md)
+    return 0
 
 
 def run_table(args: argparse.Namespace) -> int:

@@ -32,25 +32,32 @@ def _ms(v: list[float]) -> str:
     return f"{v[0]:.2f} +- {v[1]:.2f}"
 
 
+#: The paper's qualitative claims (Table II and its text): (claim, variant a, variant b, metric, "<" or ">"),
+#: read "a's metric is lower (higher) than b's".
+CLAIMS: tuple[tuple[str, str, str, str, str], ...] = (
+    ("diffusion beats the transformer baseline on FAE", "ours", "transformer", "fae_deg", "<"),
+    ("diffusion beats the transformer baseline on MSD", "ours", "transformer", "msd", "<"),
+    ("w/o human loses tracking (higher TE than ours)", "wo_human", "ours", "te_m", ">"),
+    ("w/o human faces the human worse (higher FAE)", "wo_human", "ours", "fae_deg", ">"),
+    ("w/o commands is jerky (higher MSD than ours)", "wo_commands", "ours", "msd", ">"),
+    ("25 frames track better than 75 (lower FAE)", "ours", "ours75", "fae_deg", "<"),
+)
+
+
 def orderings(summary: dict[str, dict[str, float | list[float]]]) -> list[dict[str, Any]]:
     """The paper's qualitative claims checked on ``summary[label] = {"fae_deg": [m, s], ...}``."""
-    def get(label: str, metric: str) -> float | None:
-        row = summary.get(label)
+    label = dict(TABLE_ROWS)
+
+    def get(name: str, metric: str) -> float | None:
+        row = summary.get(label[name])
         return None if row is None else float(row[metric][0])
 
-    claims = [
-        ("diffusion beats the transformer baseline on FAE", "Ours 25 frames", "transformer", "fae_deg", "<"),
-        ("diffusion beats the transformer baseline on MSD", "Ours 25 frames", "transformer", "msd", "<"),
-        ("w/o human loses tracking (higher TE than ours)", "w/o human", "Ours 25 frames", "te_m", ">"),
-        ("w/o human faces the human worse (higher FAE)", "w/o human", "Ours 25 frames", "fae_deg", ">"),
-        ("w/o commands is jerky (higher MSD than ours)", "w/o commands", "Ours 25 frames", "msd", ">"),
-        ("25 frames track better than 75 (lower FAE)", "Ours 25 frames", "Ours 75 frames", "fae_deg", "<"),
-    ]
     out = []
-    for text, a, b, metric, op in claims:
+    for text, a, b, metric, op in CLAIMS:
         va, vb = get(a, metric), get(b, metric)
         holds = None if va is None or vb is None else (va < vb if op == "<" else va > vb)
-        out.append({"claim": text, "a": a, "b": b, "metric": metric, "a_value": va, "b_value": vb, "holds": holds})
+        out.append({"claim": text, "a": label[a], "b": label[b], "metric": metric, "a_value": va, "b_value": vb,
+                    "holds": holds})
     return out
 
 

@@ -1,0 +1,99 @@
+"""The paper's table from fidelity results over training seeds (autoop experiments fidelity-table): tiny
+trained variants, two seeds each, run by the fidelity benchmark on a tiny set."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from autoop.cli.main import main
+from autoop.eval.evaluate import SCRIPTED
+from autoop.eval.fidelity_results import FidelityResultError
+from autoop.eval.fidelity_set import SetPart, SetSpec, build_set
+from autoop.eval.fidelity_table import fidelity_table, verdict
+from autoop.hri.collect import CollectConfig, collect
+
+TINY = SetSpec("tiny-table", (SetPart("training", 0.2, 21),), episode_seconds=5.0, moods=("default", "sad"))
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory):
+    root = tmp_path_factory.mktemp("ftable")
+    data = root / "ds"
+    collect(data, CollectConfig({"default": 0.3}, seed=3, episode_seconds=6.0), workers=1)
+    fset = build_set(root / "set", TINY, workers=1)
+    out = {}
+    for variant in ("transformer", "ours"):
+        for seed in (0, 1):
+            run = root / f"{variant}_s{seed}"
+            assert main(["train", "--data", str(data), "--out", str(run), "--config", "tiny", "--variant", variant,
+                         "--steps", "4", "--seed", str(seed), "--quiet", "--threads", "1"]) == 0
+            res = root / f"fid_{variant}_s{seed}"
+            assert main(["fidelity", "--set", str(fset.root), "--out", str(res), "--checkpoint", str(run),
+                         "--embodiment", "bdx", "--seeds", "1", "--workers", "1"]) == 0
+            out.setdefault(variant, []).append(res)
+    return out
+
+
+def _rows(folder):
+    return [json.loads(line) for line in (folder / "rollouts.jsonl").read_text().splitlines()]
+
+
+def test_each_seed_mean_and_the_orderings_come_from_the_rollouts(results):
+    doc = fidelity_table(results, mood="default")
+    for variant, label in (("transformer", "transformer"), ("ours", "Ours 25 frames")):
+        e = doc["table"][label]
+        assert len(e["checkpoints"]) == 2
+        for k, folder in enumerate(results[variant]):
+            rows = [r for r in _rows(folder) if r["mood"] == "default" and r["policy"] == e["checkpoints"][k]]
+            assert rows and e["fae_deg"]["per_seed"][k] == pytest.approx(np.mean([r["fae_deg"] for r in rows]))
+        assert e["fae_deg"]["mean"] == pytest.approx(np.mean(e["fae_deg"]["per_seed"]))
+        assert e["msd"]["sd"] == pytest.approx(np.std(e["msd"]["per_seed"], ddof=1))
+        lo, hi = e["fae_deg"]["minus_operator_ci"]
+        assert lo <= e["fae_deg"]["minus_operator"] <= hi
+        assert len(e["observers"]) == 2 and len(e["mean_abs_fae_gap_over_moods"]["per_seed"]) == 2
+    op = [r for r in _rows(results["ours"][0]) if r["mood"] == "default" and r["policy"] == SCRIPTED]
+    assert doc["table"]["scripted operator"]["fae_deg"]["mean"] == pytest.approx(np.mean([r["fae_deg"] for r in op]))
+    checks = {c["claim"]: c for c in doc["orderings"]}
+    fae = checks["diffusion beats the transformer baseline on FAE"]
+    t, o = doc["table"]["transformer"], doc["table"]["Ours 25 frames"]
+    assert fae["per_seed_pair"] == pytest.approx([a - b for a, b in zip(o["fae_deg"]["per_seed"],
+                                                                         t["fae_deg"]["per_seed"], strict=True)])
+    assert fae["diff"] == pytest.approx(o["fae_deg"]["mean"] - t["fae_deg"]["mean"])
+    assert fae["verdict"] == verdict("<", fae["diff_ci"], fae["seed_t_interval"])
+    assert checks["w/o human loses tracking (higher TE than ours)"]["verdict"] == "not run"
+    pooled = fidelity_table(results, mood="all")
+    every = [r for r in _rows(results["ours"][0]) if r["policy"] == SCRIPTED]
+    assert pooled["episodes"] == len({r["episode"] for r in every}) > doc["episodes"] == len(op) > 0
+
+
+def test_verdicts_by_hand():
+    nan = (float("nan"), float("nan"))
+    assert verdict("<", (-3.0, -1.0), (-4.0, -0.5)) == "holds"
+    assert verdict("<", (-3.0, -1.0), (-4.0, +0.5)) == "undecided"  # the training seeds do not agree
+    assert verdict("<", (+1.0, +3.0), nan) == "reversed"  # one seed: the episodes decide
+    assert verdict(">", (+1.0, +3.0), (+0.5, +4.0)) == "holds"
+    assert verdict(">", (-1.0, +3.0), (+0.5, +4.0)) == "undecided"
+
+
+def test_the_command_writes_the_table_and_refuses_what_it_cannot_compare(results, tmp_path, capsys):
+    t, o = (",".join(map(str, results[v])) for v in ("transformer", "ours"))
+    out = tmp_path / "t2"
+    assert main(["experiments", "fidelity-table", "--variant", f"transformer={t}", "--variant", f"ours={o}",
+                 "--out", str(out)]) == 0
+    assert "| Ours 25 frames | 2 |" in (out / "table.md").read_text()
+    assert json.loads((out / "table.json").read_text())["mood"] == "default"
+    capsys.readouterr()
+    assert main(["experiments", "fidelity-table", "--variant", f"nope={t}", "--out", str(out)]) == 2
+    assert "unknown variant 'nope'" in capsys.readouterr().err
+    assert main(["experiments", "fidelity-table", "--variant", f"ours={o}", "--variant", f"ours={o}",
+                 "--out", str(out)]) == 2
+    assert "given twice" in capsys.readouterr().err
+    with pytest.raises(FidelityResultError, match="trained as 'transformer'"):
+        fidelity_table({"wo_human": results["transformer"]})
+    with pytest.raises(FidelityResultError, match="given twice"):
+        fidelity_table({"transformer": results["transformer"], "ours": results["transformer"][:1]})
+    with pytest.raises(FidelityResultError, match="not a readable fidelity result"):
+        fidelity_table({"ours": [tmp_path / "missing"]})

@@ -25,24 +25,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy import stats as sps
 
 from autoop.eval.evaluate import SCRIPTED
 from autoop.eval.fidelity_results import FidelityResultError, load_result, merge_results, observer_scores
 from autoop.eval.fidelity_stats import group_stats, per_episode
+from autoop.eval.fidelity_table import seed_t_interval
 from studies.stats import mean_ci
 
 METRICS = ("fae_deg", "te_m", "msd", "walk_fraction", "mode_switches_per_min", "behaviors_per_min")
 ALL = "all moods"
-
-
-def t_interval(values: list[float]) -> tuple[float, float]:
-    """95 % t-interval of the mean over training seeds (nan for one seed)."""
-    x = np.asarray(values, dtype=float)
-    if x.size < 2:
-        return (float("nan"), float("nan"))
-    half = sps.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / np.sqrt(x.size)
-    return (float(x.mean() - half), float(x.mean() + half))
 
 
 def recipe(rows: list[dict], checkpoints: list[str], docs: list[dict], emb: str) -> dict[str, Any]:
@@ -57,7 +48,7 @@ def recipe(rows: list[dict], checkpoints: list[str], docs: list[dict], emb: str)
             e = g["metrics"][m]
             per_seed = [p["diff"] for p in e["per_checkpoint"]]
             m_out[m] = {"operator": e["operator"], "model": e["model"], "diff": e["diff"], "diff_ci": e["diff_ci"],
-                        "per_seed": per_seed, "seed_t_interval": list(t_interval(per_seed)),
+                        "per_seed": per_seed, "seed_t_interval": list(seed_t_interval(per_seed)),
                         "worst_seed": max(per_seed, key=abs)}
         out[mood] = m_out
     out["observers"] = [observer_scores(doc, emb) for doc in docs]
@@ -82,7 +73,7 @@ def paired(rows_a: list[dict], cks_a: list[str], rows_b: list[dict], cks_b: list
             d = [b[k] - a[k] for k in keys]
             per_seed = [float(np.mean([sb[k] - sa[k] for k in keys])) for sa, sb in seeds]
             out.setdefault(mood, {})[m] = {"diff": float(np.mean(d)), "diff_ci": list(mean_ci(d)),
-                                           "per_seed": per_seed, "seed_t_interval": list(t_interval(per_seed))}
+                                           "per_seed": per_seed, "seed_t_interval": list(seed_t_interval(per_seed))}
     return out
 
 

@@ -124,6 +124,37 @@ def test_paper_table_cli_trains_with_the_given_seed(trained, tmp_path, capsys):
     assert json.loads((out / "runs" / "transformer" / "config.json").read_text())["seed"] == 3
 
 
+def test_the_diversity_figure_writes_its_numbers_and_takes_the_runtime_options(tmp_path, capsys):
+    from autoop.model import default_checkpoint
+
+    ck, out = str(default_checkpoint()), tmp_path / "div"
+    assert main(["experiments", "diversity", "--checkpoint", ck, "--out", str(out), "--runs", "2", "--seconds",
+                 "1.5", "--discrete", "argmax", "--mode-hold", "0"]) == 0
+    assert "runs leave the start" in capsys.readouterr().out
+    d = json.loads((out / "diversity_bdx_default.json").read_text())
+    assert (out / "diversity_bdx_default.png").exists()
+    assert d["runtime"]["discrete"] == "argmax" and d["runtime"]["mode_hold"] == 0 and d["runs"] == 2
+    fd = d["final_distance_m"]
+    assert fd["min"] <= fd["mean"] <= fd["max"] and 0 <= d["left_start"] <= 2 and 0 <= d["walk_fraction"] <= 1
+    assert main(["experiments", "diversity", "--checkpoint", ck, "--out", str(out), "--as-operator", "op_a"]) == 2
+    assert "--as-operator" in capsys.readouterr().err
+
+
+def test_diversity_numbers_by_hand():
+    from types import SimpleNamespace
+
+    from autoop.eval.experiments import diversity_numbers
+
+    def run(end, modes):
+        return SimpleNamespace(robot_poses=np.array([[0.0, 0.0, 0.0], [*end, 0.0]]), modes=modes)
+
+    d = diversity_numbers([run((0.1, 0.0), ["stand", "stand"]), run((2.0, 0.0), ["walk", "stand"])], (2.0, 1.0))
+    assert d["left_start"] == 1 and d["walk_fraction"] == pytest.approx(0.25)
+    assert d["final_distance_m"]["min"] == pytest.approx(1.0)
+    assert d["final_distance_m"]["max"] == pytest.approx(np.hypot(1.9, 1.0))
+    assert d["final_position_sd_m"] == pytest.approx([0.95, 0.0])
+
+
 def test_orderings_by_hand():
     row = {"fae_deg": [40.0, 1.0], "te_m": [1.5, 0.1], "msd": [2.0, 0.1]}
     summary = {"Ours 25 frames": row, "transformer": {**row, "fae_deg": [50.0, 2.0], "msd": [1.0, 0.1]}}

@@ -187,9 +187,14 @@ def test_training_adds_the_round_to_its_windows_and_fingerprint(round_file, tmp_
 def test_the_commands_collect_a_round_and_train_on_it(tmp_path, capsys):
     out = tmp_path / "round1.npz"
     assert main(["data", "dagger", "--checkpoint", CK, "--out", str(out), "--minutes", "default=0.1",
-                 "--episode-seconds", "6", "--seed", "7", "--label-every", "20", "--workers", "1"]) == 0
+                 "--episode-seconds", "6", "--seed", "7", "--label-every", "20", "--workers", "1",
+                 "--discrete", "sample", "--mode-hold", "0.5"]) == 0
     assert "label windows from 1 episodes" in capsys.readouterr().out
     assert len(load_windows(out, 15, 25)) == len(range(15, 300 - 25 + 1, 20))
+    runtime = json.loads(np.load(out)["meta"].tobytes().decode())["config"]["runtime"]
+    assert runtime == {"discrete": "sample", "mode_hold": 0.5}  # the driving model's runtime, as given
+    assert main(["data", "dagger", "--checkpoint", CK, "--out", str(tmp_path / "op.npz"), "--as-operator", "op_a"]) == 2
+    assert "--as-operator" in capsys.readouterr().err  # the shipped model has no operator table
     data = tmp_path / "ds"
     with DatasetWriter(data) as writer:
         for i in range(3):

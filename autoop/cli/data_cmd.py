@@ -105,8 +105,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                      help="who labels: scripted (default) or a population (multimodal: one of its operators per "
                           "episode, drawn as `data collect --operators` draws it), for a model trained on its data")
     dag.add_argument("--label-every", type=a.FRAMES, default=5, help="frames between label windows")
-    dag.add_argument("--discrete", choices=["argmax", "sample", "calibrated"], default=None,
-                     help="how the driving model's runtime reads its discrete heads (default: the checkpoint's own)")
+    a.add_runtime_options(dag)  # how the driving model's runtime reads it (--discrete, --mode-hold, ...)
     dag.add_argument("--workers", type=a.COUNT, default=None, help="processes (default: the available cores)")
     scale.add_arguments(dag)
     dag.add_argument("--json", action="store_true", help="print the round's report as JSON")
@@ -253,8 +252,9 @@ def run_dagger(args: argparse.Namespace) -> int:
     from autoop.hri.dagger import DaggerConfig, collect_round
     from autoop.model import load_checkpoint
 
-    load_checkpoint(args.checkpoint)  # a bad checkpoint is refused before any episode
-    runtime = {} if args.discrete is None else {"discrete": args.discrete}
+    model = load_checkpoint(args.checkpoint)[0]  # a bad checkpoint is refused before any episode
+    a.check_runtime_options(args, model.config, args.checkpoint)
+    runtime = {k: v for k, v in a.runtime_overrides(args).items() if v is not None}
     episodes = CollectConfig(args.minutes, seed=args.seed, episode_seconds=args.episode_seconds,
                              embodiment=args.embodiment, test_fraction=0.0, operators=args.operators)
     cfg = DaggerConfig(str(args.checkpoint), episodes, label_every=args.label_every, runtime=runtime)

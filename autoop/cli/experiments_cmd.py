@@ -59,6 +59,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     d.add_argument("--runs", type=a.COUNT, default=8, help="K, rollouts (seeds 0..K-1)")
     d.add_argument("--seconds", type=a.SECONDS, default=8.0, help="length of each rollout (s)")
     d.add_argument("--mood", type=a.mood(), default="default")
+    a.add_runtime_options(d)
     d.set_defaults(func=run_diversity)
 
 
@@ -115,9 +116,19 @@ def run_table(args: argparse.Namespace) -> int:
 
 
 def run_diversity(args: argparse.Namespace) -> int:
-    from autoop.eval.experiments import diversity
+    import json
 
+    from autoop.eval.evaluate import runtime_config
+    from autoop.eval.experiments import diversity
+    from autoop.model import load_checkpoint
+
+    a.check_runtime_options(args, load_checkpoint(args.checkpoint)[0].config, args.checkpoint)
     path = diversity(args.checkpoint, args.out, embodiment=args.embodiment, runs=args.runs, seconds=args.seconds,
-                     mood=args.mood)
+                     mood=args.mood, runtime=runtime_config(**a.runtime_overrides(args)))
     print(path)
+    d = json.loads(path.with_suffix(".json").read_text())
+    fd = d["final_distance_m"]
+    print(f"walk fraction {d['walk_fraction']:.2f}; {d['left_start']} of {d['runs']} runs leave the start; final "
+          f"distance to the person {fd['mean']:.2f} m ({fd['min']:.2f}-{fd['max']:.2f}); final-position SD x, y "
+          f"{d['final_position_sd_m'][0]:.2f}, {d['final_position_sd_m'][1]:.2f} m")
     return 0

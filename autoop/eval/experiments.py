@@ -108,10 +108,33 @@ def paper_table(data: str | Path, out: str | Path, *, config: str = "default", s
     return doc
 
 
+#: A rollout "leaves the start" when its final position is farther than this from where it began, m.
+LEFT_START_M: float = 0.3
+
+
+def diversity_numbers(rollouts: Sequence[Any], human_xy: tuple[float, float]) -> dict[str, Any]:
+    """What the diversity figure shows, as numbers: the walk fraction (mean over rollouts), how many rollouts
+    leave the start (final position > :data:`LEFT_START_M` from the first), the final distance to the person
+    (m; mean, min, max) and the SD of the final positions (m, world x and y)."""
+    import numpy as np
+
+    ends = np.array([r.robot_poses[-1, :2] for r in rollouts])
+    starts = np.array([r.robot_poses[0, :2] for r in rollouts])
+    dist = np.hypot(*(ends - np.asarray(human_xy)).T)
+    return {"runs": len(rollouts),
+            "walk_fraction": float(np.mean([np.mean([m == "walk" for m in r.modes]) for r in rollouts])),
+            "left_start": int(np.sum(np.hypot(*(ends - starts).T) > LEFT_START_M)),
+            "final_distance_m": {"mean": float(dist.mean()), "min": float(dist.min()), "max": float(dist.max())},
+            "final_position_sd_m": [float(ends[:, 0].std()), float(ends[:, 1].std())]}
+
+
 def diversity(checkpoint: str | Path, out: str | Path, *, embodiment: str = "bdx", runs: int = 8,
-              seconds: float = 8.0, mood: str = "default", human_xy: tuple[float, float] = (2.0, 1.0)) -> Path:
+              seconds: float = 8.0, mood: str = "default", human_xy: tuple[float, float] = (2.0, 1.0),
+              runtime: RuntimeConfig | None = None) -> Path:
     """The paper's diversity figure: ``runs`` rollouts of the model from the same start with a person standing
-    at ``human_xy`` (m, world frame; the robot starts at the origin facing +x), one seed each."""
+    at ``human_xy`` (m, world frame; the robot starts at the origin facing +x), one seed each, through
+    ``runtime`` (default :class:`RuntimeConfig`). Writes the PNG and, beside it, a JSON of
+    :func:`diversity_numbers`; returns the PNG's path."""
     import embodiments
     from autoop.eval.plots import plot_diversity, static_human_episode
     from autoop.eval.rollout import ModelPolicy, rollout
@@ -121,8 +144,13 @@ def diversity(checkpoint: str | Path, out: str | Path, *, embodiment: str = "bdx
     episode = static_human_episode(mood, seconds, human_xy)
     robot = embodiments.make(embodiment)
     try:
-        rs = [rollout(robot, episode, ModelPolicy(model), seed) for seed in range(runs)]
+        rs = [rollout(robot, episode, ModelPolicy(model, runtime), seed) for seed in range(runs)]
     finally:
         robot.close()
-    return plot_diversity(rs, Path(out) / f"diversity_{embodiment}_{mood}.png",
-                          f"{Path(checkpoint).name} on {embodiment} ({mood}): {runs} seeds, fixed human")
+    png = plot_diversity(rs, Path(out) / f"diversity_{embodiment}_{mood}.png",
+                         f"{Path(checkpoint).name} on {embodiment} ({mood}): {runs} seeds, fixed human")
+    doc = {"checkpoint": str(checkpoint), "embodiment": embodiment, "mood": mood, "seconds": seconds,
+           "human_xy": list(human_xy), "runtime": dataclasses.asdict(runtime or RuntimeConfig()),
+           **diversity_numbers(rs, human_xy)}
+    png.with_suffix(".json").write_text(json.dumps(doc, indent=1))
+    return png

@@ -138,6 +138,12 @@ def test_the_diversity_figure_writes_its_numbers_and_takes_the_runtime_options(t
     assert fd["min"] <= fd["mean"] <= fd["max"] and 0 <= d["left_start"] <= 2 and 0 <= d["walk_fraction"] <= 1
     assert main(["experiments", "diversity", "--checkpoint", ck, "--out", str(out), "--as-operator", "op_a"]) == 2
     assert "--as-operator" in capsys.readouterr().err
+    assert main(["experiments", "diversity", "--operators", "multimodal", "--out", str(out), "--runs", "2",
+                 "--seconds", "1"]) == 0
+    pop = json.loads((out / "diversity_bdx_default_multimodal.json").read_text())
+    assert pop["operators"] == "multimodal" and pop["checkpoint"] is None and pop["runs"] == 2
+    assert main(["experiments", "diversity", "--out", str(out)]) == 2
+    assert "one of the two" in capsys.readouterr().err
 
 
 def test_diversity_numbers_by_hand():

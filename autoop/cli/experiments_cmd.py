@@ -53,7 +53,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     d = esub.add_parser("diversity", help="the diversity figure: K runs from one start with a fixed human",
                         description="Runs the model K times (one seed each) from the same start with a person standing "
                                     "still, and overlays the robot's x-y paths in a PNG.")
-    d.add_argument("--checkpoint", type=a.InPath("any", "checkpoint"), required=True, help="run directory of a trained model")
+    d.add_argument("--checkpoint", type=a.InPath("any", "checkpoint"), default=None,
+                   help="run directory of a trained model (leave out with --operators: the operators' own figure)")
+    d.add_argument("--operators", type=a.operators(), default=None,
+                   help="without --checkpoint: draw the reference operators instead (scripted, or a population: "
+                        "one of its operators per seed)")
     d.add_argument("--out", type=a.OutPath("dir"), required=True, help="folder for the PNG")
     d.add_argument("--embodiment", type=a.embodiment(), default="bdx")
     d.add_argument("--runs", type=a.COUNT, default=8, help="K, rollouts (seeds 0..K-1)")
@@ -122,9 +126,15 @@ def run_diversity(args: argparse.Namespace) -> int:
     from autoop.eval.experiments import diversity
     from autoop.model import load_checkpoint
 
-    a.check_runtime_options(args, load_checkpoint(args.checkpoint)[0].config, args.checkpoint)
+    if (args.checkpoint is None) == (args.operators is None):
+        print("autoop experiments diversity: give --checkpoint (a model's figure) or --operators (the operators' "
+              "own), one of the two", file=sys.stderr)
+        return 2
+    if args.checkpoint is not None:
+        a.check_runtime_options(args, load_checkpoint(args.checkpoint)[0].config, args.checkpoint)
     path = diversity(args.checkpoint, args.out, embodiment=args.embodiment, runs=args.runs, seconds=args.seconds,
-                     mood=args.mood, runtime=runtime_config(**a.runtime_overrides(args)))
+                     mood=args.mood, runtime=runtime_config(**a.runtime_overrides(args)),
+                     operators=args.operators or "scripted")
     print(path)
     d = json.loads(path.with_suffix(".json").read_text())
     fd = d["final_distance_m"]

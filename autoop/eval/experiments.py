@@ -128,29 +128,36 @@ def diversity_numbers(rollouts: Sequence[Any], human_xy: tuple[float, float]) ->
             "final_position_sd_m": [float(ends[:, 0].std()), float(ends[:, 1].std())]}
 
 
-def diversity(checkpoint: str | Path, out: str | Path, *, embodiment: str = "bdx", runs: int = 8,
+def diversity(checkpoint: str | Path | None, out: str | Path, *, embodiment: str = "bdx", runs: int = 8,
               seconds: float = 8.0, mood: str = "default", human_xy: tuple[float, float] = (2.0, 1.0),
-              runtime: RuntimeConfig | None = None) -> Path:
+              runtime: RuntimeConfig | None = None, operators: str = "scripted") -> Path:
     """The paper's diversity figure: ``runs`` rollouts of the model from the same start with a person standing
     at ``human_xy`` (m, world frame; the robot starts at the origin facing +x), one seed each, through
-    ``runtime`` (default :class:`RuntimeConfig`). Writes the PNG and, beside it, a JSON of
-    :func:`diversity_numbers`; returns the PNG's path."""
+    ``runtime`` (default :class:`RuntimeConfig`); with ``checkpoint=None``, of the reference operators instead
+    (``operators``: the scripted operator, or a population drawing one of its operators per seed). Writes the
+    PNG and, beside it, a JSON of :func:`diversity_numbers`; returns the PNG's path."""
     import embodiments
     from autoop.eval.plots import plot_diversity, static_human_episode
-    from autoop.eval.rollout import ModelPolicy, rollout
+    from autoop.eval.rollout import ModelPolicy, ScriptedPolicy, rollout
     from autoop.model import load_checkpoint
 
-    model = load_checkpoint(checkpoint)[0]
+    if checkpoint is None:
+        make, name = (lambda: ScriptedPolicy(operators)), operators
+    else:
+        model = load_checkpoint(checkpoint)[0]
+        make, name = (lambda: ModelPolicy(model, runtime)), Path(checkpoint).name
     episode = static_human_episode(mood, seconds, human_xy)
     robot = embodiments.make(embodiment)
     try:
-        rs = [rollout(robot, episode, ModelPolicy(model, runtime), seed) for seed in range(runs)]
+        rs = [rollout(robot, episode, make(), seed) for seed in range(runs)]
     finally:
         robot.close()
-    png = plot_diversity(rs, Path(out) / f"diversity_{embodiment}_{mood}.png",
-                         f"{Path(checkpoint).name} on {embodiment} ({mood}): {runs} seeds, fixed human")
-    doc = {"checkpoint": str(checkpoint), "embodiment": embodiment, "mood": mood, "seconds": seconds,
-           "human_xy": list(human_xy), "runtime": dataclasses.asdict(runtime or RuntimeConfig()),
+    stem = f"diversity_{embodiment}_{mood}" + ("" if checkpoint is not None else f"_{operators}")
+    png = plot_diversity(rs, Path(out) / f"{stem}.png", f"{name} on {embodiment} ({mood}): {runs} seeds, fixed human")
+    doc = {"checkpoint": None if checkpoint is None else str(checkpoint),
+           "operators": operators if checkpoint is None else None, "embodiment": embodiment, "mood": mood,
+           "seconds": seconds, "human_xy": list(human_xy),
+           "runtime": dataclasses.asdict(runtime or RuntimeConfig()) if checkpoint is not None else None,
            **diversity_numbers(rs, human_xy)}
     png.with_suffix(".json").write_text(json.dumps(doc, indent=1))
     return png

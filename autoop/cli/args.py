@@ -359,6 +359,24 @@ VARIANT = Name(_variants, kind="variant")
 VARIANTS = NameList(_variants, kind="variant")
 
 
+def variant_results(text: str) -> tuple[str, list[str]]:
+    """``--variant NAME=RESULT[,RESULT...]`` (``experiments fidelity-table``): a known model variant and its
+    result folders, one per training seed, none twice (the folders are read, and checked, by the command)."""
+    expected = "expected NAME=RESULT[,RESULT...] (a model variant and its fidelity result folders)"
+    name, eq, rest = (x.strip() for x in text.partition("="))
+    if not eq:
+        raise argparse.ArgumentTypeError(f"{expected}, got {text!r}")
+    known = _variants()
+    if name not in known:
+        raise argparse.ArgumentTypeError(f"{expected}; unknown variant {name!r} (known: {', '.join(known)})")
+    dirs = [d.strip() for d in rest.split(",") if d.strip()]
+    if not dirs or len(dirs) != len(rest.split(",")):
+        raise argparse.ArgumentTypeError(f"{expected}; got {text!r}: an empty folder name")
+    if len(set(dirs)) != len(dirs):
+        raise argparse.ArgumentTypeError(f"{expected}; got {text!r}: a folder twice")
+    return name, dirs
+
+
 def leaf_parser(parser: argparse.ArgumentParser, args: argparse.Namespace) -> argparse.ArgumentParser:
     """The (sub)parser of the command that ``args`` are for (``autoop data collect``'s)."""
     while True:

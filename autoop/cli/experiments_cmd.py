@@ -41,7 +41,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                                     "intervals over episodes, the observers, and each of the paper's orderings "
                                     "decided as holds, reversed or undecided (docs/evaluation.md). Writes "
                                     "OUT/table.md and OUT/table.json.")
-    f.add_argument("--variant", dest="variants", type=_variant_results, action="append", required=True,
+    f.add_argument("--variant", dest="variants", type=a.variant_results, action="append", required=True,
                    metavar="NAME=RESULT[,RESULT...]",
                    help="a variant and its fidelity results, one per training seed (repeat for each variant; "
                         "seed i of each variant is paired with seed i of the others)")
@@ -71,18 +71,6 @@ def _table_variants() -> list[str]:
     from autoop.eval.experiments import TABLE_ROWS
 
     return [v for v, _ in TABLE_ROWS]
-
-
-def _variant_results(text: str) -> tuple[str, list[str]]:
-    """``NAME=DIR[,DIR...]`` with a known variant name."""
-    name, sep, dirs = text.partition("=")
-    if not sep or not dirs.strip(","):
-        raise argparse.ArgumentTypeError(f"{text!r}: expected NAME=RESULT[,RESULT...] (a variant and its "
-                                         "fidelity result folders)")
-    known = _table_variants()
-    if name not in known:
-        raise argparse.ArgumentTypeError(f"unknown variant {name!r}; known: {', '.join(known)}")
-    return name, [d for d in dirs.split(",") if d]
 
 
 def run_fidelity_table(args: argparse.Namespace) -> int:

@@ -41,6 +41,7 @@ CLAIMS: tuple[tuple[str, str, str, str, str], ...] = (
     ("w/o human faces the human worse (higher FAE)", "wo_human", "ours", "fae_deg", ">"),
     ("w/o commands is jerky (higher MSD than ours)", "wo_commands", "ours", "msd", ">"),
     ("25 frames track better than 75 (lower FAE)", "ours", "ours75", "fae_deg", "<"),
+    ("25 frames track better than 50 (lower FAE)", "ours", "ours50", "fae_deg", "<"),
 )
 
 

@@ -18,6 +18,7 @@ table is the default mood, where the robot follows the person and a lower FAE is
 
 from __future__ import annotations
 
+import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -63,8 +64,6 @@ def _mean_over(values: Mapping[int, float], episodes: Sequence[int]) -> float:
 
 def _check_variant(name: str, checkpoint: str) -> None:
     """Refuse a result whose checkpoint's run says it is another variant (where the run can be read)."""
-    import json
-
     cfg = Path(checkpoint) / "config.json"
     try:
         variant = json.loads(cfg.read_text()).get("variant")
@@ -103,6 +102,12 @@ def fidelity_table(results: Mapping[str, Sequence[str | Path]], embodiment: str 
     op = {m: per_episode(sub, SCRIPTED, m) for m in [*COLUMNS, "fell"]}
     episodes = sorted(op["fae_deg"])
 
+    # the operator's mean FAE over each mood's episodes, for the mean |FAE gap| over moods
+    mood_episodes = {md: sorted({r["episode"] for r in rows if r["policy"] == SCRIPTED and r["mood"] == md})
+                     for md in moods}
+    op_all = per_episode(rows, SCRIPTED, "fae_deg")
+    op_fae = {md: _mean_over(op_all, eps) for md, eps in mood_episodes.items()}
+
     table: dict[str, Any] = {"scripted operator": {m: {"mean": _mean_over(op[m], episodes)} for m in COLUMNS},
                              "stand still": {m: {"mean": _mean_over(per_episode(sub, STAND_STILL, m), episodes)}
                                              for m in COLUMNS}}
@@ -123,14 +128,8 @@ def fidelity_table(results: Mapping[str, Sequence[str | Path]], embodiment: str 
         entry["falls"] = {"rollouts": sum(1 for r in sub if r["policy"] in cs and r["fell"]),
                           "of": sum(1 for r in sub if r["policy"] in cs)}
         entry["observers"] = [observer_scores(doc, embodiment) for doc, _ in loaded[name]]
-        gaps = []
-        for c in cs:
-            per_mood = []
-            for md in moods:
-                mrows = [r for r in rows if r["mood"] == md]
-                o, v = per_episode(mrows, SCRIPTED, "fae_deg"), per_episode(mrows, c, "fae_deg")
-                per_mood.append(abs(float(np.mean([v[e] - o[e] for e in o]))))
-            gaps.append(float(np.mean(per_mood)))
+        gaps = [float(np.mean([abs(_mean_over(per_episode(rows, c, "fae_deg"), eps) - op_fae[md])
+                               for md, eps in mood_episodes.items()])) for c in cs]
         entry["mean_abs_fae_gap_over_moods"] = {"per_seed": gaps, "mean": float(np.mean(gaps))}
         table[label[name]] = entry
     table["scripted operator"]["falls"] = {"rollouts": sum(1 for r in sub if r["policy"] == SCRIPTED and r["fell"]),
@@ -144,8 +143,8 @@ def fidelity_table(results: Mapping[str, Sequence[str | Path]], embodiment: str 
             continue
         va, vb = per_episode(sub, ck_of[a], metric), per_episode(sub, ck_of[b], metric)
         d = [va[e] - vb[e] for e in episodes]
-        pairs = [_mean_over(per_episode(sub, x, metric), episodes) - _mean_over(per_episode(sub, y, metric), episodes)
-                 for x, y in zip(ck_of[a], ck_of[b], strict=False)]
+        pairs = [x - y for x, y in zip(table[label[a]][metric]["per_seed"], table[label[b]][metric]["per_seed"],
+                                       strict=False)]  # seed i of a against seed i of b
         ci, st = list(mean_ci(d, seed)), list(seed_t_interval(pairs))
         checks.append({**c, "diff": float(np.mean(d)), "diff_ci": ci, "per_seed_pair": pairs, "seed_t_interval": st,
                        "verdict": verdict(direction, ci, st)})

@@ -144,6 +144,8 @@ def test_the_diversity_figure_writes_its_numbers_and_takes_the_runtime_options(t
     assert pop["operators"] == "multimodal" and pop["checkpoint"] is None and pop["runs"] == 2
     assert main(["experiments", "diversity", "--out", str(out)]) == 2
     assert "one of the two" in capsys.readouterr().err
+    assert main(["experiments", "diversity", "--operators", "scripted", "--out", str(out), "--mode-hold", "1"]) == 2
+    assert "a model's" in capsys.readouterr().err
 
 
 def test_diversity_numbers_by_hand():

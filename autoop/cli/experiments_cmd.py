@@ -120,6 +120,10 @@ def run_diversity(args: argparse.Namespace) -> int:
         return 2
     if args.checkpoint is not None:
         a.check_runtime_options(args, load_checkpoint(args.checkpoint)[0].config, args.checkpoint)
+    elif any(v is not None for v in a.runtime_overrides(args).values()):
+        print("autoop experiments diversity: the runtime options (--discrete, --mode-hold, ...) are a model's; "
+              "with --operators there is none to give them to", file=sys.stderr)
+        return 2
     path = diversity(args.checkpoint, args.out, embodiment=args.embodiment, runs=args.runs, seconds=args.seconds,
                      mood=args.mood, runtime=runtime_config(**a.runtime_overrides(args)),
                      operators=args.operators or "scripted")

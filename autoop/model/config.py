@@ -19,10 +19,12 @@ VARIANTS: tuple[str, ...] = ("ours", "transformer", "w_dropout", "wo_human", "wo
 PRESETS: tuple[str, ...] = ("default", "tiny")
 #: Values of :attr:`ModelConfig.history_tokens`.
 HISTORY_TOKENS: tuple[str, ...] = ("single", "frame")
+#: Values of :attr:`ModelConfig.heads_context`.
+HEADS_CONTEXT: tuple[str, ...] = ("all", "condition")
 #: Model config keys added after checkpoints were shipped, with the value that reproduces those checkpoints'
 #: behavior; :meth:`ModelConfig.from_dict` fills them in when absent.
 ADDED_LATER: dict[str, Any] = {"mode_switch_weight": 1.0, "discrete": "argmax", "operators": (),
-                               "operator_drop": 0.0, "mode_hold": 0.0}
+                               "operator_drop": 0.0, "mode_hold": 0.0, "heads_context": "all"}
 #: How the discrete heads can be read at inference (``ModelConfig.discrete``, ``RuntimeConfig.discrete``).
 DISCRETE: tuple[str, ...] = ("argmax", "sample", "calibrated")
 
@@ -83,6 +85,13 @@ class ModelConfig:
             trainer (``TrainConfig.condition_on_operator``), not by hand.
         operator_drop: per-window probability, in training, of giving the model "any operator" instead of
             the window's own, so that a conditioned model also runs unconditioned (on a new operator).
+        heads_context: what the condition tokens (mood, history) and the two query tokens attend to in the
+            encoder. ``"all"`` (the default, the paper's single sequence): every token, so the behavior and
+            mode heads also read the noisy future ``x_t`` and the diffusion step. ``"condition"``: only each
+            other (an attention mask), so the heads read the history and the mood alone, the information
+            the deterministic baseline's heads have, at every diffusion step alike; the output tokens
+            still attend to every token. Against the diffusion model's under-walking (docs/model.md
+            "Heads that read the history alone").
     """
 
     latent_dim: int = 128
@@ -109,6 +118,7 @@ class ModelConfig:
     operators: tuple[str, ...] = ()
     operator_drop: float = 0.2
     mode_hold: float = 0.0
+    heads_context: str = "all"
 
     def __post_init__(self) -> None:
         if isinstance(self.operators, list):  # from JSON
@@ -149,6 +159,9 @@ class ModelConfig:
             raise ValueError(f"model config discrete: expected one of {', '.join(DISCRETE)}, got {self.discrete!r}")
         if self.variant not in VARIANTS:
             raise UnknownNameError("variant", self.variant, VARIANTS, "model config")
+        if self.heads_context not in HEADS_CONTEXT:
+            raise ValueError(f"model config heads_context: expected one of {', '.join(HEADS_CONTEXT)}, "
+                             f"got {self.heads_context!r}")
         if self.history_tokens not in HISTORY_TOKENS:
             raise ValueError(f"model config history_tokens: expected one of {', '.join(HISTORY_TOKENS)}, "
                              f"got {self.history_tokens!r}")

@@ -13,6 +13,8 @@ result is known or unused:
 * last layer: only the output tokens are read (and the two query tokens at the last step, ``t = 0``, whose
   classifier heads the prediction returns), so only their rows get the query projection, the attention
   output, the feed-forward and the layer norms (keys/values still use all rows).
+* ``heads_context = "condition"`` (the condition block attends to itself only) is the network's attention
+  mask, added to the attention scores.
 * guidance is combined on the last layer's output rows, before the (affine) command head, so the head
   runs on the B conditional rows only: ``head(lerp(h_u, h_c, w)) = lerp(head(h_u), head(h_c), w)``.
 * everything that depends on the weights only (pre-scaled weights, MKL pre-packed weights, step tokens,
@@ -77,11 +79,15 @@ def _heads(x: Tensor, rows: int, heads: int, parts: int) -> Tensor:
 
 
 def _attend_and_feed(layer: List[List[Tensor]], eps: List[float], rows: int, heads: int, x: Tensor, q: Tensor,
-                     k: Tensor, v: Tensor, packed: bool) -> Tensor:
+                     k: Tensor, v: Tensor, mask: Tensor, packed: bool) -> Tensor:
     """Rest of a post-norm layer on 2-D rows: ``x (rows * Lq, d)`` residual input of the rows computed,
-    ``q (rows * heads, Lq, hd)`` pre-scaled, ``k, v (rows * heads, L, hd)``; returns ``(rows * Lq, d)``."""
+    ``q (rows * heads, Lq, hd)`` pre-scaled, ``k, v (rows * heads, L, hd)``, ``mask`` the additive attention
+    mask of those rows ``(Lq, L)`` (0 or -inf) or an empty tensor (none); returns ``(rows * Lq, d)``."""
     # softmax(q k^T) v written out with bmm: at <= 100 tokens it beats scaled_dot_product_attention on CPU
-    a = torch.bmm(torch.bmm(q, k.transpose(1, 2)).softmax(-1), v)
+    scores = torch.bmm(q, k.transpose(1, 2))
+    if mask.numel() > 0:
+        scores = scores + mask
+    a = torch.bmm(scores.softmax(-1), v)
     lq = q.shape[1]
     hd = q.shape[2]
     d = x.shape[1]
@@ -95,7 +101,7 @@ def _attend_and_feed(layer: List[List[Tensor]], eps: List[float], rows: int, hea
 def _sample(noise: List[Tensor], cond: Tensor, batch: int, guided: bool, weight: float, future: int, heads: int,
             step_tokens: Tensor, out_w_t: Tensor, out_b: Tensor, head_w: Tensor, head_b: Tensor,
             layers: List[List[List[Tensor]]], eps: List[List[float]], coef_x0: List[float],
-            coef_xt: List[float], sigma: List[float], packed: bool) -> Tuple[Tensor, Tensor]:
+            coef_xt: List[float], sigma: List[float], mask: Tensor, packed: bool) -> Tuple[Tensor, Tensor]:
     """The ancestral sampler with the fused denoiser.
 
     Args:
@@ -106,6 +112,7 @@ def _sample(noise: List[Tensor], cond: Tensor, batch: int, guided: bool, weight:
         out_w_t, out_b: ``(10, 4d)`` and ``(N, 4d)``: ``x_t`` -> output tokens and their first-layer q/k/v.
         head_w, head_b: the command head, ``(d, 10)`` and ``(10,)``.
         coef_x0, coef_xt, sigma: the posterior step's coefficients per step (``sigma[0] = 0``).
+        mask: the additive attention mask ``(L, L)`` of the whole sequence (0 or -inf), or an empty tensor.
 
     Returns:
         the sample ``(B, N, 10)`` (normalized units) and the conditional query tokens ``(B, 2, d)`` of the
@@ -144,7 +151,7 @@ def _sample(noise: List[Tensor], cond: Tensor, batch: int, guided: bool, weight:
                 if i > 0:
                     qkv = _affine(x, layer[0], packed)
                 p = _heads(qkv, rows, heads, 3)
-                x = _attend_and_feed(layer, eps[i], rows, heads, x, p[0], p[1], p[2], packed)
+                x = _attend_and_feed(layer, eps[i], rows, heads, x, p[0], p[1], p[2], mask, packed)
             else:
                 kept = x.reshape(rows, length, d)[:, length - keep:].reshape(rows * keep, d)
                 if i > 0:
@@ -154,7 +161,8 @@ def _sample(noise: List[Tensor], cond: Tensor, batch: int, guided: bool, weight:
                 else:
                     p = _heads(qkv, rows, heads, 3)
                     q, k, v = p[0][:, length - keep:], p[1], p[2]
-                x = _attend_and_feed(layer, eps[i], rows, heads, kept, q, k, v, packed)
+                kept_mask = mask[length - keep:] if mask.numel() > 0 else mask
+                x = _attend_and_feed(layer, eps[i], rows, heads, kept, q, k, v, kept_mask, packed)
         h = x.view(rows, keep, d)
         hc = torch.lerp(h[batch:], h[:batch], weight) if guided else h
         x0 = torch.addmm(head_b, hc[:, keep - n:].reshape(batch * n, d), head_w).view(batch, n, -1)
@@ -232,6 +240,9 @@ class FusedWeights:
         self.out_b = torch.cat([bias, _affine(bias, first, PACKED)], dim=1)  # (N, 4d)
         self.head_w = net.command_head.weight.t().contiguous()  # (d, 10)
         self.head_b = net.command_head.bias
+        blocked = net.attention_mask  # (L, L) bool or empty: the network's heads_context mask
+        self.mask = torch.zeros(blocked.shape, dtype=steps.dtype, device=steps.device).masked_fill_(
+            blocked, float("-inf"))
 
 
 def _tensors(module: nn.Module, out: list[Tensor]) -> list[Tensor]:
@@ -284,4 +295,5 @@ def fused_sample(net: nn.Module, cond: Tensor, batch: int, guided: bool, weight:
     cfg = net.config
     coef_x0, coef_xt, sigma = coefficients
     return sampler()(noise, cond, batch, guided, float(weight), cfg.future_frames, cfg.num_heads, w.step_tokens,
-                     w.out_w_t, w.out_b, w.head_w, w.head_b, w.layers, w.eps, coef_x0, coef_xt, sigma, PACKED)
+                     w.out_w_t, w.out_b, w.head_w, w.head_b, w.layers, w.eps, coef_x0, coef_xt, sigma, w.mask,
+                     PACKED)

@@ -59,6 +59,24 @@ def mood_mask_table() -> Tensor:
     return torch.tensor([mood_behavior_mask(m) for m in MOODS], dtype=torch.bool)
 
 
+def heads_context_mask(config: ModelConfig) -> Tensor:
+    """The encoder's attention mask for ``config.heads_context``: ``(L, L)`` bool, True where a row's token
+    may not attend to a column's, L = ``config.sequence_length``; an empty tensor for ``"all"`` (no mask).
+
+    With ``"condition"`` the condition block (mood, history and the two query tokens) attends to itself
+    only, never to the diffusion step token or the output tokens; every other row attends to everything.
+    """
+    if config.heads_context == "all":
+        return torch.zeros(0, 0, dtype=torch.bool)
+    length = config.sequence_length
+    start = int(config.diffusion)
+    end = start + 1 + 2 * config.history_length + 2
+    mask = torch.zeros(length, length, dtype=torch.bool)
+    mask[start:end] = True
+    mask[start:end, start:end] = False
+    return mask
+
+
 def _history_mlp(inputs: int, d: int) -> nn.Sequential:
     """Encoder of one flattened history group into one token (``history_tokens = "single"``)."""
     return nn.Sequential(nn.Linear(inputs, d), nn.GELU(), nn.Linear(d, d))
@@ -117,6 +135,7 @@ class CommandNetwork(nn.Module):
         self.register_buffer("mood_mask", mood_mask_table(), persistent=False)
         # Index of the behavior query token in the sequence (the mode query follows it).
         self._query_at = (1 if config.diffusion else 0) + 1 + 2 * config.history_length
+        self.register_buffer("attention_mask", heads_context_mask(config), persistent=False)
 
     # ------------------------------------------------------------------------------------------ pieces
 
@@ -182,7 +201,8 @@ class CommandNetwork(nn.Module):
             ``x0 (B, N, 10)`` from the output tokens and the two query tokens ``(B, 2, d)``.
         """
         parts = [cond, out_tokens] if step_token is None else [step_token, cond, out_tokens]
-        h = self.encoder(self.pe_dropout(torch.cat(parts, dim=1)))
+        mask = self.attention_mask if self.attention_mask.numel() else None
+        h = self.encoder(self.pe_dropout(torch.cat(parts, dim=1)), mask=mask)
         n = self.config.future_frames
         return self.command_head(h[:, -n:]), h[:, self._query_at:self._query_at + 2]
 

@@ -91,7 +91,10 @@ def _bad_values(act: argparse.Action, rng: random.Random) -> list[str]:
         return ["", ",", "default", "default=x", "default=nan", "default=-1", "default=inf", "grumpy=1",
                 "default=0.5,default=1", "default=0", "default=0,sad=0", "=1", "default=1e999"]
     if t is a.variant_results:
-        return ["", "ours", "=x", "nope=x", "ours=", "ours=,", "ours=x,,y", "ours=x,x", " =x"]
+        return ["", "ours", "=x", "nope=x", "ours=", "ours=,", "ours=x,,y", "ours=x,x", " =x", "ours+=x",
+                "ours+a b=x", "nope+hc=x"]
+    if t is a.compare_pair:
+        return ["", "ours", "ours,ours", "ours,nope", "ours,transformer,ours", "ours+,ours", ","]
     if t is a.counts:
         return ["", ",", "0", "5,x", "-1", "5,0", "1.5", "nan", str(10**30)]
     raise AssertionError(f"option {_option(act)}: type {t!r} is not one of autoop/cli/args.py's validators")
@@ -108,6 +111,8 @@ def _good_value(act: argparse.Action) -> str:
         return t.names()[0]
     if t is a.variant_results:
         return "ours={dir}"
+    if t is a.compare_pair:
+        return "ours,transformer"
     if act.choices:
         return next(iter(act.choices))
     return "x"  # a free-form string (a protocol name, a participant id)

@@ -97,3 +97,39 @@ def test_the_command_writes_the_table_and_refuses_what_it_cannot_compare(results
         fidelity_table({"transformer": results["transformer"], "ours": results["transformer"][:1]})
     with pytest.raises(FidelityResultError, match="not a readable fidelity result"):
         fidelity_table({"ours": [tmp_path / "missing"]})
+
+
+def test_a_tagged_recipe_is_a_row_of_its_own_and_a_comparison_is_paired(results, tmp_path, capsys):
+    # seed 1 of ours as "another recipe" of ours: its row, and ours+b - ours from the rows' own numbers
+    doc = fidelity_table({"ours": results["ours"][:1], "ours+b": results["ours"][1:]}, mood="default",
+                         compare=[("ours+b", "ours")])
+    a, b = doc["table"]["Ours 25 frames (b)"], doc["table"]["Ours 25 frames"]
+    assert a["checkpoints"] != b["checkpoints"]
+    comp = {c["metric"]: c for c in doc["comparisons"]}
+    assert set(comp) == {"fae_deg", "msd", "walk_fraction", "mean_abs_fae_gap_over_moods"}
+    for m in ("fae_deg", "msd", "walk_fraction"):
+        assert comp[m]["diff"] == pytest.approx(a[m]["mean"] - b[m]["mean"])
+        lo, hi = comp[m]["diff_ci"]
+        assert lo <= comp[m]["diff"] <= hi
+        assert comp[m]["verdict"] in ("a lower", "a higher", "undecided")
+        if lo > 0:
+            assert comp[m]["verdict"] == "a higher"  # one seed pair: the episode interval decides
+    gap = comp["mean_abs_fae_gap_over_moods"]
+    assert gap["diff"] == pytest.approx(a["mean_abs_fae_gap_over_moods"]["mean"]
+                                        - b["mean_abs_fae_gap_over_moods"]["mean"])
+    assert gap["verdict"] == "undecided"  # one seed pair: no interval
+    assert all(c["verdict"] == "not run" for c in doc["orderings"])  # the paper's rows read untagged names
+    with pytest.raises(FidelityResultError, match="trained as 'ours'"):
+        fidelity_table({"transformer+x": results["ours"]})
+    with pytest.raises(FidelityResultError, match="not among the results' names"):
+        fidelity_table({"ours": results["ours"]}, compare=[("ours", "ours+b")])
+    o, ob = str(results["ours"][0]), str(results["ours"][1])
+    out = tmp_path / "cmp"
+    assert main(["experiments", "fidelity-table", "--variant", f"ours={o}", "--variant", f"ours+b={ob}",
+                 "--compare", "ours+b,ours", "--out", str(out)]) == 0
+    md = (out / "table.md").read_text()
+    assert "| Ours 25 frames (b) | 1 |" in md and "| Ours 25 frames (b) - Ours 25 frames | fae_deg |" in md
+    capsys.readouterr()
+    assert main(["experiments", "fidelity-table", "--variant", f"ours={o}", "--compare", "ours,transformer",
+                 "--out", str(out)]) == 2
+    assert "'transformer' is not given by a --variant" in capsys.readouterr().err

@@ -362,19 +362,45 @@ VARIANTS = NameList(_variants, kind="variant")
 def variant_results(text: str) -> tuple[str, list[str]]:
     """``--variant NAME=RESULT[,RESULT...]`` (``experiments fidelity-table``): a known model variant and its
     result folders, one per training seed, none twice (the folders are read, and checked, by the command)."""
-    expected = "expected NAME=RESULT[,RESULT...] (a model variant and its fidelity result folders)"
+    expected = ("expected NAME=RESULT[,RESULT...] (a model variant, or VARIANT+TAG for another recipe of it, and "
+                "its fidelity result folders)")
     name, eq, rest = (x.strip() for x in text.partition("="))
     if not eq:
         raise argparse.ArgumentTypeError(f"{expected}, got {text!r}")
-    known = _variants()
-    if name not in known:
-        raise argparse.ArgumentTypeError(f"{expected}; unknown variant {name!r} (known: {', '.join(known)})")
+    _table_name(name, expected)
     dirs = [d.strip() for d in rest.split(",") if d.strip()]
     if not dirs or len(dirs) != len(rest.split(",")):
         raise argparse.ArgumentTypeError(f"{expected}; got {text!r}: an empty folder name")
     if len(set(dirs)) != len(dirs):
         raise argparse.ArgumentTypeError(f"{expected}; got {text!r}: a folder twice")
     return name, dirs
+
+
+def _table_name(name: str, expected: str) -> str:
+    """A fidelity-table row name, ``VARIANT`` or ``VARIANT+TAG``, checked (ArgumentTypeError otherwise)."""
+    from autoop.eval.fidelity_table import split_name
+
+    try:
+        base, _ = split_name(name)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(f"{expected}; {e}") from None
+    known = _variants()
+    if base not in known:
+        raise argparse.ArgumentTypeError(f"{expected}; unknown variant {base!r} (known: {', '.join(known)})")
+    return name
+
+
+def compare_pair(text: str) -> tuple[str, str]:
+    """``--compare A,B`` (``experiments fidelity-table``): two different row names (``VARIANT[+TAG]``), each
+    given by a ``--variant`` (checked by the command)."""
+    expected = "expected A,B: two different --variant names (VARIANT or VARIANT+TAG), a - b is reported"
+    parts = [x.strip() for x in text.split(",")]
+    if len(parts) != 2:
+        raise argparse.ArgumentTypeError(f"{expected}, got {text!r}")
+    a, b = (_table_name(x, expected) for x in parts)
+    if a == b:
+        raise argparse.ArgumentTypeError(f"{expected}; got {text!r}: a name against itself")
+    return a, b
 
 
 def leaf_parser(parser: argparse.ArgumentParser, args: argparse.Namespace) -> argparse.ArgumentParser:

@@ -44,7 +44,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     f.add_argument("--variant", dest="variants", type=a.variant_results, action="append", required=True,
                    metavar="NAME=RESULT[,RESULT...]",
                    help="a variant and its fidelity results, one per training seed (repeat for each variant; "
-                        "seed i of each variant is paired with seed i of the others)")
+                        "seed i of each variant is paired with seed i of the others); VARIANT+TAG is another "
+                        "recipe of that variant (ours+hc=...), a row beside the paper's")
+    f.add_argument("--compare", dest="compare", type=a.compare_pair, action="append", default=[],
+                   metavar="A,B", help="also report A - B (two --variant names) on FAE, MSD, walk fraction and "
+                                       "the mean |FAE gap| over moods, with intervals over episodes and seed pairs")
     f.add_argument("--out", type=a.OutPath("dir"), required=True, help="folder for table.md and table.json")
     f.add_argument("--mood", type=a.mood(("all",)), default="default",
                    help="the mood the table is of (default: default, as the paper's; all: every mood pooled)")
@@ -84,7 +88,13 @@ def run_fidelity_table(args: argparse.Namespace) -> int:
             print(f"autoop experiments fidelity-table: variant {name!r} is given twice", file=sys.stderr)
             return 2
         results[name] = dirs
-    doc = fidelity_table(results, embodiment=args.embodiment, mood=args.mood)
+    for pair in args.compare:
+        missing = [x for x in pair if x not in results]
+        if missing:
+            print(f"autoop experiments fidelity-table: --compare {','.join(pair)}: {missing[0]!r} is not given by "
+                  f"a --variant (given: {', '.join(results)})", file=sys.stderr)
+            return 2
+    doc = fidelity_table(results, embodiment=args.embodiment, mood=args.mood, compare=args.compare)
     args.out.mkdir(parents=True, exist_ok=True)
     md = markdown(doc)
     (args.out / "table.md").write_text(md)

@@ -14,6 +14,11 @@ table is the default mood, where the robot follows the person and a lower FAE is
   (bootstrap interval) and per training-seed pair (seed i of a against seed i of b, t-interval). A claim
   *holds* where both intervals lie on its side of zero, is *reversed* where both lie on the other side, and
   is *undecided* otherwise; with one seed a variant the episode interval decides alone.
+
+A name ``VARIANT+TAG`` (``ours+hc``) is another recipe of that variant, a row of its own beside the paper's
+rows (its checkpoints must be of the variant); the paper's orderings read the untagged names only.
+Comparisons asked for by name (``compare``) give ``a - b`` the same way for FAE, MSD, the walk fraction and,
+per seed pair, the mean |FAE gap| over moods; their verdict says which is lower where both intervals agree.
 """
 
 from __future__ import annotations
@@ -36,6 +41,21 @@ from autoop.eval.fidelity_stats import per_episode
 COLUMNS: dict[str, int] = {"fae_deg": 1, "te_m": 2, "msd": 2, "walk_fraction": 2, "mode_switches_per_min": 1,
                            "behaviors_per_min": 1}
 ALL = "all"
+#: The metrics of a named comparison (``compare``), beside the mean |FAE gap| over moods.
+COMPARED: tuple[str, ...] = ("fae_deg", "msd", "walk_fraction")
+#: A tag of another recipe of a variant: ``VARIANT+TAG``.
+TAG_CHARS = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-")
+
+
+def split_name(name: str) -> tuple[str, str | None]:
+    """``VARIANT+TAG`` -> ``(VARIANT, TAG)``; a plain variant name -> ``(name, None)``. ValueError for an empty
+    or odd tag (letters, digits, ``_`` and ``-``)."""
+    base, plus, tag = name.partition("+")
+    if not plus:
+        return name, None
+    if not tag or not set(tag) <= TAG_CHARS:
+        raise ValueError(f"{name!r}: a recipe tag after '+' is letters, digits, '_' or '-' (e.g. ours+hc)")
+    return base, tag
 
 
 def seed_t_interval(values: Sequence[float]) -> tuple[float, float]:
@@ -45,6 +65,12 @@ def seed_t_interval(values: Sequence[float]) -> tuple[float, float]:
         return (float("nan"), float("nan"))
     half = sps.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / np.sqrt(x.size)
     return (float(x.mean() - half), float(x.mean() + half))
+
+
+def lower_verdict(episode_ci: Sequence[float], seed_interval: Sequence[float]) -> str:
+    """``a lower``, ``a higher`` or ``undecided`` for ``a - b`` from its intervals (as :func:`verdict`)."""
+    v = verdict("<", episode_ci, seed_interval)
+    return {"holds": "a lower", "reversed": "a higher"}.get(v, v)
 
 
 def verdict(direction: str, episode_ci: Sequence[float], seed_interval: Sequence[float]) -> str:
@@ -75,17 +101,31 @@ def _check_variant(name: str, checkpoint: str) -> None:
 
 
 def fidelity_table(results: Mapping[str, Sequence[str | Path]], embodiment: str = "bdx", mood: str = "default",
-                   seed: int = 0) -> dict[str, Any]:
-    """Table II from ``results[variant] = [result folder of each training seed]``; see the module docstring."""
+                   seed: int = 0, compare: Sequence[tuple[str, str]] = ()) -> dict[str, Any]:
+    """Table II from ``results[variant] = [result folder of each training seed]``; see the module docstring.
+    ``compare``: pairs ``(a, b)`` of names in ``results`` to give ``a - b`` for (``comparisons``)."""
     from studies.stats import mean_ci
 
     known = [v for v, _ in TABLE_ROWS]
     label = dict(TABLE_ROWS)
     for name, folders in results.items():
-        if name not in known:
-            raise FidelityResultError(f"unknown variant {name!r}; known: {', '.join(known)}")
+        try:
+            base, tag = split_name(name)
+        except ValueError as e:
+            raise FidelityResultError(str(e)) from None
+        if base not in known:
+            raise FidelityResultError(f"unknown variant {base!r}; known: {', '.join(known)}")
+        if tag is not None:
+            label[name] = f"{label[base]} ({tag})"
         if not folders:
             raise FidelityResultError(f"variant {name!r}: no fidelity result given")
+    for a, b in compare:
+        for x in (a, b):
+            if x not in results:
+                raise FidelityResultError(f"comparison {a} - {b}: {x!r} is not among the results' names "
+                                          f"({', '.join(results)})")
+        if a == b:
+            raise FidelityResultError(f"comparison {a} - {b}: a name against itself")
     loaded = {name: [load_result(f) for f in folders] for name, folders in results.items()}
     rows, cks = merge_results([x for v in loaded.values() for x in v], embodiment)
     ck_of: dict[str, list[str]] = {}
@@ -94,7 +134,7 @@ def fidelity_table(results: Mapping[str, Sequence[str | Path]], embodiment: str 
         ck_of[name] = cks[i:i + len(docs)]
         i += len(docs)
         for ck in ck_of[name]:
-            _check_variant(name, ck)
+            _check_variant(split_name(name)[0], ck)
     moods = list(dict.fromkeys(r["mood"] for r in rows if r["policy"] == SCRIPTED))
     if mood != ALL and mood not in moods:
         raise FidelityResultError(f"mood {mood!r} is not in the results' training part (it has {', '.join(moods)})")
@@ -148,9 +188,30 @@ def fidelity_table(results: Mapping[str, Sequence[str | Path]], embodiment: str 
         ci, st = list(mean_ci(d, seed)), list(seed_t_interval(pairs))
         checks.append({**c, "diff": float(np.mean(d)), "diff_ci": ci, "per_seed_pair": pairs, "seed_t_interval": st,
                        "verdict": verdict(direction, ci, st)})
+
+    comparisons = []
+    for a, b in compare:
+        for metric in COMPARED:
+            va, vb = per_episode(sub, ck_of[a], metric), per_episode(sub, ck_of[b], metric)
+            d = [va[e] - vb[e] for e in episodes]
+            pairs = [x - y for x, y in zip(table[label[a]][metric]["per_seed"], table[label[b]][metric]["per_seed"],
+                                           strict=False)]
+            ci, st = list(mean_ci(d, seed)), list(seed_t_interval(pairs))
+            comparisons.append({"a": label[a], "b": label[b], "metric": metric, "diff": float(np.mean(d)),
+                                "diff_ci": ci, "per_seed_pair": pairs, "seed_t_interval": st,
+                                "verdict": lower_verdict(ci, st)})
+        pairs = [x - y for x, y in zip(table[label[a]]["mean_abs_fae_gap_over_moods"]["per_seed"],
+                                       table[label[b]]["mean_abs_fae_gap_over_moods"]["per_seed"], strict=False)]
+        st = list(seed_t_interval(pairs))
+        decided = np.all(np.isfinite(st)) and (st[0] > 0 or st[1] < 0)
+        comparisons.append({"a": label[a], "b": label[b], "metric": "mean_abs_fae_gap_over_moods",
+                            "diff": float(np.mean(pairs)), "diff_ci": None, "per_seed_pair": pairs,
+                            "seed_t_interval": st,
+                            "verdict": ("a lower" if st[1] < 0 else "a higher") if decided else "undecided"})
     return {"embodiment": embodiment, "mood": mood, "episodes": len(episodes), "moods": moods,
             "set_hash": loaded[next(iter(loaded))][0][0]["set"]["set_hash"],
-            "operators": loaded[next(iter(loaded))][0][0].get("operators"), "table": table, "orderings": checks}
+            "operators": loaded[next(iter(loaded))][0][0].get("operators"), "table": table, "orderings": checks,
+            "comparisons": comparisons}
 
 
 def _pct(v: float | None) -> str:
@@ -207,4 +268,17 @@ def markdown(doc: dict[str, Any]) -> str:
         st = f" t[{lo:+.{dg}f}, {hi:+.{dg}f}]" if np.isfinite(lo) else ""
         lines.append(f"| {c['claim']} | {c['diff']:+.{dg}f} [{c['diff_ci'][0]:+.{dg}f}, {c['diff_ci'][1]:+.{dg}f}] | "
                      f"{seeds}{st} | {c['verdict']} |")
+    if doc.get("comparisons"):
+        lines += ["", ("Comparisons asked for (the mean |FAE gap| over moods: per seed pair only; a verdict needs "
+                       "every interval on one side of zero):"), "",
+                  "| a - b | metric | a - b [95 % CI over episodes] | per seed pair (t-interval) | verdict |",
+                  "|---|---|---|---|---|"]
+        for c in doc["comparisons"]:
+            dg = COLUMNS.get(c["metric"], 1)
+            lo, hi = c["seed_t_interval"]
+            seeds = "/".join(f"{v:+.{dg}f}" for v in c["per_seed_pair"])
+            st = f" t[{lo:+.{dg}f}, {hi:+.{dg}f}]" if np.isfinite(lo) else ""
+            ci = "" if c["diff_ci"] is None else f" [{c['diff_ci'][0]:+.{dg}f}, {c['diff_ci'][1]:+.{dg}f}]"
+            lines.append(f"| {c['a']} - {c['b']} | {c['metric']} | {c['diff']:+.{dg}f}{ci} | {seeds}{st} | "
+                         f"{c['verdict']} |")
     return "\n".join(lines) + "\n"

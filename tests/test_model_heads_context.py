@@ -43,27 +43,16 @@ def test_condition_heads_still_read_the_history_and_the_outputs_still_read_the_h
     assert (a[2] - b[2]).abs().max() > 1e-4 and (a[0] - b[0]).abs().max() > 1e-4
 
 
-@pytest.mark.parametrize("history", HISTORY_TOKENS)
-@pytest.mark.parametrize("variant", ["ours", "ours50", "transformer"])
 @pytest.mark.parametrize("layers", [1, 2])
-def test_fused_path_matches_the_plain_encoder_with_the_mask(variant, layers, history):
-    model = make_model(variant, history=history, num_layers=layers, heads_context="condition").eval()
+def test_the_mask_changes_the_heads_and_from_two_layers_on_the_commands(layers):
+    """(The fused path equals the plain encoder with the mask too: tests/test_model_network.py.)"""
     batch = make_batch(1, 3)
     args = (batch["human"], batch["past"], batch["mood"])
-    results = []
-    for fused in (True, False):
-        model.fused_inference = fused
-        results.append(model.predict(*args, generator=torch.Generator().manual_seed(4), guidance=1.7))
-    a, b = results
-    assert torch.allclose(a.commands, b.commands, atol=1e-4)
-    assert torch.allclose(a.behavior_logits, b.behavior_logits, atol=1e-4)
-    assert torch.allclose(a.mode_logits, b.mode_logits, atol=1e-4)
-    if variant != "transformer":  # and the mask changes the model: not the unmasked network's prediction
-        plain = make_model(variant, history=history, num_layers=layers).eval()
-        c = plain.predict(*args, generator=torch.Generator().manual_seed(4), guidance=1.7)
-        assert not torch.allclose(a.mode_logits, c.mode_logits, atol=1e-3)
-        # one layer: the output rows read the first layer's inputs, which the mask does not change
-        assert torch.allclose(a.commands, c.commands, atol=1e-5) == (layers == 1)
+    a, c = (make_model("ours", num_layers=layers, heads_context=ctx).eval().predict(
+        *args, generator=torch.Generator().manual_seed(4), guidance=1.7) for ctx in ("condition", "all"))
+    assert not torch.allclose(a.mode_logits, c.mode_logits, atol=1e-3)
+    # one layer: the output rows read the first layer's inputs, which the mask does not change
+    assert torch.allclose(a.commands, c.commands, atol=1e-5) == (layers == 1)
 
 
 def test_mask_layout_blocks_only_the_condition_rows():

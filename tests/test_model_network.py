@@ -196,8 +196,9 @@ def test_guidance_one_is_a_single_pass_and_other_weights_differ(fused, monkeypat
 @pytest.mark.parametrize("history", HISTORY_TOKENS)
 @pytest.mark.parametrize("variant", ["ours", "ours50", "wo_human"])
 @pytest.mark.parametrize("layers", [1, 3])
-def test_fused_path_matches_the_plain_encoder(variant, layers, history):
-    model = make_model(variant, history=history, num_layers=layers).eval()
+@pytest.mark.parametrize("context", ["all", "condition"])  # heads_context: "condition" adds an attention mask
+def test_fused_path_matches_the_plain_encoder(variant, layers, history, context):
+    model = make_model(variant, history=history, num_layers=layers, heads_context=context).eval()
     batch = make_batch(1, 3)
     args = (batch["human"], batch["past"], batch["mood"])
     results = []

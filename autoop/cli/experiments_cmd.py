@@ -88,12 +88,6 @@ def run_fidelity_table(args: argparse.Namespace) -> int:
             print(f"autoop experiments fidelity-table: variant {name!r} is given twice", file=sys.stderr)
             return 2
         results[name] = dirs
-    for pair in args.compare:
-        missing = [x for x in pair if x not in results]
-        if missing:
-            print(f"autoop experiments fidelity-table: --compare {','.join(pair)}: {missing[0]!r} is not given by "
-                  f"a --variant (given: {', '.join(results)})", file=sys.stderr)
-            return 2
     doc = fidelity_table(results, embodiment=args.embodiment, mood=args.mood, compare=args.compare)
     args.out.mkdir(parents=True, exist_ok=True)
     md = markdown(doc)

@@ -67,16 +67,21 @@ def seed_t_interval(values: Sequence[float]) -> tuple[float, float]:
     return (float(x.mean() - half), float(x.mean() + half))
 
 
-def lower_verdict(episode_ci: Sequence[float], seed_interval: Sequence[float]) -> str:
+def lower_verdict(episode_ci: Sequence[float] | None, seed_interval: Sequence[float]) -> str:
     """``a lower``, ``a higher`` or ``undecided`` for ``a - b`` from its intervals (as :func:`verdict`)."""
     v = verdict("<", episode_ci, seed_interval)
     return {"holds": "a lower", "reversed": "a higher"}.get(v, v)
 
 
-def verdict(direction: str, episode_ci: Sequence[float], seed_interval: Sequence[float]) -> str:
-    """``holds``, ``reversed`` or ``undecided`` for a claim ``a - b < 0`` (direction ``"<"``) or ``> 0``."""
+def verdict(direction: str, episode_ci: Sequence[float] | None, seed_interval: Sequence[float]) -> str:
+    """``holds``, ``reversed`` or ``undecided`` for a claim ``a - b < 0`` (direction ``"<"``) or ``> 0``; an
+    interval that is None (no episode pairing) or not finite (fewer than two seed pairs) is left out, and
+    with none left the claim is undecided."""
     sign = -1.0 if direction == "<" else 1.0
-    intervals = [tuple(episode_ci)] + ([tuple(seed_interval)] if np.all(np.isfinite(seed_interval)) else [])
+    intervals = ([tuple(episode_ci)] if episode_ci is not None else []) + (
+        [tuple(seed_interval)] if np.all(np.isfinite(seed_interval)) else [])
+    if not intervals:
+        return "undecided"
     if all(min(sign * lo, sign * hi) > 0 for lo, hi in intervals):
         return "holds"
     if all(max(sign * lo, sign * hi) < 0 for lo, hi in intervals):
@@ -122,8 +127,8 @@ def fidelity_table(results: Mapping[str, Sequence[str | Path]], embodiment: str 
     for a, b in compare:
         for x in (a, b):
             if x not in results:
-                raise FidelityResultError(f"comparison {a} - {b}: {x!r} is not among the results' names "
-                                          f"({', '.join(results)})")
+                raise FidelityResultError(f"comparison {a} - {b}: {x!r} is not given by a --variant: it is not "
+                                          f"among the results' names ({', '.join(results)})")
         if a == b:
             raise FidelityResultError(f"comparison {a} - {b}: a name against itself")
     loaded = {name: [load_result(f) for f in folders] for name, folders in results.items()}
@@ -175,39 +180,35 @@ def fidelity_table(results: Mapping[str, Sequence[str | Path]], embodiment: str 
     table["scripted operator"]["falls"] = {"rollouts": sum(1 for r in sub if r["policy"] == SCRIPTED and r["fell"]),
                                            "of": sum(1 for r in sub if r["policy"] == SCRIPTED)}
 
+    def paired(a: str, b: str, metric: str) -> dict[str, Any]:
+        """``a - b`` on ``metric``: over the episodes (each the mean of a name's seeds; bootstrap interval,
+        not for the mean |FAE gap|, which is per seed only) and per seed pair, seed i of a against seed i of
+        b (t-interval), from the table's per-seed numbers."""
+        pairs = [x - y for x, y in zip(table[label[a]][metric]["per_seed"], table[label[b]][metric]["per_seed"],
+                                       strict=False)]
+        st = list(seed_t_interval(pairs))
+        if metric == "mean_abs_fae_gap_over_moods":
+            return {"diff": float(np.mean(pairs)), "diff_ci": None, "per_seed_pair": pairs, "seed_t_interval": st}
+        va, vb = per_episode(sub, ck_of[a], metric), per_episode(sub, ck_of[b], metric)
+        d = [va[e] - vb[e] for e in episodes]
+        return {"diff": float(np.mean(d)), "diff_ci": list(mean_ci(d, seed)), "per_seed_pair": pairs,
+                "seed_t_interval": st}
+
     checks = []
     for text, a, b, metric, direction in CLAIMS:
         c = {"claim": text, "a": label[a], "b": label[b], "metric": metric, "direction": direction}
         if a not in ck_of or b not in ck_of:
             checks.append({**c, "verdict": "not run"})
             continue
-        va, vb = per_episode(sub, ck_of[a], metric), per_episode(sub, ck_of[b], metric)
-        d = [va[e] - vb[e] for e in episodes]
-        pairs = [x - y for x, y in zip(table[label[a]][metric]["per_seed"], table[label[b]][metric]["per_seed"],
-                                       strict=False)]  # seed i of a against seed i of b
-        ci, st = list(mean_ci(d, seed)), list(seed_t_interval(pairs))
-        checks.append({**c, "diff": float(np.mean(d)), "diff_ci": ci, "per_seed_pair": pairs, "seed_t_interval": st,
-                       "verdict": verdict(direction, ci, st)})
+        p = paired(a, b, metric)
+        checks.append({**c, **p, "verdict": verdict(direction, p["diff_ci"], p["seed_t_interval"])})
 
     comparisons = []
     for a, b in compare:
-        for metric in COMPARED:
-            va, vb = per_episode(sub, ck_of[a], metric), per_episode(sub, ck_of[b], metric)
-            d = [va[e] - vb[e] for e in episodes]
-            pairs = [x - y for x, y in zip(table[label[a]][metric]["per_seed"], table[label[b]][metric]["per_seed"],
-                                           strict=False)]
-            ci, st = list(mean_ci(d, seed)), list(seed_t_interval(pairs))
-            comparisons.append({"a": label[a], "b": label[b], "metric": metric, "diff": float(np.mean(d)),
-                                "diff_ci": ci, "per_seed_pair": pairs, "seed_t_interval": st,
-                                "verdict": lower_verdict(ci, st)})
-        pairs = [x - y for x, y in zip(table[label[a]]["mean_abs_fae_gap_over_moods"]["per_seed"],
-                                       table[label[b]]["mean_abs_fae_gap_over_moods"]["per_seed"], strict=False)]
-        st = list(seed_t_interval(pairs))
-        decided = np.all(np.isfinite(st)) and (st[0] > 0 or st[1] < 0)
-        comparisons.append({"a": label[a], "b": label[b], "metric": "mean_abs_fae_gap_over_moods",
-                            "diff": float(np.mean(pairs)), "diff_ci": None, "per_seed_pair": pairs,
-                            "seed_t_interval": st,
-                            "verdict": ("a lower" if st[1] < 0 else "a higher") if decided else "undecided"})
+        for metric in (*COMPARED, "mean_abs_fae_gap_over_moods"):
+            p = paired(a, b, metric)
+            comparisons.append({"a": label[a], "b": label[b], "metric": metric, **p,
+                                "verdict": lower_verdict(p["diff_ci"], p["seed_t_interval"])})
     return {"embodiment": embodiment, "mood": mood, "episodes": len(episodes), "moods": moods,
             "set_hash": loaded[next(iter(loaded))][0][0]["set"]["set_hash"],
             "operators": loaded[next(iter(loaded))][0][0].get("operators"), "table": table, "orderings": checks,

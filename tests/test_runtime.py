@@ -117,6 +117,26 @@ def test_smoothing_joins_plan_boundaries():
     assert smooth_jump < 0.75 * raw_jump and smooth_all < raw_all
 
 
+def test_blending_spreads_the_jump_into_a_new_plan_over_its_first_frames():
+    def run(blend):
+        rt = StreamingPredictor(make_model(seed=4), "default", RuntimeConfig(smoothing_sigma=0.0, blend_frames=blend,
+                                                                             seed=1))
+        return np.stack([rt.step(j * DT, _pose(0, 0, 0.38, 0), _pose(2, 0, 1.7, np.pi)).axes for j in range(50)])
+
+    raw, blended = run(0), run(5)
+    inside = np.all((raw > LOW) & (raw < HIGH) & (blended > LOW) & (blended < HIGH), axis=0)
+    assert inside.sum() >= 8  # channels the clamp does not touch (it would hide the shift)
+    raw, blended = raw[:, inside], blended[:, inside]
+    # the first plan has nothing sent before it; the second is the same sample (same history and noise)
+    np.testing.assert_array_equal(raw[:25], blended[:25])
+    jump = raw[24] - raw[25]  # the last command sent minus the new plan's first frame
+    assert np.abs(jump).max() > 1e-2
+    for j in range(5):  # frame j of the plan moves by (L - j) / (L + 1) of the jump
+        np.testing.assert_allclose(blended[25 + j], raw[25 + j] + jump * (5 - j) / 6, atol=1e-6)
+    np.testing.assert_allclose(blended[30:], raw[30:], atol=1e-6)  # then the plan itself
+    assert np.abs(blended[25] - blended[24]).max() < np.abs(raw[25] - raw[24]).max() / 3
+
+
 def test_same_seed_same_stream_and_reset_restarts_it():
     def run(rt):
         return np.stack([rt.step(j * DT, _pose(0, 0, 0.38, 0), _pose(2, 1, 1.7, 0)).axes for j in range(60)])
@@ -132,6 +152,9 @@ def test_same_seed_same_stream_and_reset_restarts_it():
 def test_bad_settings_are_refused():
     with pytest.raises(ValueError, match="replan_every"):
         RuntimeConfig(replan_every=0)
+    for bad in (-1, True, 2.5):
+        with pytest.raises(ValueError, match="blend_frames"):
+            RuntimeConfig(blend_frames=bad)
     with pytest.raises(ValueError, match="longer than the model's window"):
         StreamingPredictor(make_model(), "default", RuntimeConfig(replan_every=26))
     with pytest.raises(LookupError, match="mood"):

@@ -15,7 +15,9 @@ frame**, ``x, y, z, qw, qx, qy, qz``), and returns one validated :class:`interfa
   command), which the robot's safety layer answers with its dead-man stand until plans arrive again.
 - **Smoothing.** The paper's Gaussian filter, applied across plan boundaries: the commands already sent and
   the new plan are filtered as one sequence and only the plan's part is kept, so a new window starts where
-  the last one left off instead of jumping.
+  the last one left off instead of jumping. ``blend_frames`` L > 0 first shifts the new plan onto the last
+  command sent, the shift fading out linearly over its first L frames, so the jump between two plans is
+  spread over L + 1 frames instead of being only blurred (docs/model.md, "Plan boundaries").
 - **Discrete events.** One behavior and one mode per window. A behavior fires on the window's first frame
   when its probability is at least ``behavior_threshold``; the same behavior does not fire again until its
   clip and the window that predicted it are over (overlapping windows would otherwise re-trigger it), and
@@ -77,6 +79,8 @@ class RuntimeConfig:
     Attributes:
         replan_every: K, frames executed from each plan before the next one (1..N); None = N.
         smoothing_sigma: standard deviation (frames) of the Gaussian filter over sent commands + plan; 0 off.
+        blend_frames: L, frames over which a new plan is shifted onto the last command sent (frame j of the
+            plan moves by ``(sent - plan[0]) * (L - j) / (L + 1)`` for j < L; before the smoothing); 0 off.
         behavior_threshold: minimum probability of a behavior class for it to fire.
         guidance: classifier-free guidance weight (None: the model's default).
         seed: seeds the sampler's noise (one generator per predictor).
@@ -113,6 +117,7 @@ class RuntimeConfig:
 
     replan_every: int | None = None
     smoothing_sigma: float = 2.0
+    blend_frames: int = 0
     behavior_threshold: float = 0.5
     guidance: float | None = None
     seed: int = 0
@@ -134,6 +139,8 @@ class RuntimeConfig:
             raise ValueError(f"runtime discrete: expected one of {', '.join(DISCRETE)}, got {self.discrete!r}")
         if self.replan_every is not None and (isinstance(self.replan_every, bool) or self.replan_every < 1):
             raise ValueError(f"runtime replan_every: expected a positive number of frames, got {self.replan_every!r}")
+        if isinstance(self.blend_frames, bool) or not isinstance(self.blend_frames, int) or self.blend_frames < 0:
+            raise ValueError(f"runtime blend_frames: expected a non-negative number of frames, got {self.blend_frames!r}")
         if not self.smoothing_sigma >= 0:
             raise ValueError(f"runtime smoothing_sigma: expected >= 0 frames, got {self.smoothing_sigma!r}")
         if isinstance(self.lead_frames, bool) or not isinstance(self.lead_frames, int) or self.lead_frames < 0:
@@ -308,6 +315,10 @@ class StreamingPredictor:
         logits_m = pred.mode_logits[i].numpy().astype(np.float64)
         if not (np.isfinite(plan).all() and np.isfinite(logits_m).all()):
             return _Plan(None, logits_b, logits_m, ms)
+        blend = self.config.blend_frames
+        if blend > 0 and sent is not None and len(sent):
+            fade = np.clip((blend - np.arange(len(plan))) / (blend + 1.0), 0.0, None)
+            plan = plan + fade[:, None] * (sent[-1] - plan[0])
         sigma = self.config.smoothing_sigma
         if sigma > 0 and sent is not None and len(sent):
             plan = gaussian_filter1d(np.concatenate([sent, plan]), sigma, axis=0, mode="nearest")[len(sent):]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
@@ -118,12 +120,16 @@ def test_smoothing_joins_plan_boundaries():
 
 
 def test_blending_spreads_the_jump_into_a_new_plan_over_its_first_frames():
-    def run(blend):
-        rt = StreamingPredictor(make_model(seed=4), "default", RuntimeConfig(smoothing_sigma=0.0, blend_frames=blend,
-                                                                             seed=1))
+    def run(blend, stored=0):
+        model = make_model(seed=4)
+        model.config = model.network.config = replace(model.config, blend_frames=stored)
+        rt = StreamingPredictor(model, "default", RuntimeConfig(smoothing_sigma=0.0, blend_frames=blend, seed=1))
         return np.stack([rt.step(j * DT, _pose(0, 0, 0.38, 0), _pose(2, 0, 1.7, np.pi)).axes for j in range(50)])
 
     raw, blended = run(0), run(5)
+    # the checkpoint's stored default is used when the runtime does not set it, and the runtime's wins
+    np.testing.assert_array_equal(run(None, stored=5), blended)
+    np.testing.assert_array_equal(run(0, stored=5), raw)
     inside = np.all((raw > LOW) & (raw < HIGH) & (blended > LOW) & (blended < HIGH), axis=0)
     assert inside.sum() >= 8  # channels the clamp does not touch (it would hide the shift)
     raw, blended = raw[:, inside], blended[:, inside]
@@ -135,6 +141,17 @@ def test_blending_spreads_the_jump_into_a_new_plan_over_its_first_frames():
         np.testing.assert_allclose(blended[25 + j], raw[25 + j] + jump * (5 - j) / 6, atol=1e-6)
     np.testing.assert_allclose(blended[30:], raw[30:], atol=1e-6)  # then the plan itself
     assert np.abs(blended[25] - blended[24]).max() < np.abs(raw[25] - raw[24]).max() / 3
+
+
+def test_a_checkpoint_without_blend_frames_reads_as_before_and_bad_values_are_refused():
+    from autoop.model.config import ModelConfig
+
+    doc = ModelConfig().to_dict()
+    del doc["blend_frames"]
+    assert ModelConfig.from_dict(doc).blend_frames == 0
+    for bad in (-1, True, 2.5, "3"):
+        with pytest.raises(ValueError, match="blend_frames"):
+            ModelConfig(blend_frames=bad)
 
 
 def test_same_seed_same_stream_and_reset_restarts_it():

@@ -24,7 +24,8 @@ HEADS_CONTEXT: tuple[str, ...] = ("all", "condition")
 #: Model config keys added after checkpoints were shipped, with the value that reproduces those checkpoints'
 #: behavior; :meth:`ModelConfig.from_dict` fills them in when absent.
 ADDED_LATER: dict[str, Any] = {"mode_switch_weight": 1.0, "discrete": "argmax", "operators": (),
-                               "operator_drop": 0.0, "mode_hold": 0.0, "heads_context": "all"}
+                               "operator_drop": 0.0, "mode_hold": 0.0, "heads_context": "all",
+                               "blend_frames": 0}
 #: How the discrete heads can be read at inference (``ModelConfig.discrete``, ``RuntimeConfig.discrete``).
 DISCRETE: tuple[str, ...] = ("argmax", "sample", "calibrated")
 
@@ -73,6 +74,9 @@ class ModelConfig:
             ``autoop.runtime.RuntimeConfig.discrete`` overrides it when set. It does not change training.
         mode_hold: the default of ``autoop.runtime.RuntimeConfig.mode_hold`` (s), an inference setting like
             ``discrete``: how long a mode is kept before a plan may switch it. It does not change training.
+        blend_frames: the default of ``autoop.runtime.RuntimeConfig.blend_frames`` (frames), an inference
+            setting like ``mode_hold``: over how many frames a new plan is shifted onto the last command sent.
+            It does not change training.
         history_tokens: how the past M frames enter the sequence (docs/model.md "Network"). ``"single"``
             (default): the human history and the past commands are each flattened and encoded by their own
             MLP into ONE token (31 tokens in all at N = 25: about half the attention and feed-forward work
@@ -119,6 +123,7 @@ class ModelConfig:
     operator_drop: float = 0.2
     mode_hold: float = 0.0
     heads_context: str = "all"
+    blend_frames: int = 0
 
     def __post_init__(self) -> None:
         if isinstance(self.operators, list):  # from JSON
@@ -152,6 +157,9 @@ class ModelConfig:
         v = self.mode_hold
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v >= 0.0):
             raise ValueError(f"model config mode_hold: expected >= 0 seconds, got {v!r}")
+        v = self.blend_frames
+        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+            raise ValueError(f"model config blend_frames: expected a non-negative number of frames, got {v!r}")
         v = self.mode_switch_weight
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0.0):
             raise ValueError(f"model config mode_switch_weight: expected a positive number, got {v!r}")

@@ -80,7 +80,8 @@ class RuntimeConfig:
         replan_every: K, frames executed from each plan before the next one (1..N); None = N.
         smoothing_sigma: standard deviation (frames) of the Gaussian filter over sent commands + plan; 0 off.
         blend_frames: L, frames over which a new plan is shifted onto the last command sent (frame j of the
-            plan moves by ``(sent - plan[0]) * (L - j) / (L + 1)`` for j < L; before the smoothing); 0 off.
+            plan moves by ``(sent - plan[0]) * (L - j) / (L + 1)`` for j < L; before the smoothing); 0 off;
+            None (the default): the checkpoint's own (``ModelConfig.blend_frames``).
         behavior_threshold: minimum probability of a behavior class for it to fire.
         guidance: classifier-free guidance weight (None: the model's default).
         seed: seeds the sampler's noise (one generator per predictor).
@@ -117,7 +118,7 @@ class RuntimeConfig:
 
     replan_every: int | None = None
     smoothing_sigma: float = 2.0
-    blend_frames: int = 0
+    blend_frames: int | None = None
     behavior_threshold: float = 0.5
     guidance: float | None = None
     seed: int = 0
@@ -139,7 +140,8 @@ class RuntimeConfig:
             raise ValueError(f"runtime discrete: expected one of {', '.join(DISCRETE)}, got {self.discrete!r}")
         if self.replan_every is not None and (isinstance(self.replan_every, bool) or self.replan_every < 1):
             raise ValueError(f"runtime replan_every: expected a positive number of frames, got {self.replan_every!r}")
-        if isinstance(self.blend_frames, bool) or not isinstance(self.blend_frames, int) or self.blend_frames < 0:
+        if self.blend_frames is not None and (isinstance(self.blend_frames, bool) or not isinstance(self.blend_frames, int)
+                                              or self.blend_frames < 0):
             raise ValueError(f"runtime blend_frames: expected a non-negative number of frames, got {self.blend_frames!r}")
         if not self.smoothing_sigma >= 0:
             raise ValueError(f"runtime smoothing_sigma: expected >= 0 frames, got {self.smoothing_sigma!r}")
@@ -225,6 +227,8 @@ class StreamingPredictor:
         #: how this predictor reads the discrete heads: the runtime's choice, else the checkpoint's
         self.discrete = config.discrete or mc.discrete
         self.mode_hold = mc.mode_hold if config.mode_hold is None else float(config.mode_hold)
+        #: frames a new plan is blended onto the last command over: the runtime's, else the checkpoint's
+        self.blend_frames = mc.blend_frames if config.blend_frames is None else int(config.blend_frames)
         self._calibration = model.calibration
         if self.discrete == "calibrated" and self._calibration is None:
             raise ValueError("runtime discrete 'calibrated': this checkpoint has no calibration.json (fit one with "
@@ -315,7 +319,7 @@ class StreamingPredictor:
         logits_m = pred.mode_logits[i].numpy().astype(np.float64)
         if not (np.isfinite(plan).all() and np.isfinite(logits_m).all()):
             return _Plan(None, logits_b, logits_m, ms)
-        blend = self.config.blend_frames
+        blend = self.blend_frames
         if blend > 0 and sent is not None and len(sent):
             fade = np.clip((blend - np.arange(len(plan))) / (blend + 1.0), 0.0, None)
             plan = plan + fade[:, None] * (sent[-1] - plan[0])

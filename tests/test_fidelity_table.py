@@ -133,3 +133,24 @@ def test_a_tagged_recipe_is_a_row_of_its_own_and_a_comparison_is_paired(results,
     assert main(["experiments", "fidelity-table", "--variant", f"ours={o}", "--compare", "ours,transformer",
                  "--out", str(out)]) == 2
     assert "'transformer' is not given by a --variant" in capsys.readouterr().err
+
+
+def test_a_checkpoint_read_another_way_is_a_row_of_its_own(results, tmp_path):
+    """The same training seeds with another runtime setting (--blend-frames) are a recipe beside them; the
+    same result twice is still refused."""
+    import autoop.eval.fidelity_results as fr
+
+    first = json.loads((results["ours"][0] / "fidelity.json").read_text())
+    blended = tmp_path / "fid_ours_b3"
+    assert main(["fidelity", "--set", first["set"]["root"], "--out", str(blended), "--checkpoint",
+                 first["checkpoints"][0], "--embodiment", "bdx", "--seeds", "1", "--workers", "1",
+                 "--blend-frames", "3"]) == 0
+    doc = fidelity_table({"ours": results["ours"][:1], "ours+b3": [blended]}, mood="default",
+                         compare=[("ours+b3", "ours")])
+    e = doc["table"]["Ours 25 frames (b3)"]
+    assert e["checkpoints"] == [f"{first['checkpoints'][0]} (blend_frames=3)"]
+    rows = [r for r in _rows(blended) if r["mood"] == "default" and r["policy"] == first["checkpoints"][0]]
+    assert rows and e["fae_deg"]["per_seed"][0] == pytest.approx(np.mean([r["fae_deg"] for r in rows]))
+    assert doc["table"]["Ours 25 frames"]["checkpoints"] == [first["checkpoints"][0]]
+    with pytest.raises(FidelityResultError, match="same runtime settings"):
+        fr.merge_results([fr.load_result(results["ours"][0])] * 2, "bdx")

@@ -41,7 +41,9 @@ def load_result(folder: str | Path) -> tuple[dict[str, Any], list[dict[str, Any]
 def merge_results(results: Sequence[tuple[dict[str, Any], list[dict[str, Any]]]], emb: str
                   ) -> tuple[list[dict[str, Any]], list[str]]:
     """The rows of every result on ``emb``: each checkpoint's own, and the operator and stand-still rows once
-    (refused unless they are equal across the results); and the checkpoints in the results' order."""
+    (refused unless they are equal across the results); and the checkpoints in the results' order. A
+    checkpoint given again with other runtime settings (``--blend-frames 3``...) is a checkpoint of its own,
+    named with the settings that differ from its first result's: ``RUN (blend_frames=3)``."""
     if not results:
         raise FidelityResultError("no fidelity result given")
     first_doc, first_rows = results[0]
@@ -56,6 +58,7 @@ def merge_results(results: Sequence[tuple[dict[str, Any], list[dict[str, Any]]]]
                                   f"(they ran on {sorted(first_doc.get('embodiment', {}))})")
     rows = [r for r in first_rows if r["embodiment"] == emb and r["policy"] in REFERENCE]
     checkpoints: list[str] = []
+    runtimes: dict[str, dict[str, Any]] = {}  # each checkpoint's runtime settings, as its first result ran it
     for doc, rs in results:
         if doc["set"]["set_hash"] != first_doc["set"]["set_hash"]:
             raise FidelityResultError(f"results of different sets: {doc['set']['set_hash']} against "
@@ -69,10 +72,18 @@ def merge_results(results: Sequence[tuple[dict[str, Any], list[dict[str, Any]]]]
             raise FidelityResultError(f"{doc['checkpoints'][0]}: its operator rollouts are not the others' "
                                       "(another code version's cache?); rerun the results against one cache")
         ck = doc["checkpoints"][0]
-        if ck in checkpoints:
-            raise FidelityResultError(f"checkpoint {ck} is given twice")
-        checkpoints.append(ck)
-        rows += [r for r in rs if r["embodiment"] == emb and r["policy"] == ck]
+        name = ck
+        if ck in runtimes:  # the same checkpoint again: a row of its own only if read another way
+            changed = {k: v for k, v in (doc.get("runtime") or {}).items() if runtimes[ck].get(k) != v}
+            if not changed:
+                raise FidelityResultError(f"checkpoint {ck} is given twice (with the same runtime settings)")
+            name = f"{ck} ({', '.join(f'{k}={v}' for k, v in sorted(changed.items()))})"
+            if name in checkpoints:
+                raise FidelityResultError(f"checkpoint {name} is given twice")
+        else:
+            runtimes[ck] = doc.get("runtime") or {}
+        checkpoints.append(name)
+        rows += [{**r, "policy": name} for r in rs if r["embodiment"] == emb and r["policy"] == ck]
     return rows, checkpoints
 
 

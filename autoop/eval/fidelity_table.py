@@ -138,8 +138,8 @@ def fidelity_table(results: Mapping[str, Sequence[str | Path]], embodiment: str 
     for name, docs in loaded.items():
         ck_of[name] = cks[i:i + len(docs)]
         i += len(docs)
-        for ck in ck_of[name]:
-            _check_variant(split_name(name)[0], ck)
+        for doc, _ in docs:  # the run as the result names it (a row's name may add runtime settings)
+            _check_variant(split_name(name)[0], doc["checkpoints"][0])
     moods = list(dict.fromkeys(r["mood"] for r in rows if r["policy"] == SCRIPTED))
     if mood != ALL and mood not in moods:
         raise FidelityResultError(f"mood {mood!r} is not in the results' training part (it has {', '.join(moods)})")

@@ -154,3 +154,8 @@ def test_a_checkpoint_read_another_way_is_a_row_of_its_own(results, tmp_path):
     assert doc["table"]["Ours 25 frames"]["checkpoints"] == [first["checkpoints"][0]]
     with pytest.raises(FidelityResultError, match="same runtime settings"):
         fr.merge_results([fr.load_result(results["ours"][0])] * 2, "bdx")
+    # a setting only one of the two results names (an older result's runtime lacks the key) differs too
+    b3, plain = fr.load_result(blended), fr.load_result(results["ours"][0])
+    del plain[0]["runtime"]["blend_frames"]
+    _, names = fr.merge_results([b3, plain], "bdx")
+    assert names == [first["checkpoints"][0], f"{first['checkpoints'][0]} (blend_frames=None)"]

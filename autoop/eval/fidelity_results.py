@@ -74,7 +74,8 @@ def merge_results(results: Sequence[tuple[dict[str, Any], list[dict[str, Any]]]]
         ck = doc["checkpoints"][0]
         name = ck
         if ck in runtimes:  # the same checkpoint again: a row of its own only if read another way
-            changed = {k: v for k, v in (doc.get("runtime") or {}).items() if runtimes[ck].get(k) != v}
+            mine, theirs = doc.get("runtime") or {}, runtimes[ck]  # a key missing in an older result: None
+            changed = {k: mine.get(k) for k in {*mine, *theirs} if mine.get(k) != theirs.get(k)}
             if not changed:
                 raise FidelityResultError(f"checkpoint {ck} is given twice (with the same runtime settings)")
             name = f"{ck} ({', '.join(f'{k}={v}' for k, v in sorted(changed.items()))})"

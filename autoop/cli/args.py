@@ -441,7 +441,7 @@ def add_runtime_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mode-hold", type=HOLD_SECONDS, default=None,
                    help="seconds a mode is kept before a plan may switch it (default: the checkpoint's; the scripted operator holds 1)")
     p.add_argument("--blend-frames", type=NON_NEGATIVE_COUNT, default=None,
-                   help="L: frames over which a new plan is shifted onto the last command sent (default 0: off; docs/model.md)")
+                   help="L: frames over which a new plan is shifted onto the last command sent (default: the checkpoint's; 0: off; docs/model.md)")
     p.add_argument("--as-operator", default=None, metavar="ID",
                    help="the operator a model trained with --condition-operator imitates (default: any operator)")
 

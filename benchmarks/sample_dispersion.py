@@ -27,18 +27,19 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0, help="seeds the draw and the sampler's noise")
     args = ap.parse_args()
 
+    from autoop.hri.dagger import load_windows
     from autoop.model import load_checkpoint
     from interface import CHANNEL_NAMES
 
     torch.set_num_threads(1)
     model = load_checkpoint(args.checkpoint)[0].eval()
-    with np.load(args.windows) as z:
-        n = len(z["future"])
-        idx = np.sort(np.random.default_rng(args.seed).choice(n, min(n, args.windows_used), replace=False))
-        human, past, mood, labels = (z[k][idx] for k in ("human", "past", "mood", "future"))
+    w = load_windows(args.windows, model.config.past_frames, model.config.future_frames)  # checked, finite
+    n = len(w.future)
+    idx = np.sort(np.random.default_rng(args.seed).choice(n, min(n, args.windows_used), replace=False))
+    labels = w.future[idx].astype(np.float64)
     with torch.no_grad():
-        pred = model.predict(torch.from_numpy(human).float(), torch.from_numpy(past).float(),
-                             torch.from_numpy(mood).long(), generator=torch.Generator().manual_seed(args.seed))
+        pred = model.predict(torch.from_numpy(w.human[idx]), torch.from_numpy(w.past[idx]),
+                             torch.from_numpy(w.mood[idx]), generator=torch.Generator().manual_seed(args.seed))
     samples = pred.commands.numpy().astype(np.float64)
     within_s, within_l = samples.std(axis=1).mean(axis=0), labels.std(axis=1).mean(axis=0)
     level_s, level_l = samples.mean(axis=1).std(axis=0), labels.mean(axis=1).std(axis=0)

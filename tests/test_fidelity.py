@@ -11,6 +11,7 @@ import pytest
 from autoop.cli.main import main
 from autoop.eval.evaluate import SCRIPTED
 from autoop.eval.fidelity import STAND_STILL, run_fidelity
+from autoop.eval.fidelity_report import markdown
 from autoop.eval.fidelity_set import FIDELITY_V1, SetPart, SetSpec, build_set, open_set, reserved_seed
 from autoop.eval.fidelity_stats import group_stats, summarize
 from autoop.eval.metrics import facing_angles
@@ -91,6 +92,12 @@ def test_summary_has_every_mood_scenario_observer_and_target(tiny):
     assert set(e["moods"]) == {"default", "sad"} and set(e["scenarios"]) == {"ignores-robot"}
     mr, dc = e["observers"]["mood_recognition"], e["observers"]["discriminator"]
     assert 0 <= mr["operator"] <= 1 and 0 <= mr["model"] <= 1 and 0 <= dc["accuracy"] <= 1
+    assert 0 <= dc["motion_accuracy"] <= 1
+    pose = ("head.", "torso.", "gait.")  # the motion-only test reads none of the commanded channels
+    for p in dc["per_checkpoint"]:
+        assert p["top_cues"] and p["motion_top_cues"]
+        assert not any(name.startswith(pose) for name, _ in p["motion_top_cues"])
+    assert "on the motion alone" in markdown(doc) and "Strongest cues of" in markdown(doc)
     assert set(e["targets"]["default"]) == {"fae_deg", "te_m", "walk_fraction", "mode_switches_per_min",
                                             "behaviors_per_min", "falls"}
     assert doc["set"]["set_hash"] == run.set_hash
@@ -127,7 +134,6 @@ def test_the_command_writes_its_table_figure_and_json_and_refuses_a_used_folder(
 
 def test_a_population_can_be_the_reference_and_is_cached_apart(tiny):
     from autoop.errors import AutoOpError
-    from autoop.eval.fidelity_report import markdown
     from autoop.eval.rollout import ScriptedPolicy
     from autoop.hri.population import PopulationOperator
 

@@ -69,7 +69,15 @@ def markdown(doc: dict[str, Any]) -> str:
                           f"rollouts of other episodes): operator {100 * mr['operator']:.1f} %, model "
                           f"{100 * mr['model']:.1f} % (gap {100 * mr['gap']:+.1f} points). Operator-vs-model "
                           f"discriminator ({dc['window_s']:g} s windows, held out by episode): "
-                          f"{100 * dc['accuracy']:.1f} % (50 % is indistinguishable).")]
+                          f"{100 * dc['accuracy']:.1f} % (50 % is indistinguishable)"
+                          + (f"; on the motion alone (root path, distance, facing, stand/walk, behaviors; without the "
+                             f"commanded head, torso and gait channels): {100 * dc['motion_accuracy']:.1f} %"
+                             if "motion_accuracy" in dc else "") + ".")]
+            for p in dc["per_checkpoint"]:
+                cues = [("all", p.get("top_cues")), ("motion", p.get("motion_top_cues"))]
+                lines.append(f"Strongest cues of `{Path(p['checkpoint']).name}` (standardized logistic coefficient, "
+                             "> 0: more in the model's): " + "; ".join(
+                                 f"{k}: " + ", ".join(f"{n} {v:+.2f}" for n, v in c) for k, c in cues if c) + ".")
             if len(dc["per_checkpoint"]) > 1:
                 lines.append("Per checkpoint: " + "; ".join(
                     f"`{Path(p['checkpoint']).name}` discriminator {100 * p['accuracy']:.1f} %, mood {100 * q['model']:.1f} %"

@@ -10,6 +10,7 @@ The spread over training seeds is reported beside them (per-checkpoint means, th
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -120,7 +121,9 @@ def observers(run: FidelityRun, emb: str, checkpoints: Sequence[str], seed: int 
               ) -> dict[str, Any]:
     """Mood recognition of the operator's and the model's rollouts (cross-fitted by episode on the
     operator's rollouts, :func:`studies.observers.crossfit_mood_predictions`) and the operator-vs-model
-    discriminator (:func:`studies.observers.two_sample`) per checkpoint, on the set's training part."""
+    discriminator (:func:`studies.observers.two_sample`) per checkpoint, on the set's training part: on all
+    features, and on the ``motion`` set alone (root path, distance, facing, stand/walk, behaviors: without the
+    commanded head, torso and gait channels), each with its five strongest cues."""
     from autoop.eval.simulated_study import visible_channels
     from studies import stats
     from studies.features import from_rollout, windows
@@ -178,12 +181,16 @@ def observers(run: FidelityRun, emb: str, checkpoints: Sequence[str], seed: int 
         db, _, dgb = wins(c, discriminator_window_s)
         test = two_sample(da, db, dga, dgb, cfg)
         _, correct, total = test.by_group()
+        # the same test without the commanded head/torso/gait channels: what the rest of the motion gives away
+        motion = two_sample(da, db, dga, dgb, replace(cfg, features="motion"))
         disc["per_checkpoint"].append({
             "checkpoint": c, "accuracy": test.accuracy, "windows": test.n,
             "ci_by_episode": list(stats.cluster_bootstrap(correct, total, seed)),
             "equivalent_to_chance": stats.tost_binomial(test.correct, test.n, EQUIVALENCE_MARGIN).to_dict(),
-            "top_cues": [list(x) for x in test.cues]})
+            "top_cues": [list(x) for x in test.cues],
+            "motion_accuracy": motion.accuracy, "motion_top_cues": [list(x) for x in motion.cues]})
     disc["accuracy"] = float(np.mean([p["accuracy"] for p in disc["per_checkpoint"]]))
+    disc["motion_accuracy"] = float(np.mean([p["motion_accuracy"] for p in disc["per_checkpoint"]]))
     return {"mood_recognition": mood, "discriminator": disc}
 
 

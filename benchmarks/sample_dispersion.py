@@ -9,6 +9,7 @@ variation: what the operator-vs-model discriminator reads in the postural channe
 boundaries").
 
     python benchmarks/sample_dispersion.py --checkpoint RUN --windows ROUND.npz [--windows-used 1500] [--seed 0]
+        [--sampler-variance posterior|beta]
 """
 
 from __future__ import annotations
@@ -25,6 +26,8 @@ def main() -> None:
     ap.add_argument("--windows", required=True, help="label windows (.npz of autoop data dagger)")
     ap.add_argument("--windows-used", type=int, default=1500, help="windows drawn at random (all if fewer)")
     ap.add_argument("--seed", type=int, default=0, help="seeds the draw and the sampler's noise")
+    ap.add_argument("--sampler-variance", choices=["posterior", "beta"], default=None,
+                    help="the sampler's step variance (default: the checkpoint's)")
     args = ap.parse_args()
 
     from autoop.hri.dagger import load_windows
@@ -39,11 +42,13 @@ def main() -> None:
     labels = w.future[idx].astype(np.float64)
     with torch.no_grad():
         pred = model.predict(torch.from_numpy(w.human[idx]), torch.from_numpy(w.past[idx]),
-                             torch.from_numpy(w.mood[idx]), generator=torch.Generator().manual_seed(args.seed))
+                             torch.from_numpy(w.mood[idx]), generator=torch.Generator().manual_seed(args.seed),
+                             variance=args.sampler_variance)
     samples = pred.commands.numpy().astype(np.float64)
     within_s, within_l = samples.std(axis=1).mean(axis=0), labels.std(axis=1).mean(axis=0)
     level_s, level_l = samples.mean(axis=1).std(axis=0), labels.mean(axis=1).std(axis=0)
-    print(f"{args.checkpoint} on {len(idx)} windows of {args.windows}")
+    variance = args.sampler_variance or model.config.sampler_variance
+    print(f"{args.checkpoint} ({variance} variance) on {len(idx)} windows of {args.windows}")
     print("| channel | SD within a window, sample / label | ratio | SD of window means, sample / label | ratio |")
     print("|---|---|---|---|---|")
     for c, a, b, x, y in zip(CHANNEL_NAMES, within_s, within_l, level_s, level_l, strict=True):

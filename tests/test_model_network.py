@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import pytest
 import torch
 
@@ -118,7 +120,7 @@ def test_predict_is_deterministic_given_a_seeded_generator():
     assert not torch.equal(a.commands, c.commands)
 
 
-def _reference_sample(model, batch, seed, w):
+def _reference_sample(model, batch, seed, w, variance="posterior"):
     """The sampler written out with the training forward pass: separate cond/uncond passes per step."""
     net, diff = model.network, model.diffusion
     nz = model.normalizer
@@ -134,7 +136,7 @@ def _reference_sample(model, batch, seed, w):
             if w != 1.0:
                 unc = net(x, tt, h, p, mood, torch.ones(b, dtype=torch.bool)).x0
                 x0 = unc + w * (cond.x0 - unc)
-            x = diff.posterior_step(x0, x, t, g)
+            x = diff.posterior_step(x0, x, t, g, variance=variance)
     out = nz.denormalize_future(x)
     if model.config.residual:  # the model predicts the change from the last past command
         out = out + batch["past"][:, -1:, :10]
@@ -150,6 +152,39 @@ def test_guided_sampler_matches_the_written_out_reference(w, history):
     ref, logits = _reference_sample(model, batch, 5, w)
     assert torch.allclose(pred.commands, ref, atol=1e-4)
     assert torch.allclose(pred.behavior_logits, logits, atol=1e-5, equal_nan=True)
+
+
+@pytest.mark.parametrize("fused", [True, False])
+def test_beta_variance_samples_match_the_reference_and_the_checkpoints_default_is_read(fused):
+    model = make_model("ours").eval()
+    model.fused_inference = fused
+    batch = make_batch(1, 3)
+    args = (batch["human"], batch["past"], batch["mood"])
+    beta = model.predict(*args, torch.Generator().manual_seed(2), variance="beta")
+    ref, _ = _reference_sample(model, batch, 2, 1.0, "beta")
+    assert torch.allclose(beta.commands, ref, atol=1e-4)
+    post = model.predict(*args, torch.Generator().manual_seed(2))
+    assert not torch.allclose(post.commands, beta.commands, atol=1e-3)  # same noise, other step variances
+    model.config = model.network.config = replace(model.config, sampler_variance="beta")
+    stored = model.predict(*args, torch.Generator().manual_seed(2))  # the config's default, when not given
+    assert torch.allclose(stored.commands, beta.commands, atol=1e-6)
+    with pytest.raises(ValueError, match=r"sampler variance.*posterior, beta"):
+        model.predict(*args, torch.Generator().manual_seed(2), variance="ddim")
+
+
+def test_the_beta_variance_is_beta_t_at_every_step_but_the_last():
+    diff = Diffusion(8)
+    x0, xt, z = torch.randn(2, 3), torch.randn(2, 3), torch.randn(2, 3)
+    post_sigma, beta_sigma = diff.sampler_coefficients("posterior")[2], diff.sampler_coefficients("beta")[2]
+    assert post_sigma[0] == beta_sigma[0] == 0.0
+    for t in range(1, 8):
+        assert beta_sigma[t] == pytest.approx(float(diff.betas[t].sqrt()))
+        assert beta_sigma[t] > post_sigma[t] == pytest.approx(float(diff.posterior_variance[t].sqrt()))
+        mean = diff.posterior_step(x0, xt, t, noise=torch.zeros(2, 3))
+        assert torch.allclose(diff.posterior_step(x0, xt, t, noise=z, variance="beta"), mean + beta_sigma[t] * z)
+    assert torch.equal(diff.posterior_step(x0, xt, 0, variance="beta"), diff.posterior_step(x0, xt, 0))
+    with pytest.raises(ValueError, match="sampler variance"):
+        diff.sampler_coefficients("upper")
 
 
 @pytest.mark.parametrize("fused", [True, False])

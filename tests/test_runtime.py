@@ -154,6 +154,38 @@ def test_a_checkpoint_without_blend_frames_reads_as_before_and_bad_values_are_re
             ModelConfig(blend_frames=bad)
 
 
+def test_the_sampler_variance_is_the_checkpoints_unless_the_runtime_sets_it():
+    from autoop.model.config import ModelConfig
+    from autoop.model.diffusion import SAMPLER_VARIANCES
+
+    def run(variance, stored="posterior"):
+        model = make_model(seed=4)
+        model.config = model.network.config = replace(model.config, sampler_variance=stored)
+        rt = StreamingPredictor(model, "default", RuntimeConfig(sampler_variance=variance, seed=1))
+        return rt, np.stack([rt.step(j * DT, _pose(0, 0, 0.38, 0), _pose(2, 0, 1.7, np.pi)).axes for j in range(30)])
+
+    (rt_post, post), (rt_beta, beta) = run(None), run("beta")
+    assert rt_post.sampler_variance == "posterior" and rt_beta.sampler_variance == "beta"
+    assert not np.allclose(post, beta, atol=1e-3)
+    np.testing.assert_array_equal(run(None, stored="beta")[1], beta)
+    np.testing.assert_array_equal(run("posterior", stored="beta")[1], post)
+    # a checkpoint written before the setting reads as the posterior variance; bad values are refused
+    doc = ModelConfig().to_dict()
+    del doc["sampler_variance"]
+    assert ModelConfig.from_dict(doc).sampler_variance == "posterior"
+    for bad in ("ddim", "", 1, None):
+        with pytest.raises(ValueError, match="sampler_variance"):
+            ModelConfig(sampler_variance=bad)
+    for bad in ("ddim", "", 1):
+        with pytest.raises(ValueError, match="sampler_variance"):
+            RuntimeConfig(sampler_variance=bad)
+    # the CLI's choices are the sampler's
+    from autoop.cli.main import build_parser
+
+    opts = {a.dest: a for a in build_parser()._subparsers._group_actions[0].choices["eval"]._actions}
+    assert tuple(opts["sampler_variance"].choices) == SAMPLER_VARIANCES
+
+
 def test_same_seed_same_stream_and_reset_restarts_it():
     def run(rt):
         return np.stack([rt.step(j * DT, _pose(0, 0, 0.38, 0), _pose(2, 1, 1.7, 0)).axes for j in range(60)])

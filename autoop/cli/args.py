@@ -432,7 +432,7 @@ def check_args(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Non
 
 def add_runtime_options(p: argparse.ArgumentParser) -> None:
     """How the runtime reads a checkpoint (``eval``, ``fidelity``): ``--replan-every``, ``--guidance``,
-    ``--discrete``, ``--mode-hold``, ``--blend-frames``, ``--as-operator``; :func:`runtime_overrides` collects them and
+    ``--discrete``, ``--mode-hold``, ``--blend-frames``, ``--sampler-variance``, ``--as-operator``; :func:`runtime_overrides` collects them and
     :func:`check_runtime_options` checks them against the loaded model."""
     p.add_argument("--replan-every", type=FRAMES, default=None, help="K: frames executed per plan (default: N)")
     p.add_argument("--guidance", type=GUIDANCE, default=None, help="guidance weight (default: the model's)")
@@ -442,6 +442,8 @@ def add_runtime_options(p: argparse.ArgumentParser) -> None:
                    help="seconds a mode is kept before a plan may switch it (default: the checkpoint's; the scripted operator holds 1)")
     p.add_argument("--blend-frames", type=NON_NEGATIVE_COUNT, default=None,
                    help="L: frames over which a new plan is shifted onto the last command sent (default: the checkpoint's; 0: off; docs/model.md)")
+    p.add_argument("--sampler-variance", choices=["posterior", "beta"], default=None,
+                   help="the variance of each denoising step (default: the checkpoint's; docs/model.md \"Sampler variance\")")
     p.add_argument("--as-operator", default=None, metavar="ID",
                    help="the operator a model trained with --condition-operator imitates (default: any operator)")
 
@@ -449,7 +451,8 @@ def add_runtime_options(p: argparse.ArgumentParser) -> None:
 def runtime_overrides(args: argparse.Namespace) -> dict[str, Any]:
     """The :class:`~autoop.runtime.RuntimeConfig` fields :func:`add_runtime_options` set (None: not given)."""
     return {"replan_every": args.replan_every, "guidance": args.guidance, "discrete": args.discrete,
-            "mode_hold": args.mode_hold, "operator": args.as_operator, "blend_frames": args.blend_frames}
+            "mode_hold": args.mode_hold, "operator": args.as_operator, "blend_frames": args.blend_frames,
+            "sampler_variance": args.sampler_variance}
 
 
 def check_runtime_options(args: argparse.Namespace, model_config: Any, checkpoint: str | Path) -> None:

@@ -11,6 +11,7 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
+from autoop.model.diffusion import SAMPLER_VARIANCES
 from interface.errors import UnknownNameError
 
 #: Variant names, in the order of docs/model.md.
@@ -25,7 +26,7 @@ HEADS_CONTEXT: tuple[str, ...] = ("all", "condition")
 #: behavior; :meth:`ModelConfig.from_dict` fills them in when absent.
 ADDED_LATER: dict[str, Any] = {"mode_switch_weight": 1.0, "discrete": "argmax", "operators": (),
                                "operator_drop": 0.0, "mode_hold": 0.0, "heads_context": "all",
-                               "blend_frames": 0}
+                               "blend_frames": 0, "sampler_variance": "posterior"}
 #: How the discrete heads can be read at inference (``ModelConfig.discrete``, ``RuntimeConfig.discrete``).
 DISCRETE: tuple[str, ...] = ("argmax", "sample", "calibrated")
 
@@ -77,6 +78,10 @@ class ModelConfig:
         blend_frames: the default of ``autoop.runtime.RuntimeConfig.blend_frames`` (frames), an inference
             setting like ``mode_hold``: over how many frames a new plan is shifted onto the last command sent.
             It does not change training.
+        sampler_variance: the default of ``autoop.runtime.RuntimeConfig.sampler_variance``, an inference
+            setting like ``blend_frames``: the variance of each ancestral step, ``"posterior"`` (DDPM's
+            ``beta~_t``, every checkpoint before it) or ``"beta"`` (``beta_t``, larger:
+            :data:`autoop.model.diffusion.SAMPLER_VARIANCES`). It does not change training.
         history_tokens: how the past M frames enter the sequence (docs/model.md "Network"). ``"single"``
             (default): the human history and the past commands are each flattened and encoded by their own
             MLP into ONE token (31 tokens in all at N = 25: about half the attention and feed-forward work
@@ -124,6 +129,7 @@ class ModelConfig:
     mode_hold: float = 0.0
     heads_context: str = "all"
     blend_frames: int = 0
+    sampler_variance: str = "posterior"
 
     def __post_init__(self) -> None:
         if isinstance(self.operators, list):  # from JSON
@@ -163,6 +169,9 @@ class ModelConfig:
         v = self.mode_switch_weight
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0.0):
             raise ValueError(f"model config mode_switch_weight: expected a positive number, got {v!r}")
+        if self.sampler_variance not in SAMPLER_VARIANCES:
+            raise ValueError(f"model config sampler_variance: expected one of {', '.join(SAMPLER_VARIANCES)}, "
+                             f"got {self.sampler_variance!r}")
         if self.discrete not in DISCRETE:
             raise ValueError(f"model config discrete: expected one of {', '.join(DISCRETE)}, got {self.discrete!r}")
         if self.variant not in VARIANTS:

@@ -18,6 +18,19 @@ from torch import Tensor
 COSINE_S: float = 0.008
 #: Largest beta.
 MAX_BETA: float = 0.999
+#: The variance of each ancestral step (DDPM's two choices, Ho et al. 2020, Sec. 3.2), docs/model.md
+#: "Sampler variance": ``"posterior"``, ``beta~_t = beta_t (1 - abar_{t-1}) / (1 - abar_t)``, the variance of
+#: ``q(x_{t-1} | x_t, x0)`` (the default: every checkpoint so far); ``"beta"``, ``beta_t``, the larger one. With
+#: few steps the posterior's leaves out the uncertainty of the x0 prediction itself and the samples come out
+#: smoother than the data; ``beta`` puts part of it back.
+SAMPLER_VARIANCES: tuple[str, ...] = ("posterior", "beta")
+
+
+def check_variance(variance: str) -> str:
+    """``variance`` if it is one of :data:`SAMPLER_VARIANCES`, else a ValueError naming them."""
+    if variance not in SAMPLER_VARIANCES:
+        raise ValueError(f"sampler variance: expected one of {', '.join(SAMPLER_VARIANCES)}, got {variance!r}")
+    return variance
 
 
 def cosine_betas(steps: int, s: float = COSINE_S, max_beta: float = MAX_BETA) -> Tensor:
@@ -59,8 +72,9 @@ class Diffusion(torch.nn.Module):
         # Python floats: the sampler indexes them without tensor ops.
         self._coef_x0 = [float(v) for v in coef_x0]
         self._coef_xt = [float(v) for v in coef_xt]
-        self._sigma = [float(v) for v in var.sqrt()]
-        self._sigma[0] = 0.0  # the last step returns the posterior mean
+        # per sampler variance; the last step returns the posterior mean (no noise) under either
+        self._sigma = {"posterior": [0.0] + [float(v) for v in var.sqrt()[1:]],
+                       "beta": [0.0] + [float(v) for v in betas.sqrt()[1:]]}
 
     def q_sample(self, x0: Tensor, t: Tensor, noise: Tensor) -> Tensor:
         """Forward noising ``x_t = sqrt(abar_t) x0 + sqrt(1 - abar_t) noise``; ``x0 (B, ...)``, ``t (B,)`` int64."""
@@ -74,20 +88,22 @@ class Diffusion(torch.nn.Module):
         return t.to(device)
 
     def posterior_step(self, x0_hat: Tensor, x_t: Tensor, t: int, generator: torch.Generator | None = None,
-                       noise: Tensor | None = None) -> Tensor:
+                       noise: Tensor | None = None, variance: str = "posterior") -> Tensor:
         """One ancestral step ``x_{t-1} ~ q(x_{t-1} | x_t, x0_hat)``; at ``t = 0`` the mean, without noise.
-        ``noise``: the standard normal draw to use (None: drawn from ``generator``)."""
+        ``noise``: the standard normal draw to use (None: drawn from ``generator``); ``variance``: one of
+        :data:`SAMPLER_VARIANCES`."""
         mean = (x0_hat * self._coef_x0[t]).add_(x_t, alpha=self._coef_xt[t])
         if t == 0:
             return mean
         if noise is None:
             noise = _randn(tuple(x_t.shape), generator, x_t)
-        return mean.add_(noise, alpha=self._sigma[t])
+        return mean.add_(noise, alpha=self._sigma[check_variance(variance)][t])
 
-    def sampler_coefficients(self) -> tuple[list[float], list[float], list[float]]:
+    def sampler_coefficients(self, variance: str = "posterior") -> tuple[list[float], list[float], list[float]]:
         """The posterior step's ``(coef_x0, coef_xt, sigma)`` per step ``t`` (python floats, ``sigma[0] = 0``):
-        ``x_{t-1} = coef_x0[t] x0_hat + coef_xt[t] x_t + sigma[t] noise`` (:meth:`posterior_step`)."""
-        return list(self._coef_x0), list(self._coef_xt), list(self._sigma)
+        ``x_{t-1} = coef_x0[t] x0_hat + coef_xt[t] x_t + sigma[t] noise`` (:meth:`posterior_step`), ``sigma``
+        of ``variance`` (:data:`SAMPLER_VARIANCES`)."""
+        return list(self._coef_x0), list(self._coef_xt), list(self._sigma[check_variance(variance)])
 
     def draw_noise(self, shape: tuple[int, ...], like: Tensor, generator: torch.Generator | None = None
                    ) -> list[Tensor]:
@@ -96,7 +112,8 @@ class Diffusion(torch.nn.Module):
         return [_randn(shape, generator, like) for _ in range(self.steps)]
 
     def sample(self, denoise: Callable[[Tensor, int], Tensor], shape: tuple[int, ...], like: Tensor,
-               generator: torch.Generator | None = None, noise: list[Tensor] | None = None) -> Tensor:
+               generator: torch.Generator | None = None, noise: list[Tensor] | None = None,
+               variance: str = "posterior") -> Tensor:
         """DDPM ancestral sampling from ``x_{T-1} ~ N(0, I)``.
 
         Args:
@@ -105,15 +122,17 @@ class Diffusion(torch.nn.Module):
             like: a tensor giving dtype and device.
             generator: the only source of randomness (None: torch's default generator).
             noise: the ``T`` draws to use instead (:meth:`draw_noise`'s order); ``generator`` is then unused.
+            variance: each step's variance, one of :data:`SAMPLER_VARIANCES`.
 
         Returns:
             the final sample (the x0 prediction of the last step), normalized units.
         """
+        check_variance(variance)
         if noise is None:
             noise = self.draw_noise(shape, like, generator)
         if len(noise) != self.steps or any(tuple(z.shape) != tuple(shape) for z in noise):
             raise ValueError(f"noise: expected {self.steps} tensors of shape {tuple(shape)}")
         x = noise[0]
         for j, t in enumerate(range(self.steps - 1, -1, -1)):
-            x = self.posterior_step(denoise(x, t), x, t, noise=noise[j + 1] if t else None)
+            x = self.posterior_step(denoise(x, t), x, t, noise=noise[j + 1] if t else None, variance=variance)
         return x

@@ -206,8 +206,8 @@ class CommandModel(nn.Module):
         per = [self.diffusion.draw_noise((1, *shape[1:]), like, g) for g in gens]
         return [torch.cat([p[t] for p in per]) for t in range(self.diffusion.steps)]
 
-    def _plain_sample(self, cond: Tensor, b: int, guided: bool, w: float, noise: list[Tensor]
-                      ) -> tuple[Tensor, Tensor]:
+    def _plain_sample(self, cond: Tensor, b: int, guided: bool, w: float, noise: list[Tensor],
+                      variance: str = "posterior") -> tuple[Tensor, Tensor]:
         """The sampler on the plain ``nn.TransformerEncoder`` (training mode, and the reference of the fused
         path): ``x0 (B, N, 10)`` normalized and the conditional query tokens ``(B, 2, d)`` of the last step."""
         net = self.network
@@ -222,13 +222,14 @@ class CommandModel(nn.Module):
                 last["queries"] = queries[:b]
             return torch.lerp(out[b:], out[:b], w) if guided else out
 
-        x0 = self.diffusion.sample(denoise, tuple(noise[0].shape), noise[0], noise=noise)
+        x0 = self.diffusion.sample(denoise, tuple(noise[0].shape), noise[0], noise=noise, variance=variance)
         return x0, last["queries"]
 
     @torch.inference_mode()
     def predict(self, human: Tensor, past: Tensor, mood: Tensor,
                 generator: torch.Generator | Sequence[torch.Generator] | None = None,
-                guidance: float | None = None, operator: Tensor | None = None) -> Prediction:
+                guidance: float | None = None, operator: Tensor | None = None,
+                variance: str | None = None) -> Prediction:
         """Sample one window per sample (put the model in eval mode first for dropout-free results).
 
         Args:
@@ -242,6 +243,8 @@ class CommandModel(nn.Module):
                 the baseline and by ``wo_commands`` (no command condition to guide on).
             operator: ``(B,)`` int64 rows of the operator table (``config.operator_index``; 0: any operator),
                 for a model conditioned on operators; None: any operator.
+            variance: the sampler's step variance, one of :data:`~autoop.model.diffusion.SAMPLER_VARIANCES`
+                (None: ``config.sampler_variance``). Ignored by the baseline.
 
         Returns:
             :class:`Prediction` with raw, unclamped commands and the masked behavior logits and the mode
@@ -264,11 +267,13 @@ class CommandModel(nn.Module):
                                             None if op is None else torch.cat([op, op]))
             else:
                 cond = net.condition_tokens(h, p, mood, None, op)
+            var = cfg.sampler_variance if variance is None else variance
+            coefficients = self.diffusion.sampler_coefficients(var)  # refuses an unknown variance
             noise = self._noise((b, cfg.future_frames, NUM_CHANNELS), h, generator)
             if self.training or not self.fused_inference:  # the fused path assumes eval mode (no dropout)
-                x0, queries = self._plain_sample(cond, b, guided, w, noise)
+                x0, queries = self._plain_sample(cond, b, guided, w, noise, var)
             else:
-                x0, queries = fused_sample(net, cond, b, guided, w, noise, self.diffusion.sampler_coefficients())
+                x0, queries = fused_sample(net, cond, b, guided, w, noise, coefficients)
         behavior, mode = net.classify(queries, mood)
         commands = self.normalizer.denormalize_future(x0)
         if cfg.residual:

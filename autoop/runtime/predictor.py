@@ -54,6 +54,7 @@ from autoop.model import CommandModel
 from autoop.model.calibration import mode_read_weights
 from autoop.model.calibration import probabilities as _probabilities
 from autoop.model.config import DISCRETE
+from autoop.model.diffusion import SAMPLER_VARIANCES
 from autoop.model.inputs import human_rows, past_rows
 from interface import (
     MODES,
@@ -82,6 +83,9 @@ class RuntimeConfig:
         blend_frames: L, frames over which a new plan is shifted onto the last command sent (frame j of the
             plan moves by ``(sent - plan[0]) * (L - j) / (L + 1)`` for j < L; before the smoothing); 0 off;
             None (the default): the checkpoint's own (``ModelConfig.blend_frames``).
+        sampler_variance: the variance of the sampler's steps, ``"posterior"`` or ``"beta"``
+            (:data:`autoop.model.diffusion.SAMPLER_VARIANCES`, docs/model.md "Sampler variance"); None (the
+            default): the checkpoint's own (``ModelConfig.sampler_variance``).
         behavior_threshold: minimum probability of a behavior class for it to fire.
         guidance: classifier-free guidance weight (None: the model's default).
         seed: seeds the sampler's noise (one generator per predictor).
@@ -119,6 +123,7 @@ class RuntimeConfig:
     replan_every: int | None = None
     smoothing_sigma: float = 2.0
     blend_frames: int | None = None
+    sampler_variance: str | None = None
     behavior_threshold: float = 0.5
     guidance: float | None = None
     seed: int = 0
@@ -143,6 +148,9 @@ class RuntimeConfig:
         if self.blend_frames is not None and (isinstance(self.blend_frames, bool) or not isinstance(self.blend_frames, int)
                                               or self.blend_frames < 0):
             raise ValueError(f"runtime blend_frames: expected a non-negative number of frames, got {self.blend_frames!r}")
+        if self.sampler_variance is not None and self.sampler_variance not in SAMPLER_VARIANCES:
+            raise ValueError(f"runtime sampler_variance: expected one of {', '.join(SAMPLER_VARIANCES)} or None, "
+                             f"got {self.sampler_variance!r}")
         if not self.smoothing_sigma >= 0:
             raise ValueError(f"runtime smoothing_sigma: expected >= 0 frames, got {self.smoothing_sigma!r}")
         if isinstance(self.lead_frames, bool) or not isinstance(self.lead_frames, int) or self.lead_frames < 0:
@@ -229,6 +237,8 @@ class StreamingPredictor:
         self.mode_hold = mc.mode_hold if config.mode_hold is None else float(config.mode_hold)
         #: frames a new plan is blended onto the last command over: the runtime's, else the checkpoint's
         self.blend_frames = mc.blend_frames if config.blend_frames is None else int(config.blend_frames)
+        #: the sampler's step variance: the runtime's, else the checkpoint's
+        self.sampler_variance = config.sampler_variance or mc.sampler_variance
         self._calibration = model.calibration
         if self.discrete == "calibrated" and self._calibration is None:
             raise ValueError("runtime discrete 'calibrated': this checkpoint has no calibration.json (fit one with "
@@ -308,7 +318,7 @@ class StreamingPredictor:
         Touches no predictor state but the noise generator (safe in the planning thread)."""
         start = time.perf_counter()
         pred = self.model.predict(human, past, self._mood, generator=self._gen, guidance=self.config.guidance,
-                                  operator=self._operator)
+                                  operator=self._operator, variance=self.sampler_variance)
         return self._to_plan(pred, 0, sent, 1e3 * (time.perf_counter() - start))
 
     def _to_plan(self, pred: Any, i: int, sent: np.ndarray | None, ms: float) -> _Plan:
@@ -588,16 +598,17 @@ def plan_together(predictors: Sequence[StreamingPredictor]) -> list[_Plan]:
     """The plans of several synchronous predictors (whose :meth:`~StreamingPredictor.begin` asked for one)
     in one batched model call; pass ``plans[i]`` to ``predictors[i].end``.
 
-    They must share one model and one guidance weight; moods may differ. Each sample draws its noise from
+    They must share one model, one guidance weight and one sampler variance; moods may differ. Each sample draws its noise from
     its own predictor's generator, so the plans equal what each predictor would make alone (to float
     rounding of the batched GEMMs). Each plan's ``ms`` is the whole call's wall time.
     """
     if not predictors:
         return []
-    model, guidance = predictors[0].model, predictors[0].config.guidance
+    model, guidance, variance = predictors[0].model, predictors[0].config.guidance, predictors[0].sampler_variance
     for p in predictors:
-        if p.model is not model or p.config.guidance != guidance:
-            raise ValueError("plan_together: the predictors must share one model and one guidance weight")
+        if p.model is not model or p.config.guidance != guidance or p.sampler_variance != variance:
+            raise ValueError("plan_together: the predictors must share one model, one guidance weight and one "
+                             "sampler variance")
     requests = [p._request() for p in predictors]
     human = torch.cat([r[0] for r in requests])
     past = torch.cat([r[1] for r in requests])
@@ -605,6 +616,6 @@ def plan_together(predictors: Sequence[StreamingPredictor]) -> list[_Plan]:
     operator = torch.cat([p._operator for p in predictors]) if model.config.operators else None
     start = time.perf_counter()
     pred = model.predict(human, past, mood, generator=[p._gen for p in predictors], guidance=guidance,
-                         operator=operator)
+                         operator=operator, variance=variance)
     ms = 1e3 * (time.perf_counter() - start)
     return [p._to_plan(pred, i, r[2], ms) for i, (p, r) in enumerate(zip(predictors, requests))]

@@ -96,6 +96,8 @@ def test_summary_has_every_mood_scenario_observer_and_target(tiny):
     pose = ("head.", "torso.", "gait.")  # the motion-only test reads none of the commanded channels
     for p in dc["per_checkpoint"]:
         assert p["top_cues"] and p["motion_top_cues"]
+        lo, hi = p["motion_ci_by_episode"]
+        assert 0 <= lo <= p["motion_accuracy"] <= hi <= 1 and "equivalent" in p["motion_equivalent_to_chance"]
         assert not any(name.startswith(pose) for name, _ in p["motion_top_cues"])
     assert "on the motion alone" in markdown(doc) and "Strongest cues of" in markdown(doc)
     assert set(e["targets"]["default"]) == {"fae_deg", "te_m", "walk_fraction", "mode_switches_per_min",

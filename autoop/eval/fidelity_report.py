@@ -72,6 +72,10 @@ def markdown(doc: dict[str, Any]) -> str:
                           f"{100 * dc['accuracy']:.1f} % (50 % is indistinguishable)"
                           + (f"; on the motion alone (root path, distance, facing, stand/walk, behaviors; without the "
                              f"commanded head, torso and gait channels): {100 * dc['motion_accuracy']:.1f} %"
+                             + "".join(f", `{Path(p['checkpoint']).name}` equivalent to chance at +-15 points: "
+                                       f"{'yes' if p['motion_equivalent_to_chance']['equivalent'] else 'no'} "
+                                       f"(TOST p {p['motion_equivalent_to_chance']['p_value']:.3f})"
+                                       for p in dc["per_checkpoint"] if "motion_equivalent_to_chance" in p)
                              if "motion_accuracy" in dc else "") + ".")]
             for p in dc["per_checkpoint"]:
                 cues = [("all", p.get("top_cues")), ("motion", p.get("motion_top_cues"))]

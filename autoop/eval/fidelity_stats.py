@@ -188,7 +188,10 @@ def observers(run: FidelityRun, emb: str, checkpoints: Sequence[str], seed: int 
             "ci_by_episode": list(stats.cluster_bootstrap(correct, total, seed)),
             "equivalent_to_chance": stats.tost_binomial(test.correct, test.n, EQUIVALENCE_MARGIN).to_dict(),
             "top_cues": [list(x) for x in test.cues],
-            "motion_accuracy": motion.accuracy, "motion_top_cues": [list(x) for x in motion.cues]})
+            "motion_accuracy": motion.accuracy,
+            "motion_ci_by_episode": list(stats.cluster_bootstrap(*motion.by_group()[1:], seed)),
+            "motion_equivalent_to_chance": stats.tost_binomial(motion.correct, motion.n, EQUIVALENCE_MARGIN).to_dict(),
+            "motion_top_cues": [list(x) for x in motion.cues]})
     disc["accuracy"] = float(np.mean([p["accuracy"] for p in disc["per_checkpoint"]]))
     disc["motion_accuracy"] = float(np.mean([p["motion_accuracy"] for p in disc["per_checkpoint"]]))
     return {"mood_recognition": mood, "discriminator": disc}

@@ -54,6 +54,9 @@ def test_each_seed_mean_and_the_orderings_come_from_the_rollouts(results):
         lo, hi = e["fae_deg"]["minus_operator_ci"]
         assert lo <= e["fae_deg"]["minus_operator"] <= hi
         assert len(e["observers"]) == 2 and len(e["mean_abs_fae_gap_over_moods"]["per_seed"]) == 2
+        for o, folder in zip(e["observers"], results[variant], strict=True):  # each seed's own result
+            dc = json.loads((folder / "fidelity.json").read_text())["embodiment"]["bdx"]["observers"]["discriminator"]
+            assert (o["discriminator"], o["motion_discriminator"]) == (dc["accuracy"], dc["motion_accuracy"])
     op = [r for r in _rows(results["ours"][0]) if r["mood"] == "default" and r["policy"] == SCRIPTED]
     assert doc["table"]["scripted operator"]["fae_deg"]["mean"] == pytest.approx(np.mean([r["fae_deg"] for r in op]))
     checks = {c["claim"]: c for c in doc["orderings"]}

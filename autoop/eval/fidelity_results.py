@@ -90,8 +90,9 @@ def merge_results(results: Sequence[tuple[dict[str, Any], list[dict[str, Any]]]]
 
 def observer_scores(doc: dict[str, Any], emb: str) -> dict[str, float | None]:
     """The study tools' observers of a one-checkpoint result on ``emb``: mood recognition of the model's and
-    the operator's rollouts, and the operator-vs-model discriminator's accuracy (None where not run)."""
+    the operator's rollouts, and the operator-vs-model discriminator's accuracy on all features and on the
+    motion alone (None where not run, or for a result written before the motion-only test)."""
     o = doc.get("embodiment", {}).get(emb, {}).get("observers") or {}
     mr, dc = o.get("mood_recognition", {}), o.get("discriminator", {})
     return {"mood_recognition": mr.get("model"), "operator_mood_recognition": mr.get("operator"),
-            "discriminator": dc.get("accuracy")}
+            "discriminator": dc.get("accuracy"), "motion_discriminator": dc.get("motion_accuracy")}

@@ -8,7 +8,7 @@ table is the default mood, where the robot follows the person and a lower FAE is
 - per variant and metric: each training seed's mean over the episodes, the mean over seeds, their SD, a 95 %
   t-interval over seeds and the worst seed (farthest from the operator), and the model - operator difference
   with a 95 % bootstrap interval over episodes (each episode: the mean over the variant's seeds);
-- the study tools' observers of each seed's result (all moods: mood recognition, the discriminator);
+- the study tools' observers of each seed's result (all moods: mood recognition, the discriminator on all features and on the motion alone);
 - imitation across moods: per seed, the mean over the moods of |model FAE - operator FAE|;
 - each of the paper's orderings (:data:`autoop.eval.experiments.CLAIMS`), ``a - b`` paired on the episodes
   (bootstrap interval) and per training-seed pair (seed i of a against seed i of b, t-interval). A claim
@@ -227,8 +227,9 @@ def markdown(doc: dict[str, Any]) -> str:
              f"(set {doc['set_hash']}, operators {doc['operators'] or 'scripted'}). Each cell: the mean over training "
              "seeds +- their SD (seeds); a single row: one seed. Observers over all moods: mean (worst seed)."), "",
              ("| Variant | seeds | FAE [deg] | TE [m] | MSD | walk fraction | switches / min | behaviors / min | "
-             "mean over moods of abs(FAE - operator's) | mood recognition | discriminator | falls |"),
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "mean over moods of abs(FAE - operator's) | mood recognition | discriminator | "
+             "discriminator, motion alone | falls |"),
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, e in t.items():
         if name in ("scripted operator", "stand still"):
             continue
@@ -239,17 +240,19 @@ def markdown(doc: dict[str, Any]) -> str:
         obs = e["observers"]
         mr = [o["mood_recognition"] for o in obs if o["mood_recognition"] is not None]
         dc = [o["discriminator"] for o in obs if o["discriminator"] is not None]
+        mo = [o["motion_discriminator"] for o in obs if o.get("motion_discriminator") is not None]
         gap = e["mean_abs_fae_gap_over_moods"]
         lines.append(f"| {name} | {len(e['checkpoints'])} | " + " | ".join(cells)
                      + f" | {gap['mean']:.1f} ({'/'.join(f'{v:.1f}' for v in gap['per_seed'])})"
                      + f" | {_pct(float(np.mean(mr)) if mr else None)} ({_pct(min(mr) if mr else None)})"
                      + f" | {_pct(float(np.mean(dc)) if dc else None)} ({_pct(max(dc) if dc else None)})"
+                     + f" | {_pct(float(np.mean(mo)) if mo else None)} ({_pct(max(mo) if mo else None)})"
                      + f" | {e['falls']['rollouts']} of {e['falls']['of']} |")
     for name in ("scripted operator", "stand still"):
         e = t[name]
         falls = f"{e['falls']['rollouts']} of {e['falls']['of']}" if "falls" in e else "-"
         lines.append(f"| {name} | | " + " | ".join(f"{e[m]['mean']:.{dg}f}" for m, dg in COLUMNS.items())
-                     + f" | | | | {falls} |")
+                     + f" | | | | | {falls} |")
     lines += ["", "Model - operator, the mean over seeds [95 % CI over episodes]:", "",
               "| Variant | " + " | ".join(COLUMNS) + " |", "|---|" + "---|" * len(COLUMNS)]
     for name, e in t.items():

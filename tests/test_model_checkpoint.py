@@ -197,3 +197,48 @@ def test_a_checkpoint_saved_before_model_sha256_loads(saved):
     _, run = saved
     _edit_config(run, lambda d: d.pop("model_sha256"))
     load_checkpoint(run)
+
+
+def test_inference_defaults_change_after_training_and_nothing_else_does(saved, capsys):
+    from autoop.cli.main import main
+    from autoop.model.calibration import CALIBRATION_FILE, HeadCalibration, save_calibration
+    from autoop.model.checkpoint import set_inference_defaults
+    from interface import NUM_BEHAVIOR_CLASSES
+
+    model, run = saved
+    weights = (run / "model.safetensors").read_bytes()
+    sha = json.loads((run / "config.json").read_text())["weights_sha256"]
+    with pytest.raises(CheckpointError, match=r"calibrated.*calibration\.json"):
+        set_inference_defaults(run, discrete="calibrated")  # no calibration yet
+    with pytest.raises(ValueError, match="future_frames not inference defaults"):
+        set_inference_defaults(run, future_frames=30)
+    with pytest.raises(ValueError, match="sampler_variance"):
+        set_inference_defaults(run, sampler_variance="ddim")
+    with pytest.raises(ValueError, match="blend_frames"):
+        set_inference_defaults(run, blend_frames=-1)
+    assert json.loads((run / "config.json").read_text())["model"] == model.config.to_dict()  # refusals wrote nothing
+    cal = HeadCalibration(1.5, (0.0,) * NUM_BEHAVIOR_CLASSES, (0.0,) * 5, None, None, sha, 10)
+    save_calibration(run, cal)
+    calibration = (run / CALIBRATION_FILE).read_bytes()
+    assert set_inference_defaults(run, blend_frames=3, sampler_variance="beta", discrete="calibrated") == {
+        "blend_frames": (0, 3), "sampler_variance": ("posterior", "beta"), "discrete": ("argmax", "calibrated")}
+    again, doc = load_checkpoint(run)  # its model_sha256 was rewritten: it loads
+    assert (again.config.blend_frames, again.config.sampler_variance, again.config.discrete) == (3, "beta", "calibrated")
+    for k, v in model.config.to_dict().items():
+        if k not in ("blend_frames", "sampler_variance", "discrete"):
+            assert again.config.to_dict()[k] == v, k
+    assert (run / "model.safetensors").read_bytes() == weights and (run / CALIBRATION_FILE).read_bytes() == calibration
+    assert again.calibration is not None and doc["extra"]["inference_defaults_set"] == [
+        {"blend_frames": {"from": 0, "to": 3}, "sampler_variance": {"from": "posterior", "to": "beta"},
+         "discrete": {"from": "argmax", "to": "calibrated"}}]
+    a, b = model.state_dict(), again.state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    # the command: without options it shows them; the same values again change nothing
+    assert main(["defaults", "--checkpoint", str(run)]) == 0
+    assert "blend_frames: 3" in capsys.readouterr().out
+    assert main(["defaults", "--checkpoint", str(run), "--blend-frames", "0", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["changed"] == {"blend_frames": {"from": 3, "to": 0}} and out["defaults"]["blend_frames"] == 0
+    assert main(["defaults", "--checkpoint", str(run), "--blend-frames", "0"]) == 0
+    assert "nothing changed" in capsys.readouterr().out
+    assert len(load_checkpoint(run)[1]["extra"]["inference_defaults_set"]) == 2

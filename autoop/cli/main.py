@@ -10,6 +10,7 @@ from autoop import __version__
 from autoop.cli import (
     calibrate_cmd,
     data_cmd,
+    defaults_cmd,
     embodiment_cmd,
     eval_cmd,
     experiments_cmd,
@@ -41,6 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
     embodiment_cmd.add_parser(sub)
     train_cmd.add_parser(sub)
     calibrate_cmd.add_parser(sub)
+    defaults_cmd.add_parser(sub)
     eval_cmd.add_parser(sub)
     experiments_cmd.add_parser(sub)
     fidelity_cmd.add_parser(sub)

@@ -249,3 +249,50 @@ def load_checkpoint(run_dir_or_file: str | Path, *, calibration: bool = True) ->
         model.calibration = load_calibration(run_dir, doc["weights_sha256"])
     model.eval()
     return model, doc
+
+
+#: The model-config fields that are inference settings only (the defaults of the runtime's own settings):
+#: they give no weight its meaning, so :func:`set_inference_defaults` may change them after training.
+INFERENCE_DEFAULTS: tuple[str, ...] = ("guidance", "discrete", "mode_hold", "blend_frames", "sampler_variance")
+
+
+def set_inference_defaults(run_dir: str | Path, **changes: Any) -> dict[str, tuple[Any, Any]]:
+    """Change the inference defaults a checkpoint stores (:data:`INFERENCE_DEFAULTS`), keeping its weights,
+    their hash and its calibration; ``config.json`` is rewritten (atomically) with a new ``model_sha256``
+    and the change appended to ``extra.inference_defaults_set``, so that the file says which defaults were
+    set after training.
+
+    Args:
+        run_dir: the run directory; it is loaded first, so that a broken checkpoint is refused, not rewritten.
+        changes: field -> new value (checked as :class:`~autoop.model.config.ModelConfig` checks it).
+
+    Returns:
+        field -> ``(old, new)`` for the fields whose value changed.
+
+    Raises:
+        CheckpointError: the checkpoint does not load, or ``discrete="calibrated"`` for a checkpoint with
+            no ``calibration.json``.
+        ValueError: a field that is not an inference default, or a value its config refuses.
+    """
+    from dataclasses import replace
+
+    unknown = sorted(set(changes) - set(INFERENCE_DEFAULTS))
+    if unknown:
+        raise ValueError(f"set_inference_defaults: {', '.join(unknown)} not inference defaults (those are "
+                         f"{', '.join(INFERENCE_DEFAULTS)}; the others change what the weights mean: retrain)")
+    model, doc = load_checkpoint(run_dir)
+    path = Path(run_dir) / CONFIG_FILE
+    cfg = replace(model.config, **changes)  # ModelConfig checks each value
+    if cfg.discrete == "calibrated" and model.calibration is None:
+        raise CheckpointError(path, "discrete 'calibrated' needs a calibration.json: fit one first (`autoop "
+                                    "calibrate --checkpoint RUN --windows ROUND.npz`)")
+    changed = {k: (getattr(model.config, k), getattr(cfg, k)) for k in changes
+               if getattr(model.config, k) != getattr(cfg, k)}
+    if not changed:
+        return {}
+    doc["model"] = cfg.to_dict()
+    extra = doc.setdefault("extra", {})
+    extra.setdefault("inference_defaults_set", []).append({k: {"from": a, "to": b} for k, (a, b) in changed.items()})
+    doc["model_sha256"] = model_sha256(json.loads(json.dumps(doc)))
+    write_json(path, doc)
+    return changed

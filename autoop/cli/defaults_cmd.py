@@ -1,0 +1,50 @@
+"""``autoop defaults``: show or change the inference defaults a checkpoint stores (its weights kept)."""
+
+from __future__ import annotations
+
+import argparse
+
+from autoop.cli import args as a
+from autoop.cli.output import print_json
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "defaults", help="show or change a checkpoint's stored inference defaults",
+        description="The settings the runtime takes from a checkpoint when not given (guidance, how the discrete "
+                    "heads are read, the mode hold, plan blending, the sampler's step variance: "
+                    "autoop.model.checkpoint.INFERENCE_DEFAULTS). Without options, prints them; with options, "
+                    "rewrites RUN/config.json with the new values (the weights, their hash and the calibration "
+                    "kept; the change is recorded under extra.inference_defaults_set). The other model settings "
+                    "give the weights their meaning and are not changed here: retrain.",
+    )
+    p.add_argument("--checkpoint", type=a.InPath("dir", "run directory"), required=True,
+                   help="run directory of a trained model")
+    p.add_argument("--guidance", type=a.GUIDANCE, default=None, help="guidance weight")
+    p.add_argument("--discrete", choices=["argmax", "sample", "calibrated"], default=None,
+                   help="how the runtime reads the mode and behavior heads (calibrated: needs calibration.json)")
+    p.add_argument("--mode-hold", type=a.HOLD_SECONDS, default=None, help="seconds a mode is kept before a switch")
+    p.add_argument("--blend-frames", type=a.NON_NEGATIVE_COUNT, default=None,
+                   help="L: frames over which a new plan is shifted onto the last command sent")
+    p.add_argument("--sampler-variance", choices=["posterior", "beta"], default=None,
+                   help="the variance of each denoising step")
+    p.add_argument("--json", action="store_true", help="print the defaults (and the changes) as JSON")
+    p.set_defaults(func=run_defaults)
+
+
+def run_defaults(args: argparse.Namespace) -> int:
+    from autoop.model.checkpoint import INFERENCE_DEFAULTS, load_checkpoint, set_inference_defaults
+
+    changes = {k: getattr(args, k) for k in INFERENCE_DEFAULTS if getattr(args, k) is not None}
+    changed = set_inference_defaults(args.checkpoint, **changes) if changes else {}
+    cfg = load_checkpoint(args.checkpoint)[0].config
+    now = {k: getattr(cfg, k) for k in INFERENCE_DEFAULTS}
+    if args.json:
+        print_json({"checkpoint": str(args.checkpoint), "defaults": now,
+                    "changed": {k: {"from": x, "to": y} for k, (x, y) in changed.items()}})
+        return 0
+    for k, v in now.items():
+        print(f"{k}: {changed[k][0]} -> {v}" if k in changed else f"{k}: {v}")
+    if changes and not changed:
+        print("(nothing changed: the checkpoint already stores these values)")
+    return 0

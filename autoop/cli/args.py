@@ -435,17 +435,28 @@ def add_runtime_options(p: argparse.ArgumentParser) -> None:
     ``--discrete``, ``--mode-hold``, ``--blend-frames``, ``--sampler-variance``, ``--as-operator``; :func:`runtime_overrides` collects them and
     :func:`check_runtime_options` checks them against the loaded model."""
     p.add_argument("--replan-every", type=FRAMES, default=None, help="K: frames executed per plan (default: N)")
-    p.add_argument("--guidance", type=GUIDANCE, default=None, help="guidance weight (default: the model's)")
-    p.add_argument("--discrete", choices=["argmax", "sample", "calibrated"], default=None,
-                   help="how the runtime reads the mode and behavior heads (default: the checkpoint's own; docs/model.md)")
-    p.add_argument("--mode-hold", type=HOLD_SECONDS, default=None,
-                   help="seconds a mode is kept before a plan may switch it (default: the checkpoint's; the scripted operator holds 1)")
-    p.add_argument("--blend-frames", type=NON_NEGATIVE_COUNT, default=None,
-                   help="L: frames over which a new plan is shifted onto the last command sent (default: the checkpoint's; 0: off; docs/model.md)")
-    p.add_argument("--sampler-variance", choices=["posterior", "beta"], default=None,
-                   help="the variance of each denoising step (default: the checkpoint's; docs/model.md \"Sampler variance\")")
+    add_inference_default_options(p)
     p.add_argument("--as-operator", default=None, metavar="ID",
                    help="the operator a model trained with --condition-operator imitates (default: any operator)")
+
+
+def add_inference_default_options(p: argparse.ArgumentParser) -> None:
+    """The runtime settings a checkpoint stores defaults for (``autoop.model.checkpoint.INFERENCE_DEFAULTS``):
+    ``--guidance``, ``--discrete``, ``--mode-hold``, ``--blend-frames``, ``--sampler-variance``; not given,
+    the checkpoint's own (``eval``, ``fidelity``...), or left as stored (``defaults``)."""
+    p.add_argument("--guidance", type=GUIDANCE, default=None, help="guidance weight (not given: the checkpoint's)")
+    p.add_argument("--discrete", choices=["argmax", "sample", "calibrated"], default=None,
+                   help="how the runtime reads the mode and behavior heads (not given: the checkpoint's; calibrated "
+                        "needs its calibration.json; docs/model.md)")
+    p.add_argument("--mode-hold", type=HOLD_SECONDS, default=None,
+                   help="seconds a mode is kept before a plan may switch it (not given: the checkpoint's; the "
+                        "scripted operator holds 1)")
+    p.add_argument("--blend-frames", type=NON_NEGATIVE_COUNT, default=None,
+                   help="L: frames over which a new plan is shifted onto the last command sent (not given: the "
+                        "checkpoint's; 0: off; docs/model.md)")
+    p.add_argument("--sampler-variance", choices=["posterior", "beta"], default=None,
+                   help="the variance of each denoising step (not given: the checkpoint's; docs/model.md "
+                        "\"Sampler variance\")")
 
 
 def runtime_overrides(args: argparse.Namespace) -> dict[str, Any]:

@@ -20,14 +20,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--checkpoint", type=a.InPath("dir", "run directory"), required=True,
                    help="run directory of a trained model")
-    p.add_argument("--guidance", type=a.GUIDANCE, default=None, help="guidance weight")
-    p.add_argument("--discrete", choices=["argmax", "sample", "calibrated"], default=None,
-                   help="how the runtime reads the mode and behavior heads (calibrated: needs calibration.json)")
-    p.add_argument("--mode-hold", type=a.HOLD_SECONDS, default=None, help="seconds a mode is kept before a switch")
-    p.add_argument("--blend-frames", type=a.NON_NEGATIVE_COUNT, default=None,
-                   help="L: frames over which a new plan is shifted onto the last command sent")
-    p.add_argument("--sampler-variance", choices=["posterior", "beta"], default=None,
-                   help="the variance of each denoising step")
+    a.add_inference_default_options(p)
     p.add_argument("--json", action="store_true", help="print the defaults (and the changes) as JSON")
     p.set_defaults(func=run_defaults)
 

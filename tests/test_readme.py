@@ -189,10 +189,12 @@ OUTPUTS = ("my_dataset/meta/info.json", "lab_motion/meta/info.json", "scripted_t
 
 #: Numbers README.md quotes, and the file it names as their source (each must hold the number).
 QUOTED = {
-    **dict.fromkeys(("73.5", "135.1", "116.2", "83.0", "62.7", "157.0", "136.2", "68.9", "69.2", "126.6",
-                     "113.3", "81.4", "60.7", "151.4", "137.5", "71.7", "95.2 %", "99.6 %", "83.4 %", "89.7 %",
-                     "4944 s", "37-minute"), "autoop/checkpoints/default/README.md"),
-    **dict.fromkeys(("93.1", "95.6", "87.6", "86.7", "29 of 150"), "docs/model.md"),
+    **dict.fromkeys(("68.9", "62.7", "72.9", "60.7", "77.5", "78.1", "48.8", "54.2", "57.3", "58.2", "65.7",
+                     "64.0", "137.6", "156.1", "129.2", "151.5", "134.2", "139.0", "123.0", "136.5", "115.9",
+                     "135.3", "118.2", "120.8", "80.9", "80.8", "71.7", "88.2", "85.0", "96.7 %", "93.5 %",
+                     "97.6", "81.4 %", "88.0 %", "79.3 %", "61.1 %", "61.4 %", "57.3 %", "16 of 150", "0.52",
+                     "0.82", "99.6 %", "4944 s", "37-minute"), "autoop/checkpoints/default/README.md"),
+    **dict.fromkeys(("93.1", "95.6", "87.6", "90.7", "86.7"), "docs/model.md"),
     **dict.fromkeys(("83 %", "43 %", "92.5 %", "1.1-1.4 m", "6.1 deg", "20.7 deg", "91.4 %", "35.2 %"), "docs/evaluation.md"),
     **dict.fromkeys(("7 %", "57 %"), "docs/model.md"),
     **dict.fromkeys(("\u22125.5", "\u22126.9", "\u22122.3", "4 of 70"), "docs/evaluation.md"),  # U+2212 minus

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import re
-import time
 from pathlib import Path
 
 import pytest
@@ -90,8 +89,5 @@ def test_full_default_demo_with_the_shipped_checkpoint(tmp_path):
     from autoop.model import default_checkpoint
 
     default_checkpoint()  # the shipped model must be installed
-    t0 = time.perf_counter()
     assert main(["demo", "--out", str(tmp_path / "demo")]) == 0
-    wall = time.perf_counter() - t0
-    _check_report_matches_json(tmp_path / "demo")
-    assert wall < 300, f"the default demo took {wall:.0f} s (budget: 5 minutes on 2 cores)"
+    _check_report_matches_json(tmp_path / "demo")  # its 5-minute budget: benchmarks/demo_wall.py

@@ -11,7 +11,7 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
-from autoop.model.diffusion import SAMPLER_VARIANCES
+from autoop.model.diffusion import check_variance
 from interface.errors import UnknownNameError
 
 #: Variant names, in the order of docs/model.md.
@@ -169,9 +169,7 @@ class ModelConfig:
         v = self.mode_switch_weight
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0.0):
             raise ValueError(f"model config mode_switch_weight: expected a positive number, got {v!r}")
-        if self.sampler_variance not in SAMPLER_VARIANCES:
-            raise ValueError(f"model config sampler_variance: expected one of {', '.join(SAMPLER_VARIANCES)}, "
-                             f"got {self.sampler_variance!r}")
+        check_variance(self.sampler_variance, "model config sampler_variance")
         if self.discrete not in DISCRETE:
             raise ValueError(f"model config discrete: expected one of {', '.join(DISCRETE)}, got {self.discrete!r}")
         if self.variant not in VARIANTS:

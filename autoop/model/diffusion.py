@@ -26,10 +26,11 @@ MAX_BETA: float = 0.999
 SAMPLER_VARIANCES: tuple[str, ...] = ("posterior", "beta")
 
 
-def check_variance(variance: str) -> str:
-    """``variance`` if it is one of :data:`SAMPLER_VARIANCES`, else a ValueError naming them."""
+def check_variance(variance: str, where: str = "sampler variance") -> str:
+    """``variance`` if it is one of :data:`SAMPLER_VARIANCES`, else a ValueError naming them and ``where``
+    the value came from (``"model config sampler_variance"``...)."""
     if variance not in SAMPLER_VARIANCES:
-        raise ValueError(f"sampler variance: expected one of {', '.join(SAMPLER_VARIANCES)}, got {variance!r}")
+        raise ValueError(f"{where}: expected one of {', '.join(SAMPLER_VARIANCES)}, got {variance!r}")
     return variance
 
 

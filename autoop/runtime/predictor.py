@@ -54,7 +54,7 @@ from autoop.model import CommandModel
 from autoop.model.calibration import mode_read_weights
 from autoop.model.calibration import probabilities as _probabilities
 from autoop.model.config import DISCRETE
-from autoop.model.diffusion import SAMPLER_VARIANCES
+from autoop.model.diffusion import check_variance
 from autoop.model.inputs import human_rows, past_rows
 from interface import (
     MODES,
@@ -148,9 +148,8 @@ class RuntimeConfig:
         if self.blend_frames is not None and (isinstance(self.blend_frames, bool) or not isinstance(self.blend_frames, int)
                                               or self.blend_frames < 0):
             raise ValueError(f"runtime blend_frames: expected a non-negative number of frames, got {self.blend_frames!r}")
-        if self.sampler_variance is not None and self.sampler_variance not in SAMPLER_VARIANCES:
-            raise ValueError(f"runtime sampler_variance: expected one of {', '.join(SAMPLER_VARIANCES)} or None, "
-                             f"got {self.sampler_variance!r}")
+        if self.sampler_variance is not None:
+            check_variance(self.sampler_variance, "runtime sampler_variance")
         if not self.smoothing_sigma >= 0:
             raise ValueError(f"runtime smoothing_sigma: expected >= 0 frames, got {self.smoothing_sigma!r}")
         if isinstance(self.lead_frames, bool) or not isinstance(self.lead_frames, int) or self.lead_frames < 0:

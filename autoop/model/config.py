@@ -14,6 +14,15 @@ from typing import Any
 from autoop.model.diffusion import check_variance
 from interface.errors import UnknownNameError
 
+
+def check_frame_count(value: Any, where: str) -> int:
+    """``value`` as a non-negative whole number of frames; a ``ValueError`` naming ``where`` otherwise
+    (a bool is refused: ``True`` is not a frame count)."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise ValueError(f"{where}: expected a non-negative number of frames, got {value!r}")
+    return value
+
+
 #: Variant names, in the order of docs/model.md.
 VARIANTS: tuple[str, ...] = ("ours", "transformer", "w_dropout", "wo_human", "wo_commands", "ours50", "ours75")
 #: Size presets.
@@ -163,9 +172,7 @@ class ModelConfig:
         v = self.mode_hold
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v >= 0.0):
             raise ValueError(f"model config mode_hold: expected >= 0 seconds, got {v!r}")
-        v = self.blend_frames
-        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-            raise ValueError(f"model config blend_frames: expected a non-negative number of frames, got {v!r}")
+        check_frame_count(self.blend_frames, "model config blend_frames")
         v = self.mode_switch_weight
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0.0):
             raise ValueError(f"model config mode_switch_weight: expected a positive number, got {v!r}")

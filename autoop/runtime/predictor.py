@@ -53,7 +53,7 @@ from scipy.ndimage import gaussian_filter1d
 from autoop.model import CommandModel
 from autoop.model.calibration import mode_read_weights
 from autoop.model.calibration import probabilities as _probabilities
-from autoop.model.config import DISCRETE
+from autoop.model.config import DISCRETE, check_frame_count
 from autoop.model.diffusion import check_variance
 from autoop.model.inputs import human_rows, past_rows
 from interface import (
@@ -145,15 +145,13 @@ class RuntimeConfig:
             raise ValueError(f"runtime discrete: expected one of {', '.join(DISCRETE)}, got {self.discrete!r}")
         if self.replan_every is not None and (isinstance(self.replan_every, bool) or self.replan_every < 1):
             raise ValueError(f"runtime replan_every: expected a positive number of frames, got {self.replan_every!r}")
-        if self.blend_frames is not None and (isinstance(self.blend_frames, bool) or not isinstance(self.blend_frames, int)
-                                              or self.blend_frames < 0):
-            raise ValueError(f"runtime blend_frames: expected a non-negative number of frames, got {self.blend_frames!r}")
+        if self.blend_frames is not None:
+            check_frame_count(self.blend_frames, "runtime blend_frames")
         if self.sampler_variance is not None:
             check_variance(self.sampler_variance, "runtime sampler_variance")
         if not self.smoothing_sigma >= 0:
             raise ValueError(f"runtime smoothing_sigma: expected >= 0 frames, got {self.smoothing_sigma!r}")
-        if isinstance(self.lead_frames, bool) or not isinstance(self.lead_frames, int) or self.lead_frames < 0:
-            raise ValueError(f"runtime lead_frames: expected a non-negative number of frames, got {self.lead_frames!r}")
+        check_frame_count(self.lead_frames, "runtime lead_frames")
         if self.untracked_stand_after is not None and not self.untracked_stand_after >= 0:
             raise ValueError(f"runtime untracked_stand_after: expected >= 0 seconds or None, got "
                              f"{self.untracked_stand_after!r}")

@@ -147,6 +147,24 @@ def test_mismatched_resume_is_refused(data, config_file, straight, tmp_path, cap
     assert {p.name: p.read_bytes() for p in straight.iterdir() if p.is_file()} == before
 
 
+def test_a_run_saved_before_a_model_field_existed_resumes_at_that_fields_old_value(data, config_file, straight,
+                                                                                 tmp_path):
+    """A run whose training state predates a model field (``ADDED_LATER``: here ``sampler_variance``) resumes
+    under a config that leaves the field at its old value, and reaches the uninterrupted run's weights;
+    another value of the field is still refused."""
+    run = tmp_path / "run"
+    assert _cli(data, run, config_file, "--steps", "6") == 0
+    state = run / "train_state.json"
+    record = json.loads(state.read_text())
+    assert record["identity"]["model_config"].pop("sampler_variance") == "posterior"
+    state.write_text(json.dumps(record))
+    changed = tmp_path / "beta.json"
+    changed.write_text(json.dumps(dict(SMALL, model_overrides={"sampler_variance": "beta"})))
+    assert _cli(data, run, changed, "--steps", "10") == 2
+    assert _cli(data, run, config_file, "--steps", "10") == 0
+    _assert_same(run, straight)
+
+
 def test_clear_errors_and_nothing_written(data, config_file, tmp_path, capsys):
     run = tmp_path / "run"
     assert _cli(tmp_path / "nope", run, config_file) == 2

@@ -34,7 +34,7 @@ import torch
 from autoop.data.human_only import human_only_episodes
 from autoop.data.store import Dataset
 from autoop.errors import DatasetError
-from autoop.model.config import ADDED_LATER, ModelConfig
+from autoop.model.config import ModelConfig
 from autoop.model.normalization import Normalizer
 from autoop.train.augment import augment_batch
 from autoop.train.config import TrainConfig
@@ -200,15 +200,17 @@ def run_identity(config: TrainConfig, model_cfg: ModelConfig, variant: str, seed
             "data_fingerprint": data.fingerprint, "split": data.split.to_dict()}
 
 
-def _with_later_fields(identity: dict[str, Any]) -> dict[str, Any]:
-    """A saved run identity with the model fields added since it was saved (:data:`ADDED_LATER`) at the value
-    that reproduces the old behavior, as :meth:`ModelConfig.from_dict` reads an old checkpoint: a run saved
-    before a field existed resumes under a config that leaves that field at its old value."""
+def _with_later_fields(run_dir: Path, identity: dict[str, Any]) -> dict[str, Any]:
+    """A saved run identity with its model config read as a checkpoint's is (:meth:`ModelConfig.from_dict`):
+    fields added since it was saved (:data:`ADDED_LATER`) take the value that reproduces the old behavior,
+    so a run saved before a field existed resumes under a config that leaves that field at its old value."""
     mc = identity.get("model_config")
     if not isinstance(mc, dict):
         return identity
-    later = {k: list(v) if isinstance(v, tuple) else v for k, v in ADDED_LATER.items()}
-    return {**identity, "model_config": {**later, **mc}}
+    try:
+        return {**identity, "model_config": ModelConfig.from_dict(mc).to_dict()}
+    except ValueError as exc:
+        raise RunError(run_dir / STATE_JSON, f"saved {exc}") from None
 
 
 def check_run_dir(run_dir: Path, identity: dict[str, Any]) -> dict[str, Any] | None:
@@ -221,7 +223,7 @@ def check_run_dir(run_dir: Path, identity: dict[str, Any]) -> dict[str, Any] | N
             raise RunError(run_dir, f"directory is not empty and holds no training state ({STATE_JSON}); "
                                     "refusing to write into it")
         return None
-    saved = _with_later_fields(record["identity"])
+    saved = _with_later_fields(run_dir, record["identity"])
     differ = sorted(k for k in set(saved) | set(identity) if saved.get(k) != identity.get(k))
     if differ:
         detail = []

@@ -28,7 +28,7 @@ import numpy as np
 
 from autoop.eval.evaluate import SCRIPTED
 from autoop.eval.fidelity_results import FidelityResultError, load_result, merge_results, observer_scores
-from autoop.eval.fidelity_stats import group_stats, per_episode
+from autoop.eval.fidelity_stats import group_stats, mean_abs_gap_over_moods, per_episode
 from autoop.eval.fidelity_table import seed_t_interval
 from studies.stats import mean_ci
 
@@ -52,10 +52,8 @@ def recipe(rows: list[dict], checkpoints: list[str], docs: list[dict], emb: str)
                         "worst_seed": max(per_seed, key=abs)}
         out[mood] = m_out
     out["observers"] = [observer_scores(doc, emb) for doc in docs]
-    # one number a seed: the mean over the moods of |model - operator| (the signed pooled gap cancels:
-    # sad turns away too little where default faces too little)
-    out["mean_abs_gap_over_moods"] = {m: [float(np.mean([abs(out[mood][m]["per_seed"][k]) for mood in moods]))
-                                          for k in range(len(checkpoints))] for m in METRICS}
+    # one number a seed: the mean over the moods of |model - operator|
+    out["mean_abs_gap_over_moods"] = {m: [mean_abs_gap_over_moods(rows, c, m) for c in checkpoints] for m in METRICS}
     return out
 
 

@@ -13,7 +13,7 @@ from autoop.eval.evaluate import SCRIPTED
 from autoop.eval.fidelity import STAND_STILL, run_fidelity
 from autoop.eval.fidelity_report import markdown
 from autoop.eval.fidelity_set import FIDELITY_V1, SetPart, SetSpec, build_set, open_set, reserved_seed
-from autoop.eval.fidelity_stats import group_stats, summarize
+from autoop.eval.fidelity_stats import group_stats, mean_abs_gap_over_moods, summarize
 from autoop.eval.metrics import facing_angles
 from autoop.eval.rollout import start_pose
 from autoop.model import default_checkpoint
@@ -83,6 +83,22 @@ def test_paired_differences_intervals_and_worst_seed(tiny):
     assert abs(worst - op) >= abs(g["metrics"]["fae_deg"]["model"] - op) - 1e-9  # the seed farthest off
     ws = g["worse_than_stand_still"]["model"]
     assert ws["of"] == 4 and 0 <= ws["rollouts"] <= 4
+
+
+def test_the_gap_over_moods_is_the_mean_of_each_moods_absolute_difference(tiny):
+    _, run = tiny
+    rows = [r for r in run.rows if r["part"] == "training"]
+    moods = sorted({r["mood"] for r in rows})
+    assert len(moods) >= 2
+    per_mood = []
+    for mood in moods:
+        g = group_stats([r for r in rows if r["mood"] == mood], [CK])["metrics"]["fae_deg"]
+        per_mood.append(abs(g["model"] - g["operator"]))
+    assert mean_abs_gap_over_moods(rows, CK) == pytest.approx(np.mean(per_mood))
+    assert mean_abs_gap_over_moods(rows, SCRIPTED) == 0.0
+    # it is a mean of magnitudes: at least the magnitude of the pooled signed difference
+    pooled = group_stats(rows, [CK])["metrics"]["fae_deg"]["diff"]
+    assert mean_abs_gap_over_moods(rows, CK) >= abs(pooled) - 1e-9
 
 
 def test_summary_has_every_mood_scenario_observer_and_target(tiny):

@@ -45,6 +45,21 @@ def per_episode(rows: Sequence[dict], policy: str | Sequence[str], metric: str) 
     return {e: float(np.mean(v)) for e, v in vals.items()}
 
 
+def mean_abs_gap_over_moods(rows: Sequence[dict], policy: str | Sequence[str], metric: str = "fae_deg") -> float:
+    """One number a policy: the mean over the moods of |policy - operator| on ``metric``, each mood's
+    difference taken over that mood's episodes both drove (episode ids are unique within a part). The
+    signed pooled difference would cancel: sad turns away too little where default faces too little."""
+    moods = list(dict.fromkeys(r["mood"] for r in rows if r["policy"] == SCRIPTED))
+    op, mine = per_episode(rows, SCRIPTED, metric), per_episode(rows, policy, metric)
+    mood_of = {r["episode"]: r["mood"] for r in rows if r["policy"] == SCRIPTED}
+    gaps = []
+    for mood in moods:
+        eps = [e for e in op if mood_of[e] == mood and e in mine]
+        if eps:
+            gaps.append(abs(float(np.mean([mine[e] for e in eps])) - float(np.mean([op[e] for e in eps]))))
+    return float(np.mean(gaps)) if gaps else float("nan")
+
+
 def _behavior_rates(rows: Sequence[dict], policies: set[str]) -> dict[str, float]:
     mine = [r for r in rows if r["policy"] in policies]
     minutes = sum(r["seconds"] for r in mine) / 60.0

@@ -35,7 +35,7 @@ from autoop.eval.evaluate import SCRIPTED
 from autoop.eval.experiments import CLAIMS, TABLE_ROWS
 from autoop.eval.fidelity import STAND_STILL
 from autoop.eval.fidelity_results import FidelityResultError, load_result, merge_results, observer_scores
-from autoop.eval.fidelity_stats import per_episode
+from autoop.eval.fidelity_stats import mean_abs_gap_over_moods, per_episode
 
 #: Columns of the table, in order, with their digits.
 COLUMNS: dict[str, int] = {"fae_deg": 1, "te_m": 2, "msd": 2, "walk_fraction": 2, "mode_switches_per_min": 1,
@@ -147,12 +147,6 @@ def fidelity_table(results: Mapping[str, Sequence[str | Path]], embodiment: str 
     op = {m: per_episode(sub, SCRIPTED, m) for m in [*COLUMNS, "fell"]}
     episodes = sorted(op["fae_deg"])
 
-    # the operator's mean FAE over each mood's episodes, for the mean |FAE gap| over moods
-    mood_episodes = {md: sorted({r["episode"] for r in rows if r["policy"] == SCRIPTED and r["mood"] == md})
-                     for md in moods}
-    op_all = per_episode(rows, SCRIPTED, "fae_deg")
-    op_fae = {md: _mean_over(op_all, eps) for md, eps in mood_episodes.items()}
-
     table: dict[str, Any] = {"scripted operator": {m: {"mean": _mean_over(op[m], episodes)} for m in COLUMNS},
                              "stand still": {m: {"mean": _mean_over(per_episode(sub, STAND_STILL, m), episodes)}
                                              for m in COLUMNS}}
@@ -173,8 +167,7 @@ def fidelity_table(results: Mapping[str, Sequence[str | Path]], embodiment: str 
         entry["falls"] = {"rollouts": sum(1 for r in sub if r["policy"] in cs and r["fell"]),
                           "of": sum(1 for r in sub if r["policy"] in cs)}
         entry["observers"] = [observer_scores(doc, embodiment) for doc, _ in loaded[name]]
-        gaps = [float(np.mean([abs(_mean_over(per_episode(rows, c, "fae_deg"), eps) - op_fae[md])
-                               for md, eps in mood_episodes.items()])) for c in cs]
+        gaps = [mean_abs_gap_over_moods(rows, c) for c in cs]
         entry["mean_abs_fae_gap_over_moods"] = {"per_seed": gaps, "mean": float(np.mean(gaps))}
         table[label[name]] = entry
     table["scripted operator"]["falls"] = {"rollouts": sum(1 for r in sub if r["policy"] == SCRIPTED and r["fell"]),

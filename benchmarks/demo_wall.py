@@ -9,6 +9,7 @@ stages' wall times from its ``demo.json``. Run it on an otherwise idle machine: 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import io
 import json
 import tempfile
@@ -23,7 +24,8 @@ def main() -> None:
 
     from autoop.demo import DemoConfig, run_demo
 
-    with tempfile.TemporaryDirectory() as tmp:
+    # a temporary folder only where no --out is given
+    with contextlib.nullcontext(None) if args.out else tempfile.TemporaryDirectory() as tmp:
         out = Path(args.out) if args.out else Path(tmp) / "demo"
         run_demo(out, DemoConfig(), stream=io.StringIO())
         doc = json.loads((out / "demo.json").read_text())

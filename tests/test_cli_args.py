@@ -180,3 +180,32 @@ def test_the_restated_minimum_episode_length_is_collects():
     from autoop.hri import collect
 
     assert MIN_EPISODE_SECONDS == collect.MIN_EPISODE_SECONDS
+
+
+def test_the_literal_choices_are_the_models_and_the_parser_imports_no_torch():
+    """args.py spells the heads' read-outs and the sampler's variances out (importing them would load torch
+    at every ``autoop --help``); every subcommand that offers them offers exactly the model's."""
+    import argparse
+    import subprocess
+    import sys
+
+    from autoop.cli.main import build_parser
+    from autoop.model.config import DISCRETE
+    from autoop.model.diffusion import SAMPLER_VARIANCES
+
+    expected = {"discrete": DISCRETE, "sampler_variance": SAMPLER_VARIANCES}
+    seen = {"discrete": 0, "sampler_variance": 0}
+
+    def walk(parser: argparse.ArgumentParser) -> None:
+        for act in parser._actions:
+            if isinstance(act, argparse._SubParsersAction):
+                for sub in act.choices.values():
+                    walk(sub)
+            elif act.dest in seen and act.choices is not None:
+                assert tuple(act.choices) == expected[act.dest], (parser.prog, act.dest)
+                seen[act.dest] += 1
+
+    walk(build_parser())
+    assert seen["discrete"] >= 3 and seen["sampler_variance"] >= 3, seen
+    code = "import sys, autoop.cli.main as m; m.build_parser(); print('torch' in sys.modules)"
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip() == "False"

@@ -1,6 +1,7 @@
 """Recipes over their training seeds, from one ``autoop fidelity`` result per seed, and two recipes paired.
 
-Each result holds one checkpoint (one training seed) run on the same set against the same cached operator
+Each result holds one checkpoint (one training seed), or several run together (each read as its own
+result: :func:`autoop.eval.fidelity_results.load_results`), run on the same set against the same cached operator
 rollouts (refused otherwise: different ``set_hash``, operators or operator rows). Per recipe and mood
 (the set's training part), for FAE, TE, MSD, walk fraction, switches and behaviors per minute:
 
@@ -27,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from autoop.eval.evaluate import SCRIPTED
-from autoop.eval.fidelity_results import FidelityResultError, load_result, merge_results, observer_scores
+from autoop.eval.fidelity_results import FidelityResultError, load_results, merge_results, observer_scores
 from autoop.eval.fidelity_stats import group_stats, mean_abs_gap_over_moods, per_episode
 from autoop.eval.fidelity_table import seed_t_interval
 from studies.stats import mean_ci
@@ -93,8 +94,8 @@ def main() -> None:
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args()
     try:
-        loaded_a = [load_result(f) for f in args.a]
-        loaded_b = [load_result(f) for f in args.b or ()]
+        loaded_a = [piece for f in args.a for piece in load_results(f)]
+        loaded_b = [piece for f in args.b or () for piece in load_results(f)]
         rows, cks = merge_results(loaded_a + loaded_b, args.embodiment)  # one operator reference for both
     except FidelityResultError as e:
         raise SystemExit(str(e)) from None

@@ -162,3 +162,33 @@ def test_a_checkpoint_read_another_way_is_a_row_of_its_own(results, tmp_path):
     del plain[0]["runtime"]["blend_frames"]
     _, names = fr.merge_results([b3, plain], "bdx")
     assert names == [first["checkpoints"][0], f"{first['checkpoints'][0]} (blend_frames=None)"]
+
+
+def test_a_result_of_several_checkpoints_reads_as_one_result_per_seed(results, tmp_path):
+    """``autoop fidelity --checkpoint A --checkpoint B`` (a recipe's seeds run together) gives the table
+    the numbers of the two one-checkpoint results, each seed with its own observers."""
+    import autoop.eval.fidelity_results as fr
+
+    first = json.loads((results["transformer"][0] / "fidelity.json").read_text())
+    runs = [json.loads((f / "fidelity.json").read_text())["checkpoints"][0] for f in results["transformer"]]
+    both = tmp_path / "fid_transformer_both"
+    assert main(["fidelity", "--set", first["set"]["root"], "--out", str(both), "--checkpoint", runs[0],
+                 "--checkpoint", runs[1], "--embodiment", "bdx", "--seeds", "1", "--workers", "1"]) == 0
+    pieces = fr.load_results(both)
+    assert [d["checkpoints"] for d, _ in pieces] == [[runs[0]], [runs[1]]]
+    doc = json.loads((both / "fidelity.json").read_text())["embodiment"]["bdx"]["observers"]
+    for k, (piece, rows) in enumerate(pieces):
+        assert {r["policy"] for r in rows} <= {runs[k], *fr.REFERENCE}
+        o = fr.observer_scores(piece, "bdx")
+        assert o["discriminator"] == doc["discriminator"]["per_checkpoint"][k]["accuracy"]
+        assert o["mood_recognition"] == doc["mood_recognition"]["per_checkpoint"][k]["model"]
+        assert o["operator_mood_recognition"] == doc["mood_recognition"]["operator"]
+    together = fidelity_table({"transformer": [both]}, mood="default")["table"]["transformer"]
+    apart = fidelity_table({"transformer": results["transformer"]}, mood="default")["table"]["transformer"]
+    assert together["checkpoints"] == apart["checkpoints"] == runs
+    for m in ("fae_deg", "msd", "walk_fraction"):
+        np.testing.assert_allclose(together[m]["per_seed"], apart[m]["per_seed"])
+    np.testing.assert_allclose(together["mean_abs_fae_gap_over_moods"]["per_seed"],
+                               apart["mean_abs_fae_gap_over_moods"]["per_seed"])
+    with pytest.raises(FidelityResultError, match="holds 2 checkpoints"):
+        fr.load_result(both)

@@ -43,8 +43,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                                     "OUT/table.md and OUT/table.json.")
     f.add_argument("--variant", dest="variants", type=a.variant_results, action="append", required=True,
                    metavar="NAME=RESULT[,RESULT...]",
-                   help="a variant and its fidelity results, one per training seed (repeat for each variant; "
-                        "seed i of each variant is paired with seed i of the others); VARIANT+TAG is another "
+                   help="a variant and its fidelity results, one per training seed or one that ran several "
+                        "seeds' checkpoints (repeat for each variant; seed i of each variant, in the order "
+                        "given, is paired with seed i of the others); VARIANT+TAG is another "
                         "recipe of that variant (ours+hc=...), a row beside the paper's")
     f.add_argument("--compare", dest="compare", type=a.compare_pair, action="append", default=[],
                    metavar="A,B", help="also report A - B (two --variant names) on FAE, MSD, walk fraction and "

@@ -24,18 +24,59 @@ class FidelityResultError(AutoOpError):
     """A fidelity result that cannot be read, or results that cannot be compared."""
 
 
-def load_result(folder: str | Path) -> tuple[dict[str, Any], list[dict[str, Any]]]:
-    """A one-checkpoint result's ``fidelity.json`` and its rows of the set's training part."""
-    folder = Path(folder)
+def _read(folder: Path) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     try:
         doc = json.loads((folder / "fidelity.json").read_text())
         rows = [json.loads(line) for line in (folder / "rollouts.jsonl").read_text().splitlines()]
     except (OSError, ValueError) as e:
         raise FidelityResultError(f"{folder}: not a readable fidelity result ({e})") from None
-    if len(doc.get("checkpoints", [])) != 1:
-        raise FidelityResultError(f"{folder}: holds {len(doc.get('checkpoints', []))} checkpoints; give one result "
-                                  "per training seed (autoop fidelity --checkpoint RUN, one run each)")
+    if not doc.get("checkpoints"):
+        raise FidelityResultError(f"{folder}: a fidelity result without checkpoints")
     return doc, [r for r in rows if r.get("part") == "training"]
+
+
+def load_result(folder: str | Path) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """A one-checkpoint result's ``fidelity.json`` and its rows of the set's training part."""
+    folder = Path(folder)
+    doc, rows = _read(folder)
+    if len(doc["checkpoints"]) != 1:
+        raise FidelityResultError(f"{folder}: holds {len(doc['checkpoints'])} checkpoints; give one result "
+                                  "per training seed (autoop fidelity --checkpoint RUN, one run each), or read "
+                                  "it with load_results")
+    return doc, rows
+
+
+def load_results(folder: str | Path) -> list[tuple[dict[str, Any], list[dict[str, Any]]]]:
+    """A result as one-checkpoint pieces, in its checkpoints' order: a result of several checkpoints
+    (``autoop fidelity --checkpoint A --checkpoint B``, a recipe's seeds run together) gives each its
+    own piece, with the operator and stand-still rows, its own rows and its own observers (the observers of
+    a multi-checkpoint result are fitted per checkpoint, against the same operator windows)."""
+    folder = Path(folder)
+    doc, rows = _read(folder)
+    if len(doc["checkpoints"]) == 1:
+        return [(doc, rows)]
+    pieces = []
+    for ck in doc["checkpoints"]:
+        piece = {**doc, "checkpoints": [ck], "embodiment": {}}
+        for emb, e in (doc.get("embodiment") or {}).items():
+            o = e.get("observers") or {}
+            mine: dict[str, Any] = {}
+            for key, value in (("mood_recognition", "model"), ("discriminator", "accuracy")):
+                obs = o.get(key)
+                if not obs:
+                    continue
+                own = [p for p in obs.get("per_checkpoint", []) if p.get("checkpoint") == ck]
+                if not own:
+                    raise FidelityResultError(f"{folder}: its {key} on {emb} has no entry for checkpoint {ck}")
+                mine[key] = {**{k: v for k, v in obs.items() if k != "per_checkpoint"}, "per_checkpoint": own,
+                             value: own[0][value]}
+                if key == "discriminator":
+                    mine[key]["motion_accuracy"] = own[0].get("motion_accuracy")
+                else:
+                    mine[key]["gap"] = own[0].get("gap")
+            piece["embodiment"][emb] = {"observers": mine} if mine else {}
+        pieces.append((piece, [r for r in rows if r["policy"] in REFERENCE or r["policy"] == ck]))
+    return pieces
 
 
 def merge_results(results: Sequence[tuple[dict[str, Any], list[dict[str, Any]]]], emb: str

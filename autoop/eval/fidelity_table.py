@@ -34,7 +34,7 @@ from scipy import stats as sps
 from autoop.eval.evaluate import SCRIPTED
 from autoop.eval.experiments import CLAIMS, TABLE_ROWS
 from autoop.eval.fidelity import STAND_STILL
-from autoop.eval.fidelity_results import FidelityResultError, load_result, merge_results, observer_scores
+from autoop.eval.fidelity_results import FidelityResultError, load_results, merge_results, observer_scores
 from autoop.eval.fidelity_stats import mean_abs_gap_over_moods, per_episode
 
 #: Columns of the table, in order, with their digits.
@@ -131,7 +131,7 @@ def fidelity_table(results: Mapping[str, Sequence[str | Path]], embodiment: str 
                                           f"among the results' names ({', '.join(results)})")
         if a == b:
             raise FidelityResultError(f"comparison {a} - {b}: a name against itself")
-    loaded = {name: [load_result(f) for f in folders] for name, folders in results.items()}
+    loaded = {name: [piece for f in folders for piece in load_results(f)] for name, folders in results.items()}
     rows, cks = merge_results([x for v in loaded.values() for x in v], embodiment)
     ck_of: dict[str, list[str]] = {}
     i = 0

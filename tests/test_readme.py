@@ -198,6 +198,7 @@ QUOTED = {
     **dict.fromkeys(("83 %", "43 %", "92.5 %", "1.1-1.4 m", "6.1 deg", "20.7 deg", "91.4 %", "35.2 %"), "docs/evaluation.md"),
     **dict.fromkeys(("7 %", "57 %"), "docs/model.md"),
     **dict.fromkeys(("\u22125.5", "\u22126.9", "\u22122.3", "4 of 70"), "docs/evaluation.md"),  # U+2212 minus
+    **dict.fromkeys(("83.8 %", "97.5 %"), "docs/evaluation.md"),
     "70 minutes": "docs/fidelity.md", "14.4 minutes": "docs/fidelity.md",
     "20 times": "docs/robustness.md", "25 episodes": "docs/robustness.md", "12 episodes": "docs/robustness.md",
     "0.23 x": "docs/bdx.md", "97-131 s": "docs/hri-data.md", "about 5 min": "docs/studies.md",

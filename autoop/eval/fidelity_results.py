@@ -48,35 +48,14 @@ def load_result(folder: str | Path) -> tuple[dict[str, Any], list[dict[str, Any]
 
 def load_results(folder: str | Path) -> list[tuple[dict[str, Any], list[dict[str, Any]]]]:
     """A result as one-checkpoint pieces, in its checkpoints' order: a result of several checkpoints
-    (``autoop fidelity --checkpoint A --checkpoint B``, a recipe's seeds run together) gives each its
-    own piece, with the operator and stand-still rows, its own rows and its own observers (the observers of
-    a multi-checkpoint result are fitted per checkpoint, against the same operator windows)."""
-    folder = Path(folder)
-    doc, rows = _read(folder)
+    (``autoop fidelity --checkpoint A --checkpoint B``, a recipe's seeds run together) gives each its own
+    piece, naming that checkpoint alone, with the operator and stand-still rows and its own rows (its
+    observers, fitted per checkpoint, are read by :func:`observer_scores`)."""
+    doc, rows = _read(Path(folder))
     if len(doc["checkpoints"]) == 1:
         return [(doc, rows)]
-    pieces = []
-    for ck in doc["checkpoints"]:
-        piece = {**doc, "checkpoints": [ck], "embodiment": {}}
-        for emb, e in (doc.get("embodiment") or {}).items():
-            o = e.get("observers") or {}
-            mine: dict[str, Any] = {}
-            for key, value in (("mood_recognition", "model"), ("discriminator", "accuracy")):
-                obs = o.get(key)
-                if not obs:
-                    continue
-                own = [p for p in obs.get("per_checkpoint", []) if p.get("checkpoint") == ck]
-                if not own:
-                    raise FidelityResultError(f"{folder}: its {key} on {emb} has no entry for checkpoint {ck}")
-                mine[key] = {**{k: v for k, v in obs.items() if k != "per_checkpoint"}, "per_checkpoint": own,
-                             value: own[0][value]}
-                if key == "discriminator":
-                    mine[key]["motion_accuracy"] = own[0].get("motion_accuracy")
-                else:
-                    mine[key]["gap"] = own[0].get("gap")
-            piece["embodiment"][emb] = {"observers": mine} if mine else {}
-        pieces.append((piece, [r for r in rows if r["policy"] in REFERENCE or r["policy"] == ck]))
-    return pieces
+    return [({**doc, "checkpoints": [ck]}, [r for r in rows if r["policy"] in REFERENCE or r["policy"] == ck])
+            for ck in doc["checkpoints"]]
 
 
 def merge_results(results: Sequence[tuple[dict[str, Any], list[dict[str, Any]]]], emb: str
@@ -130,10 +109,20 @@ def merge_results(results: Sequence[tuple[dict[str, Any], list[dict[str, Any]]]]
 
 
 def observer_scores(doc: dict[str, Any], emb: str) -> dict[str, float | None]:
-    """The study tools' observers of a one-checkpoint result on ``emb``: mood recognition of the model's and
-    the operator's rollouts, and the operator-vs-model discriminator's accuracy on all features and on the
-    motion alone (None where not run, or for a result written before the motion-only test)."""
+    """The study tools' observers of a one-checkpoint result (or piece, :func:`load_results`) on ``emb``: mood
+    recognition of the model's and the operator's rollouts, and the operator-vs-model discriminator's
+    accuracy on all features and on the motion alone (None where not run, or for a result written before the
+    motion-only test). Each observer is read from its entry for the result's checkpoint, where it has one
+    (a result of several checkpoints fits them per checkpoint)."""
     o = doc.get("embodiment", {}).get(emb, {}).get("observers") or {}
-    mr, dc = o.get("mood_recognition", {}), o.get("discriminator", {})
-    return {"mood_recognition": mr.get("model"), "operator_mood_recognition": mr.get("operator"),
+    ck = doc["checkpoints"][0]
+
+    def own(key: str) -> dict[str, Any]:
+        obs = o.get(key) or {}
+        mine = [p for p in obs.get("per_checkpoint", []) if p.get("checkpoint") == ck]
+        return mine[0] if mine else obs
+
+    mr, dc = own("mood_recognition"), own("discriminator")
+    return {"mood_recognition": mr.get("model"),
+            "operator_mood_recognition": (o.get("mood_recognition") or {}).get("operator"),
             "discriminator": dc.get("accuracy"), "motion_discriminator": dc.get("motion_accuracy")}

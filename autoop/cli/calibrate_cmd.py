@@ -25,9 +25,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="a label-window file (`autoop data dagger`); repeat for several")
     p.add_argument("--data", type=a.InPath("dir", "dataset directory"), action="append", default=None,
                    help="a dataset directory (windows every 0.1 s); repeat for several")
-    p.add_argument("--heads", choices=["behavior,mode", "behavior"], default="behavior,mode",
-                   help="the heads to calibrate (default both); with 'behavior' the calibrated read-out draws the "
-                        "mode as --discrete sample does")
+    p.add_argument("--heads", choices=["behavior,mode", "behavior"], default="behavior,mode", metavar="HEADS",
+                   help="the heads to calibrate: 'behavior,mode' (default: both) or 'behavior'; with 'behavior' "
+                        "the calibrated read-out draws the mode as --discrete sample does")
     p.add_argument("--mode-temperature", type=a.TEMPERATURE, default=None, metavar="T",
                    help="hold the mode head's temperature at T and fit only its offsets (1 keeps the head's "
                         "ranking of states; default: fit the temperature too)")

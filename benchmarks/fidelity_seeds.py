@@ -128,15 +128,17 @@ def main() -> None:
         print("  mean over moods of |model - operator|, each seed: " + "; ".join(
             f"{m} {'/'.join(f'{v:.{DIGITS[m]}f}' for v in gaps[m])}" for m in METRICS))
     if args.b:
-        print(f"\n{args.names[1]} - {args.names[0]}, paired on the episodes [95 % CI] (each seed pair's difference; "
-              "t-interval over seed pairs)\n")
+        pairs = min(len(cks_a), len(cks_b))
+        print(f"\n{args.names[1]} - {args.names[0]}, paired on the episodes [95 % CI] (each seed pair's difference: "
+              f"{pairs} pair(s), the first {pairs} seeds of each as listed; t-interval over seed pairs, from two on)\n")
         print("| mood | " + " | ".join(METRICS) + " |")
         print("|---|" + "---|" * len(METRICS))
         for mood, ms in doc["b_minus_a"].items():
             cells = []
             for m in METRICS:
                 lo, hi = ms[m]["seed_t_interval"]
-                cells.append(f"{_cell(ms[m], DIGITS[m])} t[{lo:+.{DIGITS[m]}f}, {hi:+.{DIGITS[m]}f}]")
+                t = f" t[{lo:+.{DIGITS[m]}f}, {hi:+.{DIGITS[m]}f}]" if np.isfinite([lo, hi]).all() else ""
+                cells.append(_cell(ms[m], DIGITS[m]) + t)
             print(f"| {mood} | " + " | ".join(cells) + " |")
     if args.json:
         args.json.write_text(json.dumps(doc, indent=1))

@@ -30,7 +30,7 @@ import numpy as np
 from autoop.eval.evaluate import SCRIPTED
 from autoop.eval.fidelity_results import FidelityResultError, load_results, merge_results, observer_scores
 from autoop.eval.fidelity_stats import group_stats, mean_abs_gap_over_moods, per_episode
-from autoop.eval.fidelity_table import seed_t_interval
+from autoop.eval.fidelity_table import seed_t_interval, t_interval_text
 from studies.stats import mean_ci
 
 METRICS = ("fae_deg", "te_m", "msd", "walk_fraction", "mode_switches_per_min", "behaviors_per_min")
@@ -136,9 +136,7 @@ def main() -> None:
         for mood, ms in doc["b_minus_a"].items():
             cells = []
             for m in METRICS:
-                lo, hi = ms[m]["seed_t_interval"]
-                t = f" t[{lo:+.{DIGITS[m]}f}, {hi:+.{DIGITS[m]}f}]" if np.isfinite([lo, hi]).all() else ""
-                cells.append(_cell(ms[m], DIGITS[m]) + t)
+                cells.append(_cell(ms[m], DIGITS[m]) + t_interval_text(ms[m]["seed_t_interval"], DIGITS[m]))
             print(f"| {mood} | " + " | ".join(cells) + " |")
     if args.json:
         args.json.write_text(json.dumps(doc, indent=1))

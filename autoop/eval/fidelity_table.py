@@ -67,6 +67,12 @@ def seed_t_interval(values: Sequence[float]) -> tuple[float, float]:
     return (float(x.mean() - half), float(x.mean() + half))
 
 
+def t_interval_text(interval: Sequence[float], digits: int) -> str:
+    """`` t[lo, hi]`` of :func:`seed_t_interval`, or ``""`` where it is not defined (fewer than two seeds)."""
+    lo, hi = interval
+    return f" t[{lo:+.{digits}f}, {hi:+.{digits}f}]" if np.isfinite([lo, hi]).all() else ""
+
+
 def lower_verdict(episode_ci: Sequence[float] | None, seed_interval: Sequence[float]) -> str:
     """``a lower``, ``a higher`` or ``undecided`` for ``a - b`` from its intervals (as :func:`verdict`)."""
     v = verdict("<", episode_ci, seed_interval)
@@ -260,9 +266,8 @@ def markdown(doc: dict[str, Any]) -> str:
             lines.append(f"| {c['claim']} | | | not run |")
             continue
         dg = COLUMNS[c["metric"]]
-        lo, hi = c["seed_t_interval"]
         seeds = "/".join(f"{v:+.{dg}f}" for v in c["per_seed_pair"])
-        st = f" t[{lo:+.{dg}f}, {hi:+.{dg}f}]" if np.isfinite(lo) else ""
+        st = t_interval_text(c["seed_t_interval"], dg)
         lines.append(f"| {c['claim']} | {c['diff']:+.{dg}f} [{c['diff_ci'][0]:+.{dg}f}, {c['diff_ci'][1]:+.{dg}f}] | "
                      f"{seeds}{st} | {c['verdict']} |")
     if doc.get("comparisons"):
@@ -272,9 +277,8 @@ def markdown(doc: dict[str, Any]) -> str:
                   "|---|---|---|---|---|"]
         for c in doc["comparisons"]:
             dg = COLUMNS.get(c["metric"], 1)
-            lo, hi = c["seed_t_interval"]
             seeds = "/".join(f"{v:+.{dg}f}" for v in c["per_seed_pair"])
-            st = f" t[{lo:+.{dg}f}, {hi:+.{dg}f}]" if np.isfinite(lo) else ""
+            st = t_interval_text(c["seed_t_interval"], dg)
             ci = "" if c["diff_ci"] is None else f" [{c['diff_ci'][0]:+.{dg}f}, {c['diff_ci'][1]:+.{dg}f}]"
             lines.append(f"| {c['a']} - {c['b']} | {c['metric']} | {c['diff']:+.{dg}f}{ci} | {seeds}{st} | "
                          f"{c['verdict']} |")

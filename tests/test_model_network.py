@@ -172,6 +172,44 @@ def test_beta_variance_samples_match_the_reference_and_the_checkpoints_default_i
         model.predict(*args, torch.Generator().manual_seed(2), variance="ddim")
 
 
+def _reference_tempered(model, batch, seed, tau):
+    """The sampler written out with every noise draw (the first included) multiplied by ``tau``."""
+    net, diff, nz = model.network, model.diffusion, model.normalizer
+    h, p, mood = nz.normalize_human(batch["human"]), nz.normalize_past(batch["past"]), batch["mood"]
+    b = h.shape[0]
+    g = torch.Generator().manual_seed(seed)
+    x = tau * torch.randn((b, N, 10), generator=g)
+    with torch.no_grad():
+        for t in range(diff.steps - 1, -1, -1):
+            x0 = net(x, torch.full((b,), t), h, p, mood).x0
+            z = torch.randn((b, N, 10), generator=g) if t else None
+            x = diff.posterior_step(x0, x, t, noise=None if z is None else tau * z)
+    return nz.denormalize_future(x)
+
+
+@pytest.mark.parametrize("fused", [True, False])
+def test_the_sampler_temperature_scales_every_draw_and_zero_is_deterministic(fused):
+    model = make_model("ours").eval()
+    model.fused_inference = fused
+    batch = make_batch(2, 4)
+    args = (batch["human"], batch["past"], batch["mood"])
+    for tau in (0.0, 0.5):
+        pred = model.predict(*args, torch.Generator().manual_seed(3), temperature=tau)
+        assert torch.allclose(pred.commands, _reference_tempered(model, batch, 3, tau), atol=1e-4)
+    # 0: the same plan from any generator; 1: the plain sampler
+    a = model.predict(*args, torch.Generator().manual_seed(3), temperature=0.0).commands
+    b = model.predict(*args, torch.Generator().manual_seed(9), temperature=0.0).commands
+    assert torch.allclose(a, b, atol=1e-6)
+    one = model.predict(*args, torch.Generator().manual_seed(3), temperature=1.0).commands
+    assert torch.equal(one, model.predict(*args, torch.Generator().manual_seed(3)).commands)
+    assert not torch.allclose(one, a, atol=1e-3)
+    model.config = model.network.config = replace(model.config, sampler_temperature=0.0)
+    assert torch.allclose(model.predict(*args, torch.Generator().manual_seed(5)).commands, a, atol=1e-6)
+    for bad in (-0.1, 2.5, float("nan"), True):
+        with pytest.raises(ValueError, match="sampler temperature"):
+            model.predict(*args, torch.Generator().manual_seed(3), temperature=bad)
+
+
 def test_the_beta_variance_is_beta_t_at_every_step_but_the_last():
     diff = Diffusion(8)
     x0, xt, z = torch.randn(2, 3), torch.randn(2, 3), torch.randn(2, 3)

@@ -186,6 +186,36 @@ def test_the_sampler_variance_is_the_checkpoints_unless_the_runtime_sets_it():
     assert tuple(opts["sampler_variance"].choices) == SAMPLER_VARIANCES
 
 
+def test_the_sampler_temperature_is_the_checkpoints_unless_the_runtime_sets_it():
+    from autoop.cli.args import SAMPLER_TEMPERATURE
+    from autoop.model.config import ModelConfig
+    from autoop.model.diffusion import MAX_TEMPERATURE
+
+    def run(tau, stored=1.0, seed=1):
+        model = make_model(seed=4)
+        model.config = model.network.config = replace(model.config, sampler_temperature=stored)
+        rt = StreamingPredictor(model, "default", RuntimeConfig(sampler_temperature=tau, seed=seed))
+        return rt, np.stack([rt.step(j * DT, _pose(0, 0, 0.38, 0), _pose(2, 0, 1.7, np.pi)).axes for j in range(30)])
+
+    (rt_one, one), (rt_zero, zero) = run(None), run(0.0)
+    assert rt_one.sampler_temperature == 1.0 and rt_zero.sampler_temperature == 0.0
+    assert not np.allclose(one, zero, atol=1e-3)
+    np.testing.assert_allclose(run(0.0, seed=7)[1], zero, atol=1e-5)  # deterministic: the seed does not matter
+    np.testing.assert_array_equal(run(None, stored=0.0)[1], zero)
+    np.testing.assert_array_equal(run(1.0, stored=0.0)[1], one)
+    doc = ModelConfig().to_dict()
+    del doc["sampler_temperature"]
+    assert ModelConfig.from_dict(doc).sampler_temperature == 1.0  # checkpoints before the setting
+    for bad in (-1.0, 3.0, float("inf"), "1", None):
+        with pytest.raises(ValueError, match="sampler_temperature"):
+            ModelConfig(sampler_temperature=bad)
+    for bad in (-1.0, 3.0, float("nan")):
+        with pytest.raises(ValueError, match="sampler_temperature"):
+            RuntimeConfig(sampler_temperature=bad)
+    # the CLI's range is the sampler's
+    assert SAMPLER_TEMPERATURE.high == MAX_TEMPERATURE and SAMPLER_TEMPERATURE.low == 0.0
+
+
 def test_same_seed_same_stream_and_reset_restarts_it():
     def run(rt):
         return np.stack([rt.step(j * DT, _pose(0, 0, 0.38, 0), _pose(2, 1, 1.7, 0)).axes for j in range(60)])

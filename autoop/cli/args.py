@@ -131,6 +131,9 @@ ALPHA = Number(float, 0.0, 0.5, low_open=True, high_open=True)  #: significance 
 GUIDANCE = Number(float, 0.0)  #: classifier-free guidance weight w
 HOLD_SECONDS = Number(float, 0.0)  #: --mode-hold (0 allowed: no hold)
 TEMPERATURE = Number(float, 0.0, low_open=True)  #: --mode-temperature (a softmax temperature, > 0)
+#: --sampler-temperature: the factor on the sampler's noise, [0, autoop.model.diffusion.MAX_TEMPERATURE] (kept
+#: equal by a test; this module does not import torch)
+SAMPLER_TEMPERATURE = Number(float, 0.0, 2.0)
 MARGIN = Number(float, 0.0, 1.0, low_open=True, high_open=True)  #: an equivalence margin, a proportion
 PORT = Number(int, 0, 65535)  #: --port (0: a free one)
 FRAMES = COUNT  #: --replan-every, --label-every (the model's window is checked by the command)
@@ -432,7 +435,8 @@ def check_args(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Non
 
 def add_runtime_options(p: argparse.ArgumentParser) -> None:
     """How the runtime reads a checkpoint (``eval``, ``fidelity``): ``--replan-every``, ``--guidance``,
-    ``--discrete``, ``--mode-hold``, ``--blend-frames``, ``--sampler-variance``, ``--as-operator``; :func:`runtime_overrides` collects them and
+    ``--discrete``, ``--mode-hold``, ``--blend-frames``, ``--sampler-variance``, ``--sampler-temperature``,
+    ``--as-operator``; :func:`runtime_overrides` collects them and
     :func:`check_runtime_options` checks them against the loaded model."""
     p.add_argument("--replan-every", type=FRAMES, default=None, help="K: frames executed per plan (default: N)")
     add_inference_default_options(p)
@@ -442,7 +446,8 @@ def add_runtime_options(p: argparse.ArgumentParser) -> None:
 
 def add_inference_default_options(p: argparse.ArgumentParser) -> None:
     """The runtime settings a checkpoint stores defaults for (``autoop.model.checkpoint.INFERENCE_DEFAULTS``):
-    ``--guidance``, ``--discrete``, ``--mode-hold``, ``--blend-frames``, ``--sampler-variance``; not given,
+    ``--guidance``, ``--discrete``, ``--mode-hold``, ``--blend-frames``, ``--sampler-variance``,
+    ``--sampler-temperature``; not given,
     the checkpoint's own (``eval``, ``fidelity``...), or left as stored (``defaults``)."""
     p.add_argument("--guidance", type=GUIDANCE, default=None, help="guidance weight (not given: the checkpoint's)")
     p.add_argument("--discrete", choices=["argmax", "sample", "calibrated"], default=None,
@@ -457,13 +462,16 @@ def add_inference_default_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sampler-variance", choices=["posterior", "beta"], default=None,
                    help="the variance of each denoising step (not given: the checkpoint's; docs/model.md "
                         "\"Sampler variance\")")
+    p.add_argument("--sampler-temperature", type=SAMPLER_TEMPERATURE, default=None, metavar="TAU",
+                   help="the factor on every noise draw of the sampler, the first included (not given: the "
+                        "checkpoint's; 1: DDPM's sampler; 0: deterministic; docs/model.md \"Sampler temperature\")")
 
 
 def runtime_overrides(args: argparse.Namespace) -> dict[str, Any]:
     """The :class:`~autoop.runtime.RuntimeConfig` fields :func:`add_runtime_options` set (None: not given)."""
     return {"replan_every": args.replan_every, "guidance": args.guidance, "discrete": args.discrete,
             "mode_hold": args.mode_hold, "operator": args.as_operator, "blend_frames": args.blend_frames,
-            "sampler_variance": args.sampler_variance}
+            "sampler_variance": args.sampler_variance, "sampler_temperature": args.sampler_temperature}
 
 
 def check_runtime_options(args: argparse.Namespace, model_config: Any, checkpoint: str | Path) -> None:

@@ -12,7 +12,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "defaults", help="show or change a checkpoint's stored inference defaults",
         description="The settings the runtime takes from a checkpoint when not given (guidance, how the discrete "
-                    "heads are read, the mode hold, plan blending, the sampler's step variance: "
+                    "heads are read, the mode hold, plan blending, the sampler's step variance and temperature: "
                     "autoop.model.checkpoint.INFERENCE_DEFAULTS). Without options, prints them; with options, "
                     "rewrites RUN/config.json with the new values (the weights, their hash and the calibration "
                     "kept; the change is recorded under extra.inference_defaults_set). The other model settings "

@@ -253,7 +253,8 @@ def load_checkpoint(run_dir_or_file: str | Path, *, calibration: bool = True) ->
 
 #: The model-config fields that are inference settings only (the defaults of the runtime's own settings):
 #: they give no weight its meaning, so :func:`set_inference_defaults` may change them after training.
-INFERENCE_DEFAULTS: tuple[str, ...] = ("guidance", "discrete", "mode_hold", "blend_frames", "sampler_variance")
+INFERENCE_DEFAULTS: tuple[str, ...] = ("guidance", "discrete", "mode_hold", "blend_frames", "sampler_variance",
+                                       "sampler_temperature")
 
 
 def set_inference_defaults(run_dir: str | Path, **changes: Any) -> dict[str, tuple[Any, Any]]:

@@ -11,7 +11,7 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
-from autoop.model.diffusion import check_variance
+from autoop.model.diffusion import check_temperature, check_variance
 from interface.errors import UnknownNameError
 
 
@@ -35,7 +35,8 @@ HEADS_CONTEXT: tuple[str, ...] = ("all", "condition")
 #: behavior; :meth:`ModelConfig.from_dict` fills them in when absent.
 ADDED_LATER: dict[str, Any] = {"mode_switch_weight": 1.0, "discrete": "argmax", "operators": (),
                                "operator_drop": 0.0, "mode_hold": 0.0, "heads_context": "all",
-                               "blend_frames": 0, "sampler_variance": "posterior"}
+                               "blend_frames": 0, "sampler_variance": "posterior",
+                               "sampler_temperature": 1.0}
 #: How the discrete heads can be read at inference (``ModelConfig.discrete``, ``RuntimeConfig.discrete``).
 DISCRETE: tuple[str, ...] = ("argmax", "sample", "calibrated")
 
@@ -91,6 +92,10 @@ class ModelConfig:
             setting like ``blend_frames``: the variance of each ancestral step, ``"posterior"`` (DDPM's
             ``beta~_t``, every checkpoint before it) or ``"beta"`` (``beta_t``, larger:
             :data:`autoop.model.diffusion.SAMPLER_VARIANCES`). It does not change training.
+        sampler_temperature: the default of ``autoop.runtime.RuntimeConfig.sampler_temperature``, an
+            inference setting like ``sampler_variance``: the factor on every noise draw of the sampler, the
+            initial one included (1: DDPM's sampler, every checkpoint before it; 0: deterministic, from zero
+            noise; :func:`autoop.model.diffusion.check_temperature`). It does not change training.
         history_tokens: how the past M frames enter the sequence (docs/model.md "Network"). ``"single"``
             (default): the human history and the past commands are each flattened and encoded by their own
             MLP into ONE token (31 tokens in all at N = 25: about half the attention and feed-forward work
@@ -139,6 +144,7 @@ class ModelConfig:
     heads_context: str = "all"
     blend_frames: int = 0
     sampler_variance: str = "posterior"
+    sampler_temperature: float = 1.0
 
     def __post_init__(self) -> None:
         if isinstance(self.operators, list):  # from JSON
@@ -177,6 +183,7 @@ class ModelConfig:
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0.0):
             raise ValueError(f"model config mode_switch_weight: expected a positive number, got {v!r}")
         check_variance(self.sampler_variance, "model config sampler_variance")
+        check_temperature(self.sampler_temperature, "model config sampler_temperature")
         if self.discrete not in DISCRETE:
             raise ValueError(f"model config discrete: expected one of {', '.join(DISCRETE)}, got {self.discrete!r}")
         if self.variant not in VARIANTS:

@@ -26,6 +26,21 @@ MAX_BETA: float = 0.999
 SAMPLER_VARIANCES: tuple[str, ...] = ("posterior", "beta")
 
 
+#: The largest sampler temperature accepted (:func:`check_temperature`).
+MAX_TEMPERATURE: float = 2.0
+
+
+def check_temperature(value: float, where: str = "sampler temperature") -> float:
+    """``value`` as a float if it is a sampler temperature in ``[0, MAX_TEMPERATURE]``, else a ValueError
+    naming ``where`` the value came from. The temperature scales every noise draw of the sampler, the
+    initial ``x_{T-1}`` included (docs/model.md "Sampler temperature"): 1 is DDPM's sampler, 0 a
+    deterministic one from ``x_{T-1} = 0``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+            math.isfinite(value) and 0.0 <= value <= MAX_TEMPERATURE):
+        raise ValueError(f"{where}: expected a number in [0, {MAX_TEMPERATURE:g}], got {value!r}")
+    return float(value)
+
+
 def check_variance(variance: str, where: str = "sampler variance") -> str:
     """``variance`` if it is one of :data:`SAMPLER_VARIANCES`, else a ValueError naming them and ``where``
     the value came from (``"model config sampler_variance"``...)."""

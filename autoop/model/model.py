@@ -16,7 +16,7 @@ from torch import Tensor, nn
 
 from autoop.model.calibration import HeadCalibration
 from autoop.model.config import ModelConfig
-from autoop.model.diffusion import Diffusion, _randn
+from autoop.model.diffusion import Diffusion, _randn, check_temperature
 from autoop.model.fused import fused_sample
 from autoop.model.network import HUMAN_FEATURES, NUM_MODES, PAST_FEATURES, CommandNetwork
 from autoop.model.normalization import Normalizer
@@ -229,7 +229,7 @@ class CommandModel(nn.Module):
     def predict(self, human: Tensor, past: Tensor, mood: Tensor,
                 generator: torch.Generator | Sequence[torch.Generator] | None = None,
                 guidance: float | None = None, operator: Tensor | None = None,
-                variance: str | None = None) -> Prediction:
+                variance: str | None = None, temperature: float | None = None) -> Prediction:
         """Sample one window per sample (put the model in eval mode first for dropout-free results).
 
         Args:
@@ -245,6 +245,8 @@ class CommandModel(nn.Module):
                 for a model conditioned on operators; None: any operator.
             variance: the sampler's step variance, one of :data:`~autoop.model.diffusion.SAMPLER_VARIANCES`
                 (None: ``config.sampler_variance``). Ignored by the baseline.
+            temperature: the factor on every noise draw of the sampler, the initial one included
+                (None: ``config.sampler_temperature``; 0: deterministic). Ignored by the baseline.
 
         Returns:
             :class:`Prediction` with raw, unclamped commands and the masked behavior logits and the mode
@@ -269,7 +271,10 @@ class CommandModel(nn.Module):
                 cond = net.condition_tokens(h, p, mood, None, op)
             var = cfg.sampler_variance if variance is None else variance
             coefficients = self.diffusion.sampler_coefficients(var)  # refuses an unknown variance
+            tau = cfg.sampler_temperature if temperature is None else check_temperature(temperature)
             noise = self._noise((b, cfg.future_frames, NUM_CHANNELS), h, generator)
+            if tau != 1.0:  # the generators draw the same numbers whatever the temperature
+                noise = [z.mul_(tau) for z in noise]
             if self.training or not self.fused_inference:  # the fused path assumes eval mode (no dropout)
                 x0, queries = self._plain_sample(cond, b, guided, w, noise, var)
             else:

@@ -54,7 +54,7 @@ from autoop.model import CommandModel
 from autoop.model.calibration import mode_read_weights
 from autoop.model.calibration import probabilities as _probabilities
 from autoop.model.config import DISCRETE, check_frame_count
-from autoop.model.diffusion import check_variance
+from autoop.model.diffusion import check_temperature, check_variance
 from autoop.model.inputs import human_rows, past_rows
 from interface import (
     MODES,
@@ -86,6 +86,9 @@ class RuntimeConfig:
         sampler_variance: the variance of the sampler's steps, ``"posterior"`` or ``"beta"``
             (:data:`autoop.model.diffusion.SAMPLER_VARIANCES`, docs/model.md "Sampler variance"); None (the
             default): the checkpoint's own (``ModelConfig.sampler_variance``).
+        sampler_temperature: the factor on every noise draw of the sampler, the initial one included (1:
+            DDPM's sampler; 0: deterministic; docs/model.md "Sampler temperature"); None (the default): the
+            checkpoint's own (``ModelConfig.sampler_temperature``).
         behavior_threshold: minimum probability of a behavior class for it to fire.
         guidance: classifier-free guidance weight (None: the model's default).
         seed: seeds the sampler's noise (one generator per predictor).
@@ -124,6 +127,7 @@ class RuntimeConfig:
     smoothing_sigma: float = 2.0
     blend_frames: int | None = None
     sampler_variance: str | None = None
+    sampler_temperature: float | None = None
     behavior_threshold: float = 0.5
     guidance: float | None = None
     seed: int = 0
@@ -149,6 +153,8 @@ class RuntimeConfig:
             check_frame_count(self.blend_frames, "runtime blend_frames")
         if self.sampler_variance is not None:
             check_variance(self.sampler_variance, "runtime sampler_variance")
+        if self.sampler_temperature is not None:
+            check_temperature(self.sampler_temperature, "runtime sampler_temperature")
         if not self.smoothing_sigma >= 0:
             raise ValueError(f"runtime smoothing_sigma: expected >= 0 frames, got {self.smoothing_sigma!r}")
         check_frame_count(self.lead_frames, "runtime lead_frames")
@@ -236,6 +242,9 @@ class StreamingPredictor:
         self.blend_frames = mc.blend_frames if config.blend_frames is None else int(config.blend_frames)
         #: the sampler's step variance: the runtime's, else the checkpoint's
         self.sampler_variance = config.sampler_variance or mc.sampler_variance
+        #: the factor on the sampler's noise: the runtime's, else the checkpoint's
+        self.sampler_temperature = (mc.sampler_temperature if config.sampler_temperature is None
+                                    else float(config.sampler_temperature))
         self._calibration = model.calibration
         if self.discrete == "calibrated" and self._calibration is None:
             raise ValueError("runtime discrete 'calibrated': this checkpoint has no calibration.json (fit one with "
@@ -315,7 +324,8 @@ class StreamingPredictor:
         Touches no predictor state but the noise generator (safe in the planning thread)."""
         start = time.perf_counter()
         pred = self.model.predict(human, past, self._mood, generator=self._gen, guidance=self.config.guidance,
-                                  operator=self._operator, variance=self.sampler_variance)
+                                  operator=self._operator, variance=self.sampler_variance,
+                                  temperature=self.sampler_temperature)
         return self._to_plan(pred, 0, sent, 1e3 * (time.perf_counter() - start))
 
     def _to_plan(self, pred: Any, i: int, sent: np.ndarray | None, ms: float) -> _Plan:
@@ -595,17 +605,20 @@ def plan_together(predictors: Sequence[StreamingPredictor]) -> list[_Plan]:
     """The plans of several synchronous predictors (whose :meth:`~StreamingPredictor.begin` asked for one)
     in one batched model call; pass ``plans[i]`` to ``predictors[i].end``.
 
-    They must share one model, one guidance weight and one sampler variance; moods may differ. Each sample draws its noise from
+    They must share one model, one guidance weight, one sampler variance and temperature; moods may differ. Each sample draws its noise from
     its own predictor's generator, so the plans equal what each predictor would make alone (to float
     rounding of the batched GEMMs). Each plan's ``ms`` is the whole call's wall time.
     """
     if not predictors:
         return []
-    model, guidance, variance = predictors[0].model, predictors[0].config.guidance, predictors[0].sampler_variance
+    first = predictors[0]
+    model, guidance, variance = first.model, first.config.guidance, first.sampler_variance
+    temperature = first.sampler_temperature
     for p in predictors:
-        if p.model is not model or p.config.guidance != guidance or p.sampler_variance != variance:
-            raise ValueError("plan_together: the predictors must share one model, one guidance weight and one "
-                             "sampler variance")
+        if (p.model is not model or p.config.guidance != guidance or p.sampler_variance != variance
+                or p.sampler_temperature != temperature):
+            raise ValueError("plan_together: the predictors must share one model, one guidance weight, one "
+                             "sampler variance and one sampler temperature")
     requests = [p._request() for p in predictors]
     human = torch.cat([r[0] for r in requests])
     past = torch.cat([r[1] for r in requests])
@@ -613,6 +626,6 @@ def plan_together(predictors: Sequence[StreamingPredictor]) -> list[_Plan]:
     operator = torch.cat([p._operator for p in predictors]) if model.config.operators else None
     start = time.perf_counter()
     pred = model.predict(human, past, mood, generator=[p._gen for p in predictors], guidance=guidance,
-                         operator=operator, variance=variance)
+                         operator=operator, variance=variance, temperature=temperature)
     ms = 1e3 * (time.perf_counter() - start)
     return [p._to_plan(pred, i, r[2], ms) for i, (p, r) in enumerate(zip(predictors, requests))]

@@ -124,6 +124,12 @@ def main() -> None:
         print(f"{name}: mood recognition {'/'.join(f'{v:.1%}' for v in mr)} (operator "
               f"{obs[0]['operator_mood_recognition']:.1%}); discriminator {'/'.join(f'{v:.1%}' for v in dc)} "
               f"(mean {np.mean(dc):.1%}, worst {max(dc):.1%})")
+        for key, what in (("motion_discriminator", "the motion alone"),
+                          ("body_discriminator", "the motion and the executed posture")):
+            v = [o.get(key) for o in obs]
+            if all(x is not None for x in v):
+                print(f"  discriminator on {what}: {'/'.join(f'{x:.1%}' for x in v)} (mean {np.mean(v):.1%}, "
+                      f"worst {max(v):.1%})")
         gaps = r["mean_abs_gap_over_moods"]
         print("  mean over moods of |model - operator|, each seed: " + "; ".join(
             f"{m} {'/'.join(f'{v:.{DIGITS[m]}f}' for v in gaps[m])}" for m in METRICS))

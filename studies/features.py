@@ -2,7 +2,10 @@
 
 A :class:`Motion` is the common view of both: world root poses of robot and human, the commands sent
 (head pitch/yaw/roll, torso, gait energy are what the robot's body shows), stand/walk, and the discrete
-behaviors played. :func:`features` summarises a window of it into :data:`FEATURE_NAMES`.
+behaviors played; for a simulated rollout also the executed world head pose (the body that carries the
+robot's head: bdx's head, g1's torso). :func:`features` summarises a window of it into
+:data:`FEATURE_NAMES`, and with ``body=True`` also into :data:`BODY_FEATURE_NAMES`: the executed posture as
+the robot's body shows it, in place of the commanded channels (docs/studies.md "What the observers see").
 """
 
 from __future__ import annotations
@@ -26,31 +29,46 @@ FEATURE_NAMES: tuple[str, ...] = (
 )
 
 
-#: Feature sets: ``all``, or ``motion`` (root path, distance, facing, stand/walk and behaviors; without
-#: the commanded head/torso/gait channels, whose small offsets a person may not perceive).
+#: The executed posture of a simulated rollout (:func:`body_features`): the head body's yaw, pitch and
+#: roll relative to the root (rad; ZYX angles of ``R_root^T R_head``), its height above the floor (m),
+#: the root's pitch and roll (rad; how the trunk leans), means and SDs; and the SD of the root's height
+#: (m; the bob of the gait).
+_BODY_SIGNALS = ("head_rel_yaw", "head_rel_pitch", "head_rel_roll", "head_z", "root_pitch", "root_roll")
+BODY_FEATURE_NAMES: tuple[str, ...] = (*(f"{c}_mean" for c in _BODY_SIGNALS), *(f"{c}_std" for c in _BODY_SIGNALS),
+                                       "root_z_std")
+
+_MOTION = tuple(n for n in FEATURE_NAMES if not n.startswith(tuple(f"{c}_" for c in _POSE_CHANNELS)))
+#: Feature sets: ``all``; ``motion`` (root path, distance, facing, stand/walk and behaviors; without
+#: the commanded head/torso/gait channels, whose small offsets a person may not perceive); ``body``
+#: (``motion`` and the executed posture, :data:`BODY_FEATURE_NAMES`, in place of the commanded channels:
+#: what a person watching the robot can see; needs motions with ``head`` poses).
 FEATURE_SETS: dict[str, tuple[str, ...]] = {
     "all": FEATURE_NAMES,
-    "motion": tuple(n for n in FEATURE_NAMES if not n.startswith(tuple(f"{c}_" for c in _POSE_CHANNELS))),
+    "motion": _MOTION,
+    "body": (*_MOTION, *BODY_FEATURE_NAMES),
 }
 
 
 @dataclass(frozen=True, eq=False)
 class Motion:
     """``robot``, ``human``: ``(T, 7)`` world poses; ``axes`` ``(T, 10)``; ``stand`` ``(T,)`` bool;
-    ``events``: ``(frame, behavior name)`` pairs."""
+    ``events``: ``(frame, behavior name)`` pairs; ``head``: ``(T, 7)`` executed world pose of the robot's head
+    body, or None (a recorded episode, a rollout cached before it was recorded)."""
 
     robot: np.ndarray
     human: np.ndarray
     axes: np.ndarray
     stand: np.ndarray
     events: tuple[tuple[int, str], ...]
+    head: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.robot)
 
     def window(self, start: int, stop: int) -> Motion:
         return Motion(self.robot[start:stop], self.human[start:stop], self.axes[start:stop],
-                      self.stand[start:stop], tuple((f - start, b) for f, b in self.events if start <= f < stop))
+                      self.stand[start:stop], tuple((f - start, b) for f, b in self.events if start <= f < stop),
+                      None if self.head is None else self.head[start:stop])
 
 
 def from_episode(episode) -> Motion:
@@ -75,7 +93,9 @@ def from_rollout(r, visible: np.ndarray | None = None) -> Motion:
     axes = np.asarray(r.axes, float)
     if visible is not None:
         axes = np.where(np.asarray(visible, bool), axes, 0.0)
-    return Motion(np.asarray(r.robot_poses, float), np.asarray(r.human_poses, float), axes, stand, events)
+    head = getattr(r, "head_poses", None)
+    return Motion(np.asarray(r.robot_poses, float), np.asarray(r.human_poses, float), axes, stand, events,
+                  None if head is None else np.asarray(head, float))
 
 
 def windows(motion: Motion, seconds: float, stride: float | None = None) -> list[Motion]:
@@ -88,8 +108,42 @@ def windows(motion: Motion, seconds: float, stride: float | None = None) -> list
     return [motion.window(s, s + n) for s in range(0, len(motion) - n + 1, step)]
 
 
-def features(m: Motion) -> np.ndarray:
-    """The :data:`FEATURE_NAMES` vector of one window."""
+def _matrices(q: np.ndarray) -> np.ndarray:
+    """``(T, 3, 3)`` rotation matrices of MuJoCo ``(w, x, y, z)`` quaternions ``(T, 4)`` (normalized here)."""
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    w, x, y, z = q.T
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], 1)
+
+
+def _zyx(r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Yaw, pitch, roll (rad) of rotation matrices ``(T, 3, 3)``, ``R = Rz(yaw) Ry(pitch) Rx(roll)``."""
+    yaw = np.arctan2(r[:, 1, 0], r[:, 0, 0])
+    pitch = np.arcsin(np.clip(-r[:, 2, 0], -1.0, 1.0))
+    roll = np.arctan2(r[:, 2, 1], r[:, 2, 2])
+    return yaw, pitch, roll
+
+
+def body_features(m: Motion) -> np.ndarray:
+    """The :data:`BODY_FEATURE_NAMES` vector of one window: the executed posture (needs ``m.head``)."""
+    if m.head is None:
+        raise ValueError("body features need the executed head poses of a simulated rollout (Motion.head); "
+                         "this motion has none (a recorded episode, or a rollout cached before they were recorded)")
+    head = np.asarray(m.head, dtype=np.float64)
+    if head.shape != m.robot.shape:
+        raise ValueError(f"Motion.head: expected shape {m.robot.shape} (as robot), got {head.shape}")
+    root_r = _matrices(m.robot[:, 3:])
+    rel = np.einsum("tji,tjk->tik", root_r, _matrices(head[:, 3:]))  # R_root^T R_head
+    ry, rp, rr = _zyx(rel)
+    _, bp, br = _zyx(root_r)
+    sig = np.stack([wrap_angle(ry), rp, rr, head[:, 2], bp, br])
+    return np.concatenate([sig.mean(1), sig.std(1), [m.robot[:, 2].std()]])
+
+
+def features(m: Motion, body: bool = False) -> np.ndarray:
+    """The :data:`FEATURE_NAMES` vector of one window; ``body``: followed by :data:`BODY_FEATURE_NAMES`."""
     if len(m) < 2:
         raise ValueError("a window needs at least two frames")
     xy = m.robot[:, :2]
@@ -115,8 +169,12 @@ def features(m: Motion) -> np.ndarray:
         *m.axes[:, chans].mean(0), *m.axes[:, chans].std(0),
         *(counts[b] / minutes for b in VISIBLE_BEHAVIORS),
     ]
+    if body:
+        out += list(body_features(m))
     return np.asarray(out, dtype=np.float64)
 
 
-def feature_matrix(motions: list[Motion]) -> np.ndarray:
-    return np.stack([features(m) for m in motions]) if motions else np.zeros((0, len(FEATURE_NAMES)))
+def feature_matrix(motions: list[Motion], body: bool = False) -> np.ndarray:
+    """One :func:`features` row per window (``body``: with the executed posture's columns after them)."""
+    width = len(FEATURE_NAMES) + (len(BODY_FEATURE_NAMES) if body else 0)
+    return np.stack([features(m, body) for m in motions]) if motions else np.zeros((0, width))

@@ -14,7 +14,7 @@ from sklearn.model_selection import StratifiedGroupKFold, cross_val_predict
 from sklearn.pipeline import Pipeline, make_pipeline
 from sklearn.preprocessing import StandardScaler
 
-from studies.features import FEATURE_NAMES, FEATURE_SETS, Motion, feature_matrix
+from studies.features import BODY_FEATURE_NAMES, FEATURE_NAMES, FEATURE_SETS, Motion, feature_matrix
 
 
 @dataclass(frozen=True)
@@ -114,7 +114,9 @@ def two_sample(a: Sequence[Motion], b: Sequence[Motion], groups_a: Sequence[obje
     if cfg.features not in FEATURE_SETS:
         raise ValueError(f"unknown feature set {cfg.features!r}; known: {', '.join(FEATURE_SETS)}")
     names = FEATURE_SETS[cfg.features]
-    x = feature_matrix(list(a) + list(b))[:, [FEATURE_NAMES.index(n) for n in names]]
+    body = any(n in BODY_FEATURE_NAMES for n in names)  # the executed posture: motions with head poses
+    columns = (*FEATURE_NAMES, *BODY_FEATURE_NAMES) if body else FEATURE_NAMES
+    x = feature_matrix(list(a) + list(b), body)[:, [columns.index(n) for n in names]]
     y = np.array([0] * len(a) + [1] * len(b))
     groups = list(groups_a) + list(groups_b)
     labels = ["a" if v == 0 else "b" for v in y]

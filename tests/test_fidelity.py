@@ -116,6 +116,13 @@ def test_summary_has_every_mood_scenario_observer_and_target(tiny):
         assert 0 <= lo <= p["motion_accuracy"] <= hi <= 1 and "equivalent" in p["motion_equivalent_to_chance"]
         assert not any(name.startswith(pose) for name, _ in p["motion_top_cues"])
     assert "on the motion alone" in markdown(doc) and "Strongest cues of" in markdown(doc)
+    # the executed posture in place of the commanded channels: every rollout kept its head poses
+    assert all(r.head_poses is not None and r.head_poses.shape == r.robot_poses.shape for r in run.rollouts.values())
+    assert 0 <= dc["body_accuracy"] <= 1 and "and the executed posture" in markdown(doc)
+    for p in dc["per_checkpoint"]:
+        lo, hi = p["body_ci_by_episode"]
+        assert 0 <= lo <= p["body_accuracy"] <= hi <= 1 and p["body_top_cues"]
+        assert not any(name.startswith(pose) for name, _ in p["body_top_cues"])
     assert set(e["targets"]["default"]) == {"fae_deg", "te_m", "walk_fraction", "mode_switches_per_min",
                                             "behaviors_per_min", "falls"}
     assert doc["set"]["set_hash"] == run.set_hash
@@ -131,6 +138,8 @@ def test_operator_rollouts_come_back_from_the_cache_and_a_broken_file_is_run_aga
     op = lambda rows: sorted((r["part"], r["episode"], r["seed"], r["fae_deg"], r["msd"], r["walk_fraction"])  # noqa: E731
                              for r in rows if r["policy"] == SCRIPTED)
     assert op(again.rows) == op(run.rows)
+    for k, r in again.rollouts.items():  # the executed head poses come back from the cache too
+        np.testing.assert_array_equal(r.head_poses, run.rollouts[k].head_poses)
 
 
 def test_the_command_writes_its_table_figure_and_json_and_refuses_a_used_folder(tiny, tmp_path, capsys):

@@ -88,6 +88,64 @@ def test_the_motion_feature_set_ignores_commanded_body_channels():
         two_sample(a, b, groups, groups, ObserverConfig(features="eyes"))
 
 
+def _with_head(m, yaw=0.0, pitch=0.0, height=0.5, seed=0, noise=0.0):
+    """``m`` with an executed head pose: ``yaw``, ``pitch`` (rad) relative to the root, ``height`` (m)."""
+    from dataclasses import replace
+
+    rng = np.random.default_rng(seed)
+    n = len(m)
+    y, p = yaw + noise * rng.normal(size=n), pitch + noise * rng.normal(size=n)
+    qz = np.stack([np.cos(y / 2), 0 * y, 0 * y, np.sin(y / 2)], 1)
+    qy = np.stack([np.cos(p / 2), 0 * p, np.sin(p / 2), 0 * p], 1)
+    w1, x1, y1, z1 = qz.T  # qz * qy (root yaw 0): yaw then pitch, ZYX
+    w2, x2, y2, z2 = qy.T
+    q = np.stack([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                  w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2], 1)
+    head = np.concatenate([m.robot[:, :3] + [0.0, 0.0, height], q], 1)
+    return replace(m, head=head)
+
+
+def test_body_features_read_the_executed_head_pose_relative_to_the_root():
+    from studies.features import BODY_FEATURE_NAMES, body_features
+
+    m = _with_head(_motion(seconds=4.0), yaw=0.3, pitch=-0.2, height=0.45)
+    f = dict(zip(BODY_FEATURE_NAMES, body_features(m)))
+    assert f["head_rel_yaw_mean"] == pytest.approx(0.3) and f["head_rel_pitch_mean"] == pytest.approx(-0.2)
+    assert f["head_rel_roll_mean"] == pytest.approx(0.0, abs=1e-9) and f["head_z_mean"] == pytest.approx(0.45)
+    assert f["root_pitch_mean"] == pytest.approx(0.0, abs=1e-9) and f["head_rel_yaw_std"] == pytest.approx(0.0, abs=1e-9)
+    # relative to the root: turning the whole robot does not change the head's angles
+    turned = m.robot.copy()
+    turned[:, 3:] = quat_from_yaw(1.0)
+    from dataclasses import replace
+
+    from interface import quat_mul
+    head = m.head.copy()
+    head[:, 3:] = np.array([quat_mul(quat_from_yaw(1.0), q) for q in m.head[:, 3:]])
+    g = dict(zip(BODY_FEATURE_NAMES, body_features(replace(m, robot=turned, head=head))))
+    assert g["head_rel_yaw_mean"] == pytest.approx(0.3) and g["head_rel_pitch_mean"] == pytest.approx(-0.2)
+    assert len(windows(m, 2.0)[1].head) == round(2.0 / DT)  # windows cut the head poses with the rest
+    assert features(m, body=True).shape == (len(FEATURE_NAMES) + len(BODY_FEATURE_NAMES),)
+    with pytest.raises(ValueError, match="executed head poses"):
+        body_features(_motion(seconds=2.0))
+
+
+def test_the_body_feature_set_sees_the_executed_posture_not_the_commands():
+    from studies.features import FEATURE_SETS
+    from studies.observers import ObserverConfig
+
+    assert not any(n.startswith(("head.", "torso.", "gait.")) for n in FEATURE_SETS["body"])
+    groups = [i // 2 for i in range(12)]
+    cfg = ObserverConfig(features="body")
+    # commanded head pitch differs, the executed head the same: the body observer cannot tell
+    a = [_with_head(_motion(0.8, 0.0, noise=0.3, seed=i), noise=0.05, seed=i) for i in range(12)]
+    b = [_with_head(_motion(0.8, -0.9, noise=0.3, seed=50 + i), noise=0.05, seed=50 + i) for i in range(12)]
+    t = two_sample(a, b, groups, groups, cfg)
+    assert proportion(t.correct, t.n, 0.5).ci[0] < 0.5
+    # the executed head pitched down: it can
+    c = [_with_head(_motion(0.8, 0.0, noise=0.3, seed=90 + i), pitch=-0.5, noise=0.05, seed=90 + i) for i in range(12)]
+    assert two_sample(a, c, groups, groups, cfg).accuracy == 1.0
+
+
 def test_channels_the_robot_ignores_read_as_neutral_for_the_observers():
     m = _motion(seconds=2.0)
     axes = m.axes.copy()

@@ -69,9 +69,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--seconds", type=a.SECONDS, default=20.0, help="trial (rollout) length in s")
     q.add_argument("--episodes", type=a.at_least(2, int), default=None, help="replayed human motions per condition (max)")
     q.add_argument("--window-seconds", type=a.SECONDS, default=10.0, help="discriminator window length in s")
-    q.add_argument("--discriminator-features", choices=["all", "motion"], default="all",
+    q.add_argument("--discriminator-features", choices=["all", "motion", "body"], default="all",
                    help="'motion': root path, distance, facing, stand/walk and behaviors only (no commanded "
-                        "head/torso/gait channels)")
+                        "head/torso/gait channels); 'body': 'motion' and the executed posture of the head body "
+                        "and the trunk (docs/studies.md)")
     q.add_argument("--seed", type=a.SEED, default=0)
     q.add_argument("--workers", type=a.COUNT, default=None, help="processes (default: the available cores; with "
                    "--backend ray: the most rollouts in flight)")

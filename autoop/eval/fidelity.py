@@ -68,8 +68,9 @@ def _save_rollout(path: Path, r: Rollout) -> None:
             "policy_seconds": r.policy_seconds, "physics_seconds": r.physics_seconds,
             "policy_stats": r.policy_stats}
     tmp = path.with_suffix(".tmp.npz")
+    extra = {} if r.head_poses is None else {"head_poses": r.head_poses}
     np.savez(tmp, robot_poses=r.robot_poses, human_poses=r.human_poses, tracked=r.tracked, axes=r.axes,
-             meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8))
+             meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8), **extra)
     tmp.replace(path)
 
 
@@ -82,7 +83,7 @@ def _load_rollout(path: Path) -> Rollout | None:
                            z["tracked"].astype(bool), z["axes"], tuple(meta["modes"]),
                            tuple((float(t), str(b)) for t, b in meta["behaviors"]), bool(meta["fell"]),
                            meta["fall_time"], float(meta["policy_seconds"]), float(meta["physics_seconds"]),
-                           dict(meta["policy_stats"]))
+                           dict(meta["policy_stats"]), z["head_poses"] if "head_poses" in z.files else None)
     except (OSError, ValueError, KeyError, TypeError):
         return None
 

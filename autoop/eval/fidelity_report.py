@@ -76,9 +76,18 @@ def markdown(doc: dict[str, Any]) -> str:
                                        f"{'yes' if p['motion_equivalent_to_chance']['equivalent'] else 'no'} "
                                        f"(TOST p {p['motion_equivalent_to_chance']['p_value']:.3f})"
                                        for p in dc["per_checkpoint"] if "motion_equivalent_to_chance" in p)
-                             if "motion_accuracy" in dc else "") + ".")]
+                             if "motion_accuracy" in dc else "")
+                          + (f"; on the motion and the executed posture (the head body and the trunk as the robot "
+                             f"moved them, in place of the commanded channels: what a person sees): "
+                             f"{100 * dc['body_accuracy']:.1f} %"
+                             + "".join(f", `{Path(p['checkpoint']).name}` equivalent to chance at +-15 points: "
+                                       f"{'yes' if p['body_equivalent_to_chance']['equivalent'] else 'no'} "
+                                       f"(TOST p {p['body_equivalent_to_chance']['p_value']:.3f})"
+                                       for p in dc["per_checkpoint"] if "body_equivalent_to_chance" in p)
+                             if "body_accuracy" in dc else "") + ".")]
             for p in dc["per_checkpoint"]:
-                cues = [("all", p.get("top_cues")), ("motion", p.get("motion_top_cues"))]
+                cues = [("all", p.get("top_cues")), ("motion", p.get("motion_top_cues")),
+                        ("body", p.get("body_top_cues"))]
                 lines.append(f"Strongest cues of `{Path(p['checkpoint']).name}` (standardized logistic coefficient, "
                              "> 0: more in the model's): " + "; ".join(
                                  f"{k}: " + ", ".join(f"{n} {v:+.2f}" for n, v in c) for k, c in cues if c) + ".")

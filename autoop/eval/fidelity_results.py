@@ -111,8 +111,8 @@ def merge_results(results: Sequence[tuple[dict[str, Any], list[dict[str, Any]]]]
 def observer_scores(doc: dict[str, Any], emb: str) -> dict[str, float | None]:
     """The study tools' observers of a one-checkpoint result (or piece, :func:`load_results`) on ``emb``: mood
     recognition of the model's and the operator's rollouts, and the operator-vs-model discriminator's
-    accuracy on all features and on the motion alone (None where not run, or for a result written before the
-    motion-only test). Each observer is read from its entry for the result's checkpoint, where it has one
+    accuracy on all features, on the motion alone and on the motion with the executed posture (None where not
+    run, or for a result written before that test). Each observer is read from its entry for the result's checkpoint, where it has one
     (a result of several checkpoints fits them per checkpoint)."""
     o = doc.get("embodiment", {}).get(emb, {}).get("observers") or {}
     ck = doc["checkpoints"][0]
@@ -125,4 +125,5 @@ def observer_scores(doc: dict[str, Any], emb: str) -> dict[str, float | None]:
     mr, dc = own("mood_recognition"), own("discriminator")
     return {"mood_recognition": mr.get("model"),
             "operator_mood_recognition": (o.get("mood_recognition") or {}).get("operator"),
-            "discriminator": dc.get("accuracy"), "motion_discriminator": dc.get("motion_accuracy")}
+            "discriminator": dc.get("accuracy"), "motion_discriminator": dc.get("motion_accuracy"),
+            "body_discriminator": dc.get("body_accuracy")}

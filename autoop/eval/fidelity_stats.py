@@ -137,8 +137,10 @@ def observers(run: FidelityRun, emb: str, checkpoints: Sequence[str], seed: int 
     """Mood recognition of the operator's and the model's rollouts (cross-fitted by episode on the
     operator's rollouts, :func:`studies.observers.crossfit_mood_predictions`) and the operator-vs-model
     discriminator (:func:`studies.observers.two_sample`) per checkpoint, on the set's training part: on all
-    features, and on the ``motion`` set alone (root path, distance, facing, stand/walk, behaviors: without the
-    commanded head, torso and gait channels), each with its five strongest cues."""
+    features, on the ``motion`` set alone (root path, distance, facing, stand/walk, behaviors: without the
+    commanded head, torso and gait channels), and on the ``body`` set (``motion`` and the executed posture of
+    the head body and the trunk in place of the commanded channels: what a person watching sees; only when
+    every rollout kept its head poses), each with its five strongest cues."""
     from autoop.eval.simulated_study import visible_channels
     from studies import stats
     from studies.features import from_rollout, windows
@@ -192,6 +194,7 @@ def observers(run: FidelityRun, emb: str, checkpoints: Sequence[str], seed: int 
 
     da, _, dga = wins(SCRIPTED, discriminator_window_s)
     disc: dict[str, Any] = {"window_s": discriminator_window_s, "per_checkpoint": []}
+    with_body = all(run.rollouts[k].head_poses is not None for k in keys)
     for c in checkpoints:
         db, _, dgb = wins(c, discriminator_window_s)
         test = two_sample(da, db, dga, dgb, cfg)
@@ -207,8 +210,17 @@ def observers(run: FidelityRun, emb: str, checkpoints: Sequence[str], seed: int 
             "motion_ci_by_episode": list(stats.cluster_bootstrap(*motion.by_group()[1:], seed)),
             "motion_equivalent_to_chance": stats.tost_binomial(motion.correct, motion.n, EQUIVALENCE_MARGIN).to_dict(),
             "motion_top_cues": [list(x) for x in motion.cues]})
+        if with_body:  # the executed posture instead of the commanded channels: what a person sees
+            body = two_sample(da, db, dga, dgb, replace(cfg, features="body"))
+            disc["per_checkpoint"][-1].update({
+                "body_accuracy": body.accuracy,
+                "body_ci_by_episode": list(stats.cluster_bootstrap(*body.by_group()[1:], seed)),
+                "body_equivalent_to_chance": stats.tost_binomial(body.correct, body.n, EQUIVALENCE_MARGIN).to_dict(),
+                "body_top_cues": [list(x) for x in body.cues]})
     disc["accuracy"] = float(np.mean([p["accuracy"] for p in disc["per_checkpoint"]]))
     disc["motion_accuracy"] = float(np.mean([p["motion_accuracy"] for p in disc["per_checkpoint"]]))
+    if with_body and checkpoints:
+        disc["body_accuracy"] = float(np.mean([p["body_accuracy"] for p in disc["per_checkpoint"]]))
     return {"mood_recognition": mood, "discriminator": disc}
 
 

@@ -227,8 +227,8 @@ def markdown(doc: dict[str, Any]) -> str:
              "seeds +- their SD (seeds); a single row: one seed. Observers over all moods: mean (worst seed)."), "",
              ("| Variant | seeds | FAE [deg] | TE [m] | MSD | walk fraction | switches / min | behaviors / min | "
              "mean over moods of abs(FAE - operator's) | mood recognition | discriminator | "
-             "discriminator, motion alone | falls |"),
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "discriminator, motion alone | discriminator, motion and executed posture | falls |"),
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, e in t.items():
         if name in ("scripted operator", "stand still"):
             continue
@@ -240,18 +240,20 @@ def markdown(doc: dict[str, Any]) -> str:
         mr = [o["mood_recognition"] for o in obs if o["mood_recognition"] is not None]
         dc = [o["discriminator"] for o in obs if o["discriminator"] is not None]
         mo = [o["motion_discriminator"] for o in obs if o.get("motion_discriminator") is not None]
+        bo = [o["body_discriminator"] for o in obs if o.get("body_discriminator") is not None]
         gap = e["mean_abs_fae_gap_over_moods"]
         lines.append(f"| {name} | {len(e['checkpoints'])} | " + " | ".join(cells)
                      + f" | {gap['mean']:.1f} ({'/'.join(f'{v:.1f}' for v in gap['per_seed'])})"
                      + f" | {_pct(float(np.mean(mr)) if mr else None)} ({_pct(min(mr) if mr else None)})"
                      + f" | {_pct(float(np.mean(dc)) if dc else None)} ({_pct(max(dc) if dc else None)})"
                      + f" | {_pct(float(np.mean(mo)) if mo else None)} ({_pct(max(mo) if mo else None)})"
+                     + f" | {_pct(float(np.mean(bo)) if bo else None)} ({_pct(max(bo) if bo else None)})"
                      + f" | {e['falls']['rollouts']} of {e['falls']['of']} |")
     for name in ("scripted operator", "stand still"):
         e = t[name]
         falls = f"{e['falls']['rollouts']} of {e['falls']['of']}" if "falls" in e else "-"
         lines.append(f"| {name} | | " + " | ".join(f"{e[m]['mean']:.{dg}f}" for m, dg in COLUMNS.items())
-                     + f" | | | | | {falls} |")
+                     + f" | | | | | | {falls} |")
     lines += ["", "Model - operator, the mean over seeds [95 % CI over episodes]:", "",
               "| Variant | " + " | ".join(COLUMNS) + " |", "|---|" + "---|" * len(COLUMNS)]
     for name, e in t.items():

@@ -114,6 +114,8 @@ class Rollout:
         fell, fall_time: whether/when (s) the robot fell; the rollout stops there.
         policy_seconds, physics_seconds: wall time spent in the policy and in the simulator.
         policy_stats: the policy's own counters (runtime statistics for a model).
+        head_poses: ``(T, 7)`` world pose of the robot's head body (``Observation.head_pose``) at each tick, as
+            ``robot_poses``: the executed posture a person sees; None in a rollout cached before it was kept.
     """
 
     mood: str
@@ -130,6 +132,7 @@ class Rollout:
     policy_seconds: float
     physics_seconds: float
     policy_stats: dict[str, Any]
+    head_poses: np.ndarray | None = None
 
     @property
     def seconds(self) -> float:
@@ -193,6 +196,7 @@ class _Run:
         self.tracked = episode.human_tracked
         self.k = 0
         self.robot_poses: list[np.ndarray] = []
+        self.head_poses: list[np.ndarray] = []
         self.axes: list[np.ndarray] = []
         self.modes: list[str] = []
         self.events: list[tuple[float, str]] = []
@@ -209,6 +213,7 @@ class _Run:
         k = self.k
         self.robot.set_human(self.human[k])
         self.robot_poses.append(self.obs.root_pose.copy())
+        self.head_poses.append(np.asarray(self.obs.head_pose, dtype=np.float64).copy())
         return k * DT, self.obs.root_pose, self.human[k] if self.tracked[k] else None, self.obs
 
     def apply(self, frame: CommandFrame | None, policy_seconds: float) -> None:
@@ -237,7 +242,7 @@ class _Run:
             tracked=np.asarray(self.tracked[:m], dtype=bool), axes=np.array(self.axes), modes=tuple(self.modes),
             behaviors=tuple(self.events), fell=self.fell, fall_time=self.fall_time,
             policy_seconds=self.t_policy, physics_seconds=self.t_physics,
-            policy_stats=getattr(self.policy, "stats", {}),
+            policy_stats=getattr(self.policy, "stats", {}), head_poses=np.array(self.head_poses),
         )
 
 

@@ -401,3 +401,27 @@ def test_a_batch_with_one_generator_per_sample_equals_the_samples_one_by_one(fus
         assert torch.allclose(together.mode_logits[i:i + 1], alone.mode_logits, atol=1e-5)
     with pytest.raises(ValueError, match=r"one torch.Generator per sample"):
         model.predict(*args, generator=[torch.Generator()] * 3)
+
+
+def test_step_emphasis_draws_the_noisy_steps_more_and_zero_keeps_the_uniform_draw():
+    from autoop.model.config import ModelConfig
+
+    uniform, emph = Diffusion(8), Diffusion(8, 1.0)
+    g = lambda: torch.Generator().manual_seed(3)  # noqa: E731
+    # 0: the very draw of every checkpoint before the setting
+    assert torch.equal(uniform.sample_t(64, g(), torch.device("cpu")), torch.randint(0, 8, (64,), generator=g()))
+    p = emph.step_probs
+    assert float(p.sum()) == pytest.approx(1.0) and bool((p[1:] > p[:-1]).all())  # noisier: likelier
+    abar = emph.alphas_cumprod.double()
+    assert torch.allclose(p.double(), (1 - abar) / (1 - abar).sum(), atol=1e-6)
+    t = emph.sample_t(40000, g(), torch.device("cpu"))
+    freq = torch.bincount(t, minlength=8).double() / len(t)
+    assert torch.allclose(freq, p.double(), atol=0.01)
+    # stored with the model config; a checkpoint without it trains as before; bad values are refused
+    doc = ModelConfig().to_dict()
+    del doc["step_emphasis"]
+    assert ModelConfig.from_dict(doc).step_emphasis == 0.0
+    assert make_model("ours").diffusion.step_emphasis == 0.0
+    for bad in (-1.0, 9.0, float("nan"), True, "1"):
+        with pytest.raises(ValueError, match="step_emphasis"):
+            ModelConfig(step_emphasis=bad)

@@ -36,7 +36,7 @@ HEADS_CONTEXT: tuple[str, ...] = ("all", "condition")
 ADDED_LATER: dict[str, Any] = {"mode_switch_weight": 1.0, "discrete": "argmax", "operators": (),
                                "operator_drop": 0.0, "mode_hold": 0.0, "heads_context": "all",
                                "blend_frames": 0, "sampler_variance": "posterior",
-                               "sampler_temperature": 1.0}
+                               "sampler_temperature": 1.0, "step_emphasis": 0.0}
 #: How the discrete heads can be read at inference (``ModelConfig.discrete``, ``RuntimeConfig.discrete``).
 DISCRETE: tuple[str, ...] = ("argmax", "sample", "calibrated")
 
@@ -96,6 +96,10 @@ class ModelConfig:
             inference setting like ``sampler_variance``: the factor on every noise draw of the sampler, the
             initial one included (1: DDPM's sampler, every checkpoint before it; 0: deterministic, from zero
             noise; :func:`autoop.model.diffusion.check_temperature`). It does not change training.
+        step_emphasis: how the training draws the diffusion step: ``p(t) ~ (1 - abar_t) ** step_emphasis``
+            (0, the default: uniform, as the paper and every checkpoint before; at T = 8, 1 draws the two
+            noisiest steps, where the x0 prediction rests on the condition alone, 1.7-1.8 times as often as
+            uniform and the least noisy 0.07 times). A training setting: it gives the weights their meaning.
         history_tokens: how the past M frames enter the sequence (docs/model.md "Network"). ``"single"``
             (default): the human history and the past commands are each flattened and encoded by their own
             MLP into ONE token (31 tokens in all at N = 25: about half the attention and feed-forward work
@@ -145,6 +149,7 @@ class ModelConfig:
     blend_frames: int = 0
     sampler_variance: str = "posterior"
     sampler_temperature: float = 1.0
+    step_emphasis: float = 0.0
 
     def __post_init__(self) -> None:
         if isinstance(self.operators, list):  # from JSON
@@ -184,6 +189,9 @@ class ModelConfig:
             raise ValueError(f"model config mode_switch_weight: expected a positive number, got {v!r}")
         check_variance(self.sampler_variance, "model config sampler_variance")
         check_temperature(self.sampler_temperature, "model config sampler_temperature")
+        v = self.step_emphasis
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and 0.0 <= v <= 8.0):
+            raise ValueError(f"model config step_emphasis: expected a number in [0, 8], got {v!r}")
         if self.discrete not in DISCRETE:
             raise ValueError(f"model config discrete: expected one of {', '.join(DISCRETE)}, got {self.discrete!r}")
         if self.variant not in VARIANTS:

@@ -8,10 +8,16 @@ too deep), and the RMSE. With ``--split-bearing``, each mood is also split by wh
 window's last past frame: in front of the robot (bearing within 90 deg) or behind it, the situations that
 ask a sad or shy operator to turn away or to keep the back turned.
 
+With ``--by-step``, for each diffusion checkpoint also the denoiser's own x0 prediction at every step t
+from ``x_t`` noised from the label (the training's task, one noise draw per window): the bias of the first
+``--channels`` entry per step and group, so the steps whose prediction rests on the condition alone (the
+noisiest) can be told from those that mostly copy ``x_t``.
+
 Several checkpoints run on the same windows, so their rows compare directly:
 
     python benchmarks/open_loop_bias.py --windows ROUND.npz --checkpoint A --checkpoint B \\
         [--channels walk.vx walk.yaw_rate] [--windows-used 3000] [--temperature 1] [--guidance 1] [--split-bearing]
+        [--by-step]
 """
 
 from __future__ import annotations
@@ -36,6 +42,31 @@ def predict(model, w, idx: np.ndarray, seed: int, temperature: float | None, gui
     return np.concatenate(out)
 
 
+def denoiser_by_step(model, w, idx: np.ndarray, seed: int, batch: int = 512) -> np.ndarray:
+    """``(T, len(idx), N, 10)``: the network's x0 prediction at each step t from the label noised to ``x_t``
+    (raw units; the conditional pass, as training runs it)."""
+    from autoop.model.model import continuous_target
+
+    nz, net, diff, cfg = model.normalizer, model.network, model.diffusion, model.config
+    gen = torch.Generator().manual_seed(seed)
+    out = np.zeros((diff.steps, len(idx), cfg.future_frames, w.future.shape[2]))
+    with torch.no_grad():
+        for s in range(0, len(idx), batch):
+            j = idx[s:s + batch]
+            human, past = torch.from_numpy(w.human[j]), torch.from_numpy(w.past[j])
+            h, p = nz.normalize_human(human), nz.normalize_past(past)
+            x0 = nz.normalize_future(continuous_target(torch.from_numpy(w.future[j]), past, cfg))
+            noise = torch.randn(tuple(x0.shape), generator=gen)
+            mood = torch.from_numpy(w.mood[j])
+            for t in range(diff.steps):
+                tt = torch.full((len(j),), t, dtype=torch.int64)
+                pred = nz.denormalize_future(net(diff.q_sample(x0, tt, noise), tt, h, p, mood).x0)
+                if cfg.residual:
+                    pred = pred + past[:, -1:, :pred.shape[2]]
+                out[t, s:s + len(j)] = pred.numpy()
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--checkpoint", action="append", required=True, help="a run directory (repeat to compare)")
@@ -49,6 +80,8 @@ def main() -> None:
     ap.add_argument("--guidance", type=float, default=None,
                     help="the samplers' guidance weight on the past commands (default: each checkpoint's own)")
     ap.add_argument("--split-bearing", action="store_true", help="split each mood by the person in front / behind")
+    ap.add_argument("--by-step", action="store_true",
+                    help="also the denoiser's x0 bias at every diffusion step (the first --channels entry)")
     args = ap.parse_args()
 
     from autoop.hri.dagger import load_windows
@@ -93,6 +126,22 @@ def main() -> None:
                 lab, d = labels[sel][..., c], p[sel][..., c] - labels[sel][..., c]
                 cells.append(f"{lab.mean():+.3f} | {d.mean():+.3f} ({np.sqrt((d ** 2).mean()):.3f})")
             print(f"| {ck} | {name} | {int(sel.sum())} | " + " | ".join(cells) + " |")
+    if args.by_step:
+        c = chans[0]
+        for ck, m in zip(args.checkpoint, models):
+            if m.diffusion is None:
+                continue
+            steps = denoiser_by_step(m, w, idx, args.seed)
+            abar = [float(v) for v in m.diffusion.alphas_cumprod]
+            print(f"\n{ck}: the denoiser's {args.channels[0]} bias (RMSE) at each step t from x_t noised from "
+                  f"the label\n")
+            print("| group | " + " | ".join(f"t={t} (abar {a:.2f})" for t, a in enumerate(abar)) + " |")
+            print("|---|" + "---|" * len(abar))
+            for name, sel in groups:
+                if sel.any():
+                    d = steps[:, sel][..., c] - labels[sel][None, ..., c]
+                    print(f"| {name} | " + " | ".join(f"{x.mean():+.3f} ({np.sqrt((x ** 2).mean()):.3f})" for x in d)
+                          + " |")
 
 
 if __name__ == "__main__":

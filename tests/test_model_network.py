@@ -120,14 +120,15 @@ def test_predict_is_deterministic_given_a_seeded_generator():
     assert not torch.equal(a.commands, c.commands)
 
 
-def _reference_sample(model, batch, seed, w, variance="posterior"):
-    """The sampler written out with the training forward pass: separate cond/uncond passes per step."""
+def _reference_sample(model, batch, seed, w, variance="posterior", tau=1.0):
+    """The sampler written out with the training forward pass: separate cond/uncond passes per step, every
+    noise draw (the first included) multiplied by the temperature ``tau``."""
     net, diff = model.network, model.diffusion
     nz = model.normalizer
     h, p, mood = nz.normalize_human(batch["human"]), nz.normalize_past(batch["past"]), batch["mood"]
     b = h.shape[0]
     g = torch.Generator().manual_seed(seed)
-    x = torch.randn((b, N, 10), generator=g)
+    x = tau * torch.randn((b, N, 10), generator=g)
     with torch.no_grad():
         for t in range(diff.steps - 1, -1, -1):
             tt = torch.full((b,), t)
@@ -136,7 +137,8 @@ def _reference_sample(model, batch, seed, w, variance="posterior"):
             if w != 1.0:
                 unc = net(x, tt, h, p, mood, torch.ones(b, dtype=torch.bool)).x0
                 x0 = unc + w * (cond.x0 - unc)
-            x = diff.posterior_step(x0, x, t, g, variance=variance)
+            z = tau * torch.randn((b, N, 10), generator=g) if t else None
+            x = diff.posterior_step(x0, x, t, noise=z, variance=variance)
     out = nz.denormalize_future(x)
     if model.config.residual:  # the model predicts the change from the last past command
         out = out + batch["past"][:, -1:, :10]
@@ -172,21 +174,6 @@ def test_beta_variance_samples_match_the_reference_and_the_checkpoints_default_i
         model.predict(*args, torch.Generator().manual_seed(2), variance="ddim")
 
 
-def _reference_tempered(model, batch, seed, tau):
-    """The sampler written out with every noise draw (the first included) multiplied by ``tau``."""
-    net, diff, nz = model.network, model.diffusion, model.normalizer
-    h, p, mood = nz.normalize_human(batch["human"]), nz.normalize_past(batch["past"]), batch["mood"]
-    b = h.shape[0]
-    g = torch.Generator().manual_seed(seed)
-    x = tau * torch.randn((b, N, 10), generator=g)
-    with torch.no_grad():
-        for t in range(diff.steps - 1, -1, -1):
-            x0 = net(x, torch.full((b,), t), h, p, mood).x0
-            z = torch.randn((b, N, 10), generator=g) if t else None
-            x = diff.posterior_step(x0, x, t, noise=None if z is None else tau * z)
-    return nz.denormalize_future(x)
-
-
 @pytest.mark.parametrize("fused", [True, False])
 def test_the_sampler_temperature_scales_every_draw_and_zero_is_deterministic(fused):
     model = make_model("ours").eval()
@@ -195,7 +182,7 @@ def test_the_sampler_temperature_scales_every_draw_and_zero_is_deterministic(fus
     args = (batch["human"], batch["past"], batch["mood"])
     for tau in (0.0, 0.5):
         pred = model.predict(*args, torch.Generator().manual_seed(3), temperature=tau)
-        assert torch.allclose(pred.commands, _reference_tempered(model, batch, 3, tau), atol=1e-4)
+        assert torch.allclose(pred.commands, _reference_sample(model, batch, 3, 1.0, tau=tau)[0], atol=1e-4)
     # 0: the same plan from any generator; 1: the plain sampler
     a = model.predict(*args, torch.Generator().manual_seed(3), temperature=0.0).commands
     b = model.predict(*args, torch.Generator().manual_seed(9), temperature=0.0).commands

@@ -156,12 +156,17 @@ def test_guided_sampler_matches_the_written_out_reference(w, history):
     assert torch.allclose(pred.behavior_logits, logits, atol=1e-5, equal_nan=True)
 
 
-@pytest.mark.parametrize("fused", [True, False])
-def test_beta_variance_samples_match_the_reference_and_the_checkpoints_default_is_read(fused):
+def _sampling_case(fused, *batch_shape):
+    """An ``ours`` model in eval mode on the fused or plain sampler, a batch and its predict arguments."""
     model = make_model("ours").eval()
     model.fused_inference = fused
-    batch = make_batch(1, 3)
-    args = (batch["human"], batch["past"], batch["mood"])
+    batch = make_batch(*batch_shape)
+    return model, batch, (batch["human"], batch["past"], batch["mood"])
+
+
+@pytest.mark.parametrize("fused", [True, False])
+def test_beta_variance_samples_match_the_reference_and_the_checkpoints_default_is_read(fused):
+    model, batch, args = _sampling_case(fused, 1, 3)
     beta = model.predict(*args, torch.Generator().manual_seed(2), variance="beta")
     ref, _ = _reference_sample(model, batch, 2, 1.0, "beta")
     assert torch.allclose(beta.commands, ref, atol=1e-4)
@@ -176,10 +181,7 @@ def test_beta_variance_samples_match_the_reference_and_the_checkpoints_default_i
 
 @pytest.mark.parametrize("fused", [True, False])
 def test_the_sampler_temperature_scales_every_draw_and_zero_is_deterministic(fused):
-    model = make_model("ours").eval()
-    model.fused_inference = fused
-    batch = make_batch(2, 4)
-    args = (batch["human"], batch["past"], batch["mood"])
+    model, batch, args = _sampling_case(fused, 2, 4)
     for tau in (0.0, 0.5):
         pred = model.predict(*args, torch.Generator().manual_seed(3), temperature=tau)
         assert torch.allclose(pred.commands, _reference_sample(model, batch, 3, 1.0, tau=tau)[0], atol=1e-4)

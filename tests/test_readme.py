@@ -199,6 +199,8 @@ QUOTED = {
     **dict.fromkeys(("7 %", "57 %"), "docs/model.md"),
     **dict.fromkeys(("\u22125.5", "\u22126.9", "\u22122.3", "4 of 70"), "docs/evaluation.md"),  # U+2212 minus
     **dict.fromkeys(("83.8 %", "97.5 %"), "docs/evaluation.md"),
+    **dict.fromkeys(("6.6°", "7.3°", "3-5°", "12-14°", "87 %", "98 %"), "docs/evaluation.md"),
+    "67.9 %": "docs/model.md",
     "70 minutes": "docs/fidelity.md", "14.4 minutes": "docs/fidelity.md",
     "20 times": "docs/robustness.md", "25 episodes": "docs/robustness.md", "12 episodes": "docs/robustness.md",
     "0.23 x": "docs/bdx.md", "97-131 s": "docs/hri-data.md", "about 5 min": "docs/studies.md",

@@ -72,6 +72,21 @@ def test_each_seed_mean_and_the_orderings_come_from_the_rollouts(results):
     assert pooled["episodes"] == len({r["episode"] for r in every}) > doc["episodes"] == len(op) > 0
 
 
+def test_a_result_of_several_variants_gives_each_variant_its_own_checkpoints(results):
+    root = results["ours"][0].parent
+    mixed = root / "fid_mixed_s0"
+    assert main(["fidelity", "--set", str(root / "set"), "--out", str(mixed), "--checkpoint", str(root / "transformer_s0"),
+                 "--checkpoint", str(root / "ours_s0"), "--embodiment", "bdx", "--seeds", "1", "--workers", "1"]) == 0
+    apart = fidelity_table(results, mood="default")["table"]
+    together = fidelity_table({"transformer": [mixed, results["transformer"][1]],
+                               "ours": [mixed, results["ours"][1]]}, mood="default")["table"]
+    for label in ("transformer", "Ours 25 frames"):
+        assert together[label]["checkpoints"] == apart[label]["checkpoints"]
+        assert together[label]["fae_deg"]["per_seed"] == pytest.approx(apart[label]["fae_deg"]["per_seed"])
+    with pytest.raises(FidelityResultError, match="holds no checkpoint of it"):
+        fidelity_table({"wo_human": [mixed]}, mood="default")
+
+
 def test_verdicts_by_hand():
     nan = (float("nan"), float("nan"))
     assert verdict("<", (-3.0, -1.0), (-4.0, -0.5)) == "holds"

@@ -1,7 +1,8 @@
 """The paper's Table II on the fidelity benchmark: variants over training seeds, and its orderings decided.
 
 Input: for each variant (a name of :data:`autoop.eval.experiments.TABLE_ROWS`) the ``autoop fidelity``
-results of its training seeds, one checkpoint each, all against one cached operator reference
+results of its training seeds, one checkpoint each or several run together (a result of several variants'
+checkpoints gives each variant those trained as it), all against one cached operator reference
 (:func:`autoop.eval.fidelity_results.merge_results`). On one mood of the set's training part (the paper's
 table is the default mood, where the robot follows the person and a lower FAE is better) or all moods:
 
@@ -99,13 +100,33 @@ def _mean_over(values: Mapping[int, float], episodes: Sequence[int]) -> float:
     return float(np.mean([values[e] for e in episodes]))
 
 
+def _run_variant(checkpoint: str) -> str | None:
+    """The variant a checkpoint's run was trained as, or None where the run cannot be read (elsewhere)."""
+    try:
+        return json.loads((Path(checkpoint) / "config.json").read_text()).get("variant")
+    except (OSError, ValueError):
+        return None
+
+
+def _pieces(name: str, folder: str | Path) -> list[tuple[dict[str, Any], list[dict[str, Any]]]]:
+    """The one-checkpoint pieces of ``folder`` for variant ``name``: all of a one-checkpoint result; of a
+    result of several checkpoints (variants run together), those whose run was trained as the variant (or
+    cannot be read); none of them is refused, naming what the result holds."""
+    pieces = load_results(folder)
+    if len(pieces) == 1:
+        return pieces
+    base = split_name(name)[0]
+    mine = [p for p in pieces if _run_variant(p[0]["checkpoints"][0]) in (None, base)]
+    if not mine:
+        held = ", ".join(f"{p[0]['checkpoints'][0]} ({_run_variant(p[0]['checkpoints'][0])})" for p in pieces)
+        raise FidelityResultError(f"variant {name!r}: the result {folder} holds no checkpoint of it ({held})")
+    return mine
+
+
 def _check_variant(name: str, checkpoint: str) -> None:
     """Refuse a result whose checkpoint's run says it is another variant (where the run can be read)."""
+    variant = _run_variant(checkpoint)
     cfg = Path(checkpoint) / "config.json"
-    try:
-        variant = json.loads(cfg.read_text()).get("variant")
-    except (OSError, ValueError):
-        return  # the run is elsewhere: the result is taken as labelled
     if variant is not None and variant != name:
         raise FidelityResultError(f"a result given as variant {name!r} is of checkpoint {checkpoint}, whose run "
                                   f"was trained as {variant!r} ({cfg})")
@@ -137,7 +158,7 @@ def fidelity_table(results: Mapping[str, Sequence[str | Path]], embodiment: str 
                                           f"among the results' names ({', '.join(results)})")
         if a == b:
             raise FidelityResultError(f"comparison {a} - {b}: a name against itself")
-    loaded = {name: [piece for f in folders for piece in load_results(f)] for name, folders in results.items()}
+    loaded = {name: [piece for f in folders for piece in _pieces(name, f)] for name, folders in results.items()}
     rows, cks = merge_results([x for v in loaded.values() for x in v], embodiment)
     ck_of: dict[str, list[str]] = {}
     i = 0

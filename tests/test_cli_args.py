@@ -83,6 +83,7 @@ CASES = [
      "--out: expected a path where a file can be written, got '{tmp}/afile/report.md': {tmp}/afile is a file"),
     ("train --data {tmp}/DS --out {tmp}/afile/R",
      "--out: expected a path where a directory can be written, got '{tmp}/afile/R': {tmp}/afile is a file"),
+    ("eval --data {tmp}/DS --smoothing-sigma -1", "--smoothing-sigma: expected a finite number >= 0, got -1"),
     ("eval --data {tmp}/DS --checkpoint {tmp}/runs/nonexist",
      "--checkpoint: expected an existing checkpoint, got '{tmp}/runs/nonexist': no such checkpoint"),
 ]
@@ -209,3 +210,13 @@ def test_the_literal_choices_are_the_models_and_the_parser_imports_no_torch():
     assert seen["discrete"] >= 3 and seen["sampler_variance"] >= 3, seen
     code = "import sys, autoop.cli.main as m; m.build_parser(); print('torch' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip() == "False"
+
+
+def test_the_runtime_options_reach_the_runtime_config(tmp):
+    from autoop.eval.evaluate import runtime_config
+
+    ds = str(tmp / "DS")
+    args = parse_args(["eval", "--data", ds, "--smoothing-sigma", "4", "--sampler-temperature", "0.5"])
+    rt = runtime_config(**a.runtime_overrides(args))
+    assert rt.smoothing_sigma == 4.0 and rt.sampler_temperature == 0.5
+    assert runtime_config(**a.runtime_overrides(parse_args(["eval", "--data", ds]))).smoothing_sigma == 2.0

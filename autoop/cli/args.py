@@ -134,6 +134,7 @@ TEMPERATURE = Number(float, 0.0, low_open=True)  #: --mode-temperature (a softma
 #: --sampler-temperature: the factor on the sampler's noise, [0, autoop.model.diffusion.MAX_TEMPERATURE] (kept
 #: equal by a test; this module does not import torch)
 SAMPLER_TEMPERATURE = Number(float, 0.0, 2.0)
+SIGMA_FRAMES = Number(float, 0.0)  #: --smoothing-sigma (frames; 0: no filter)
 MARGIN = Number(float, 0.0, 1.0, low_open=True, high_open=True)  #: an equivalence margin, a proportion
 PORT = Number(int, 0, 65535)  #: --port (0: a free one)
 FRAMES = COUNT  #: --replan-every, --label-every (the model's window is checked by the command)
@@ -436,9 +437,12 @@ def check_args(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Non
 def add_runtime_options(p: argparse.ArgumentParser) -> None:
     """How the runtime reads a checkpoint (``eval``, ``fidelity``): ``--replan-every``, ``--guidance``,
     ``--discrete``, ``--mode-hold``, ``--blend-frames``, ``--sampler-variance``, ``--sampler-temperature``,
-    ``--as-operator``; :func:`runtime_overrides` collects them and
+    ``--smoothing-sigma``, ``--as-operator``; :func:`runtime_overrides` collects them and
     :func:`check_runtime_options` checks them against the loaded model."""
     p.add_argument("--replan-every", type=FRAMES, default=None, help="K: frames executed per plan (default: N)")
+    p.add_argument("--smoothing-sigma", type=SIGMA_FRAMES, default=None, metavar="FRAMES",
+                   help="SD of the runtime's Gaussian filter over the commands sent and the plan (default: "
+                        "autoop.runtime.RuntimeConfig's, 2 frames; 0: off)")
     add_inference_default_options(p)
     p.add_argument("--as-operator", default=None, metavar="ID",
                    help="the operator a model trained with --condition-operator imitates (default: any operator)")
@@ -471,7 +475,8 @@ def runtime_overrides(args: argparse.Namespace) -> dict[str, Any]:
     """The :class:`~autoop.runtime.RuntimeConfig` fields :func:`add_runtime_options` set (None: not given)."""
     return {"replan_every": args.replan_every, "guidance": args.guidance, "discrete": args.discrete,
             "mode_hold": args.mode_hold, "operator": args.as_operator, "blend_frames": args.blend_frames,
-            "sampler_variance": args.sampler_variance, "sampler_temperature": args.sampler_temperature}
+            "sampler_variance": args.sampler_variance, "sampler_temperature": args.sampler_temperature,
+            "smoothing_sigma": args.smoothing_sigma}
 
 
 def check_runtime_options(args: argparse.Namespace, model_config: Any, checkpoint: str | Path) -> None:

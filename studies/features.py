@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from interface import BEHAVIOR_NAMES, CHANNEL_NAMES, MODES, wrap_angle, yaw_of
+from interface import BEHAVIOR_NAMES, CHANNEL_NAMES, MODES, quat_conj, quat_mul, wrap_angle, yaw_of
 from interface.timing import DT
 
 #: Behaviors that can be seen (``none`` excluded), each a rate per minute feature.
@@ -108,22 +108,14 @@ def windows(motion: Motion, seconds: float, stride: float | None = None) -> list
     return [motion.window(s, s + n) for s in range(0, len(motion) - n + 1, step)]
 
 
-def _matrices(q: np.ndarray) -> np.ndarray:
-    """``(T, 3, 3)`` rotation matrices of MuJoCo ``(w, x, y, z)`` quaternions ``(T, 4)`` (normalized here)."""
+def _zyx(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Yaw, pitch, roll (rad) of MuJoCo ``(w, x, y, z)`` quaternions ``(T, 4)`` (normalized here),
+    ``R = Rz(yaw) Ry(pitch) Rx(roll)``; the yaw is :func:`interface.yaw_of`'s."""
     q = q / np.linalg.norm(q, axis=1, keepdims=True)
     w, x, y, z = q.T
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], 1)
-
-
-def _zyx(r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Yaw, pitch, roll (rad) of rotation matrices ``(T, 3, 3)``, ``R = Rz(yaw) Ry(pitch) Rx(roll)``."""
-    yaw = np.arctan2(r[:, 1, 0], r[:, 0, 0])
-    pitch = np.arcsin(np.clip(-r[:, 2, 0], -1.0, 1.0))
-    roll = np.arctan2(r[:, 2, 1], r[:, 2, 2])
-    return yaw, pitch, roll
+    pitch = np.arcsin(np.clip(2.0 * (w * y - x * z), -1.0, 1.0))
+    roll = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    return yaw_of(q), pitch, roll
 
 
 def body_features(m: Motion) -> np.ndarray:
@@ -134,10 +126,9 @@ def body_features(m: Motion) -> np.ndarray:
     head = np.asarray(m.head, dtype=np.float64)
     if head.shape != m.robot.shape:
         raise ValueError(f"Motion.head: expected shape {m.robot.shape} (as robot), got {head.shape}")
-    root_r = _matrices(m.robot[:, 3:])
-    rel = np.einsum("tji,tjk->tik", root_r, _matrices(head[:, 3:]))  # R_root^T R_head
-    ry, rp, rr = _zyx(rel)
-    _, bp, br = _zyx(root_r)
+    root_q = m.robot[:, 3:]
+    ry, rp, rr = _zyx(quat_mul(quat_conj(root_q), head[:, 3:]))  # the head in the root's frame
+    _, bp, br = _zyx(root_q)
     sig = np.stack([wrap_angle(ry), rp, rr, head[:, 2], bp, br])
     return np.concatenate([sig.mean(1), sig.std(1), [m.robot[:, 2].std()]])
 

@@ -46,6 +46,26 @@ HEAD = ("| mood or people | episodes | FAE model | FAE operator | FAE stand-stil
         "falls model / operator | FAE worse than stand-still model / operator |")
 
 
+#: The discriminator's runs on a subset of the features: result key prefix, and what the subset is.
+SUBSETS: tuple[tuple[str, str], ...] = (
+    ("motion_", ("the motion alone (root path, distance, facing, stand/walk, behaviors; without the commanded "
+                 "head, torso and gait channels)")),
+    ("body_", ("the motion and the executed posture (the head body and the trunk as the robot moved them, in "
+               "place of the commanded channels: what a person sees)")),
+)
+
+
+def _subset_text(dc: dict[str, Any], prefix: str, what: str) -> str:
+    """``; on WHAT: ACC %`` and each checkpoint's TOST against chance, or ``""`` where the run is absent."""
+    if f"{prefix}accuracy" not in dc:
+        return ""
+    key = f"{prefix}equivalent_to_chance"
+    return (f"; on {what}: {100 * dc[f'{prefix}accuracy']:.1f} %"
+            + "".join(f", `{Path(p['checkpoint']).name}` equivalent to chance at +-15 points: "
+                      f"{'yes' if p[key]['equivalent'] else 'no'} (TOST p {p[key]['p_value']:.3f})"
+                      for p in dc["per_checkpoint"] if key in p))
+
+
 def markdown(doc: dict[str, Any]) -> str:
     """The result as markdown: per embodiment a table per mood and per held-out scenario, the observers,
     the targets."""
@@ -70,24 +90,9 @@ def markdown(doc: dict[str, Any]) -> str:
                           f"{100 * mr['model']:.1f} % (gap {100 * mr['gap']:+.1f} points). Operator-vs-model "
                           f"discriminator ({dc['window_s']:g} s windows, held out by episode): "
                           f"{100 * dc['accuracy']:.1f} % (50 % is indistinguishable)"
-                          + (f"; on the motion alone (root path, distance, facing, stand/walk, behaviors; without the "
-                             f"commanded head, torso and gait channels): {100 * dc['motion_accuracy']:.1f} %"
-                             + "".join(f", `{Path(p['checkpoint']).name}` equivalent to chance at +-15 points: "
-                                       f"{'yes' if p['motion_equivalent_to_chance']['equivalent'] else 'no'} "
-                                       f"(TOST p {p['motion_equivalent_to_chance']['p_value']:.3f})"
-                                       for p in dc["per_checkpoint"] if "motion_equivalent_to_chance" in p)
-                             if "motion_accuracy" in dc else "")
-                          + (f"; on the motion and the executed posture (the head body and the trunk as the robot "
-                             f"moved them, in place of the commanded channels: what a person sees): "
-                             f"{100 * dc['body_accuracy']:.1f} %"
-                             + "".join(f", `{Path(p['checkpoint']).name}` equivalent to chance at +-15 points: "
-                                       f"{'yes' if p['body_equivalent_to_chance']['equivalent'] else 'no'} "
-                                       f"(TOST p {p['body_equivalent_to_chance']['p_value']:.3f})"
-                                       for p in dc["per_checkpoint"] if "body_equivalent_to_chance" in p)
-                             if "body_accuracy" in dc else "") + ".")]
+                          + "".join(_subset_text(dc, prefix, what) for prefix, what in SUBSETS) + ".")]
             for p in dc["per_checkpoint"]:
-                cues = [("all", p.get("top_cues")), ("motion", p.get("motion_top_cues")),
-                        ("body", p.get("body_top_cues"))]
+                cues = [("all", p.get("top_cues"))] + [(k[:-1], p.get(f"{k}top_cues")) for k, _ in SUBSETS]
                 lines.append(f"Strongest cues of `{Path(p['checkpoint']).name}` (standardized logistic coefficient, "
                              "> 0: more in the model's): " + "; ".join(
                                  f"{k}: " + ", ".join(f"{n} {v:+.2f}" for n, v in c) for k, c in cues if c) + ".")

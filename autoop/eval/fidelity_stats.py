@@ -194,33 +194,28 @@ def observers(run: FidelityRun, emb: str, checkpoints: Sequence[str], seed: int 
 
     da, _, dga = wins(SCRIPTED, discriminator_window_s)
     disc: dict[str, Any] = {"window_s": discriminator_window_s, "per_checkpoint": []}
-    with_body = all(run.rollouts[k].head_poses is not None for k in keys)
+    # on every feature; without the commanded head/torso/gait channels (what the rest of the motion gives
+    # away); and with the executed posture in their place (what a person sees; rollouts with head poses)
+    sets = {"": "all", "motion_": "motion"}
+    if all(run.rollouts[k].head_poses is not None for k in keys):
+        sets["body_"] = "body"
     for c in checkpoints:
         db, _, dgb = wins(c, discriminator_window_s)
-        test = two_sample(da, db, dga, dgb, cfg)
-        _, correct, total = test.by_group()
-        # the same test without the commanded head/torso/gait channels: what the rest of the motion gives away
-        motion = two_sample(da, db, dga, dgb, replace(cfg, features="motion"))
-        disc["per_checkpoint"].append({
-            "checkpoint": c, "accuracy": test.accuracy, "windows": test.n,
-            "ci_by_episode": list(stats.cluster_bootstrap(correct, total, seed)),
-            "equivalent_to_chance": stats.tost_binomial(test.correct, test.n, EQUIVALENCE_MARGIN).to_dict(),
-            "top_cues": [list(x) for x in test.cues],
-            "motion_accuracy": motion.accuracy,
-            "motion_ci_by_episode": list(stats.cluster_bootstrap(*motion.by_group()[1:], seed)),
-            "motion_equivalent_to_chance": stats.tost_binomial(motion.correct, motion.n, EQUIVALENCE_MARGIN).to_dict(),
-            "motion_top_cues": [list(x) for x in motion.cues]})
-        if with_body:  # the executed posture instead of the commanded channels: what a person sees
-            body = two_sample(da, db, dga, dgb, replace(cfg, features="body"))
-            disc["per_checkpoint"][-1].update({
-                "body_accuracy": body.accuracy,
-                "body_ci_by_episode": list(stats.cluster_bootstrap(*body.by_group()[1:], seed)),
-                "body_equivalent_to_chance": stats.tost_binomial(body.correct, body.n, EQUIVALENCE_MARGIN).to_dict(),
-                "body_top_cues": [list(x) for x in body.cues]})
-    disc["accuracy"] = float(np.mean([p["accuracy"] for p in disc["per_checkpoint"]]))
-    disc["motion_accuracy"] = float(np.mean([p["motion_accuracy"] for p in disc["per_checkpoint"]]))
-    if with_body and checkpoints:
-        disc["body_accuracy"] = float(np.mean([p["body_accuracy"] for p in disc["per_checkpoint"]]))
+        entry: dict[str, Any] = {"checkpoint": c}
+        for prefix, features in sets.items():
+            test = two_sample(da, db, dga, dgb, replace(cfg, features=features))
+            entry.update({
+                f"{prefix}accuracy": test.accuracy,
+                f"{prefix}ci_by_episode": list(stats.cluster_bootstrap(*test.by_group()[1:], seed)),
+                f"{prefix}equivalent_to_chance": stats.tost_binomial(test.correct, test.n,
+                                                                     EQUIVALENCE_MARGIN).to_dict(),
+                f"{prefix}top_cues": [list(x) for x in test.cues]})
+            if not prefix:
+                entry["windows"] = test.n
+        disc["per_checkpoint"].append(entry)
+    if checkpoints:
+        for prefix in sets:
+            disc[f"{prefix}accuracy"] = float(np.mean([p[f"{prefix}accuracy"] for p in disc["per_checkpoint"]]))
     return {"mood_recognition": mood, "discriminator": disc}
 
 

@@ -213,7 +213,7 @@ class _Run:
         k = self.k
         self.robot.set_human(self.human[k])
         self.robot_poses.append(self.obs.root_pose.copy())
-        self.head_poses.append(np.asarray(self.obs.head_pose, dtype=np.float64).copy())
+        self.head_poses.append(self.obs.head_pose.copy())
         return k * DT, self.obs.root_pose, self.human[k] if self.tracked[k] else None, self.obs
 
     def apply(self, frame: CommandFrame | None, policy_seconds: float) -> None:

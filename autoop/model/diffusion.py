@@ -89,8 +89,8 @@ class Diffusion(torch.nn.Module):
                             ("sqrt_one_minus_abar", (1.0 - abar).sqrt()), ("posterior_variance", var)):
             self.register_buffer(name, value.float(), persistent=False)
         # the training's step distribution: p(t) ~ (1 - abar_t) ** step_emphasis (0: uniform)
-        self.register_buffer("step_probs", ((1.0 - abar) ** self.step_emphasis / ((1.0 - abar) ** self.step_emphasis).sum()
-                                            ).float(), persistent=False)
+        weight = (1.0 - abar) ** self.step_emphasis
+        self.register_buffer("step_probs", (weight / weight.sum()).float(), persistent=False)
         # Python floats: the sampler indexes them without tensor ops.
         self._coef_x0 = [float(v) for v in coef_x0]
         self._coef_xt = [float(v) for v in coef_xt]

@@ -95,6 +95,8 @@ def _bad_values(act: argparse.Action, rng: random.Random) -> list[str]:
                 "ours+a b=x", "nope+hc=x"]
     if t is a.compare_pair:
         return ["", "ours", "ours,ours", "ours,nope", "ours,transformer,ours", "ours+,ours", ","]
+    if t is a.PRIOR_STEP:
+        return ["", "-1", "1.5", "nan", "nones", str(10**30)]
     if t is a.counts:
         return ["", ",", "0", "5,x", "-1", "5,0", "1.5", "nan", str(10**30)]
     raise AssertionError(f"option {_option(act)}: type {t!r} is not one of autoop/cli/args.py's validators")

@@ -242,3 +242,55 @@ def test_inference_defaults_change_after_training_and_nothing_else_does(saved, c
     assert main(["defaults", "--checkpoint", str(run), "--blend-frames", "0"]) == 0
     assert "nothing changed" in capsys.readouterr().out
     assert len(load_checkpoint(run)[1]["extra"]["inference_defaults_set"]) == 2
+
+
+def test_a_prior_is_copied_in_checked_and_loaded_with_its_step(saved, tmp_path, capsys):
+    from autoop.cli.main import main
+    from autoop.model.checkpoint import set_inference_defaults, set_prior
+
+    model, run = saved
+    base = _trained("transformer")
+    save_checkpoint(tmp_path / "base", base, extra=EXTRA)
+    with pytest.raises(CheckpointError, match=r"prior.*needs the prior checkpoint here"):
+        set_inference_defaults(run, prior_step=4)  # nothing copied in yet
+    with pytest.raises(CheckpointError, match="must be a deterministic model"):
+        set_prior(run, run)
+    save_checkpoint(tmp_path / "long", make_model("transformer", future_frames=50), extra=EXTRA)
+    with pytest.raises(CheckpointError, match="future_frames 50, but the model it starts has 25"):
+        set_prior(run, tmp_path / "long")
+    with pytest.raises(CheckpointError, match="only a diffusion model"):
+        set_prior(tmp_path / "base", tmp_path / "base")
+    assert not (run / "prior").exists()  # the refusals copied nothing
+    assert main(["defaults", "--checkpoint", str(run), "--prior", str(tmp_path / "base"), "--prior-step", "4"]) == 0
+    assert "prior_step: None -> 4" in capsys.readouterr().out
+    again = load_checkpoint(run)[0]
+    assert again.config.prior_step == 4 and again.prior is not None and not again.prior.config.diffusion
+    assert all(torch.equal(a, b) for a, b in zip(again.prior.state_dict().values(), base.state_dict().values()))
+    batch = make_batch(1, 2)
+    args = (batch["human"], batch["past"], batch["mood"])
+    ref = model.predict(*args, torch.Generator().manual_seed(3)).commands
+    got = again.predict(*args, torch.Generator().manual_seed(3)).commands
+    assert not torch.allclose(got, ref, atol=1e-3)  # the same weights, another start
+    # with the prior's heads, the runtime reads the prior's calibration (copied in with it)
+    from autoop.model.calibration import HeadCalibration, save_calibration
+    from interface import NUM_BEHAVIOR_CLASSES
+
+    base_sha = json.loads((tmp_path / "base" / "config.json").read_text())["weights_sha256"]
+    save_calibration(tmp_path / "base", HeadCalibration(2.0, (0.0,) * NUM_BEHAVIOR_CLASSES, (0.0,) * 5, None, None,
+                                                        base_sha, 10))
+    assert main(["defaults", "--checkpoint", str(run), "--prior", str(tmp_path / "base"), "--prior-heads", "on"]) == 0
+    heads = load_checkpoint(run)[0]
+    assert heads.config.prior_heads and heads.calibration is not None and heads.calibration.weights_sha256 == base_sha
+    assert (run / "prior" / "calibration.json").is_file()
+    capsys.readouterr()
+    assert main(["defaults", "--checkpoint", str(run), "--prior-heads", "off"]) == 0
+    (run / "prior" / "model.safetensors").write_bytes(b"broken")
+    with pytest.raises(CheckpointError, match="prior"):
+        load_checkpoint(run)
+    (run / "prior" / "model.safetensors").write_bytes((tmp_path / "base" / "model.safetensors").read_bytes())
+    assert main(["defaults", "--checkpoint", str(run), "--prior-step", "none"]) == 0
+    off = load_checkpoint(run)[0]
+    assert off.config.prior_step is None and off.prior is None
+    assert torch.equal(off.predict(*args, torch.Generator().manual_seed(3)).commands, ref)
+    assert main(["defaults", "--checkpoint", str(run), "--prior-step", "8"]) == 2  # T = 8: steps 0..7
+    assert "prior_step" in capsys.readouterr().err

@@ -414,3 +414,77 @@ def test_step_emphasis_draws_the_noisy_steps_more_and_zero_keeps_the_uniform_dra
     for bad in (-1.0, 9.0, float("nan"), True, "1"):
         with pytest.raises(ValueError, match="step_emphasis"):
             ModelConfig(step_emphasis=bad)
+
+
+def _prior_reference(model, prior, batch, seed, k):
+    """The prior start written out with the training forward pass: the prior's raw x0, normalized by the
+    diffusion model, noised to step k with the first draw, then denoised k .. 0 with the next draws."""
+    net, diff, nz = model.network, model.diffusion, model.normalizer
+    h, p, mood = nz.normalize_human(batch["human"]), nz.normalize_past(batch["past"]), batch["mood"]
+    b = h.shape[0]
+    g = torch.Generator().manual_seed(seed)
+    draws = [torch.randn((b, N, 10), generator=g) for _ in range(diff.steps)]
+    with torch.no_grad():
+        x0_prior = nz.normalize_future(prior.predict(batch["human"], batch["past"], mood).commands)
+        x = float(diff.sqrt_abar[k]) * x0_prior + float(diff.sqrt_one_minus_abar[k]) * draws[0]
+        for j, t in enumerate(range(k, -1, -1)):
+            x0 = net(x, torch.full((b,), t), h, p, mood).x0
+            x = diff.posterior_step(x0, x, t, noise=draws[j + 1] if t else None)
+    return nz.denormalize_future(x)
+
+
+@pytest.mark.parametrize("fused", [True, False])
+def test_the_prior_start_noises_the_priors_x0_to_its_step_and_denoises_from_there(fused):
+    model, batch, args = _sampling_case(fused, 2, 3)
+    prior = make_model("transformer", seed=5).eval()
+    with torch.no_grad():  # a prior far from the diffusion model's own samples, so that its pull shows
+        prior.network.command_head.bias.add_(3.0)
+    model.config = model.network.config = replace(model.config, prior_step=3)
+    with pytest.raises(ValueError, match="starts from a prior at step 3, but none is loaded"):
+        model.predict(*args, torch.Generator().manual_seed(4))
+    model.prior = prior
+    for k in (0, 3, 7):
+        model.config = model.network.config = replace(model.config, prior_step=k)
+        got = model.predict(*args, torch.Generator().manual_seed(4)).commands
+        assert torch.allclose(got, _prior_reference(model, prior, batch, 4, k), atol=1e-4), k
+        # one by one with a generator each: the same windows as the batch
+        one = model.predict(*(x[1:2] for x in args), [torch.Generator().manual_seed(4)]).commands
+        each = model.predict(*args, [torch.Generator().manual_seed(s) for s in (9, 4, 7)]).commands
+        assert torch.allclose(one[0], each[1], atol=1e-5)
+    # the window depends on the prior's x0 at a start (even at T-1: sqrt(abar) is small, not 0), never without
+    at3 = model.predict(*args, torch.Generator().manual_seed(4)).commands
+    model.config = model.network.config = replace(model.config, prior_step=None)
+    free = model.predict(*args, torch.Generator().manual_seed(4)).commands
+    with torch.no_grad():
+        prior.network.command_head.bias.add_(1.0)
+    assert torch.equal(model.predict(*args, torch.Generator().manual_seed(4)).commands, free)
+    model.config = model.network.config = replace(model.config, prior_step=3)
+    own = model.predict(*args, torch.Generator().manual_seed(4))
+    assert not torch.allclose(own.commands, at3, atol=1e-3)
+    # prior_heads: the same continuous sample, the prior's behavior and mode logits
+    model.config = model.network.config = replace(model.config, prior_heads=True)
+    both, theirs = model.predict(*args, torch.Generator().manual_seed(4)), prior.predict(*args)
+    assert torch.equal(both.commands, own.commands)
+    assert torch.equal(both.behavior_logits, theirs.behavior_logits) and torch.equal(both.mode_logits, theirs.mode_logits)
+    assert not torch.allclose(own.mode_logits, theirs.mode_logits, atol=1e-3)
+    with pytest.raises(ValueError, match="prior_heads: needs a prior"):
+        replace(model.config, prior_step=None)
+
+
+def test_a_sampler_start_takes_its_noise_and_refuses_other_counts():
+    diff = Diffusion(8)
+    like = torch.zeros(2, 3)
+    draws = diff.draw_noise((2, 3), like, torch.Generator().manual_seed(0))
+    steps = []
+    full = diff.sample(lambda x, t: steps.append(t) or x * 0.5, (2, 3), like, noise=draws)
+    assert steps == list(range(7, -1, -1))
+    assert torch.equal(diff.sample(lambda x, t: x * 0.5, (2, 3), like, noise=draws, start=7), full)
+    steps.clear()
+    diff.sample(lambda x, t: steps.append(t) or x * 0.5, (2, 3), like, noise=draws[:3], start=2)
+    assert steps == [2, 1, 0]
+    with pytest.raises(ValueError, match="expected 3 tensors"):
+        diff.sample(lambda x, t: x, (2, 3), like, noise=draws, start=2)
+    with pytest.raises(ValueError, match=r"start: expected a step in 0\.\.7"):
+        diff.sample(lambda x, t: x, (2, 3), like, noise=draws, start=8)
+    with pytest.raises(ValueError, match="give the noise too"):
+        diff.sample(lambda x, t: x, (2, 3), like, start=2)

@@ -135,6 +135,18 @@ TEMPERATURE = Number(float, 0.0, low_open=True)  #: --mode-temperature (a softma
 #: equal by a test; this module does not import torch)
 SAMPLER_TEMPERATURE = Number(float, 0.0, 2.0)
 SIGMA_FRAMES = Number(float, 0.0)  #: --smoothing-sigma (frames; 0: no filter)
+#: ``--prior-step none``: the sampler starts from noise again (no prior).
+NO_PRIOR: int = -1
+
+
+def PRIOR_STEP(text: str) -> int:
+    """``--prior-step``: a diffusion step >= 0 (the model's T is checked by its config), or ``none``
+    (:data:`NO_PRIOR`)."""
+    if text.strip().lower() == "none":
+        return NO_PRIOR
+    return NON_NEGATIVE_COUNT(text)
+
+
 MARGIN = Number(float, 0.0, 1.0, low_open=True, high_open=True)  #: an equivalence margin, a proportion
 PORT = Number(int, 0, 65535)  #: --port (0: a free one)
 FRAMES = COUNT  #: --replan-every, --label-every (the model's window is checked by the command)

@@ -12,7 +12,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "defaults", help="show or change a checkpoint's stored inference defaults",
         description="The settings the runtime takes from a checkpoint when not given (guidance, how the discrete "
-                    "heads are read, the mode hold, plan blending, the sampler's step variance and temperature: "
+                    "heads are read, the mode hold, plan blending, the sampler's step variance and temperature, "
+                    "the prior it starts from: "
                     "autoop.model.checkpoint.INFERENCE_DEFAULTS). Without options, prints them; with options, "
                     "rewrites RUN/config.json with the new values (the weights, their hash and the calibration "
                     "kept; the change is recorded under extra.inference_defaults_set). The other model settings "
@@ -21,15 +22,34 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--checkpoint", type=a.InPath("dir", "run directory"), required=True,
                    help="run directory of a trained model")
     a.add_inference_default_options(p)
+    p.add_argument("--prior", type=a.InPath("dir", "run directory"), default=None, metavar="BASELINE_RUN",
+                   help="copy this deterministic (transformer) checkpoint into RUN/prior/, the prior the sampler "
+                        "starts from at --prior-step (docs/model.md \"Prior start\")")
+    p.add_argument("--prior-step", type=a.PRIOR_STEP, default=None, metavar="K",
+                   help="start the sampler at diffusion step K from the prior's x0 noised to it (0 .. T-1; "
+                        "'none': from noise, as trained)")
+    p.add_argument("--prior-heads", choices=["on", "off"], default=None,
+                   help="on: read the behavior and mode heads of the prior (and its calibration), the diffusion "
+                        "model refining the continuous commands only; off: the diffusion model's own heads")
     p.add_argument("--json", action="store_true", help="print the defaults (and the changes) as JSON")
     p.set_defaults(func=run_defaults)
 
 
 def run_defaults(args: argparse.Namespace) -> int:
-    from autoop.model.checkpoint import INFERENCE_DEFAULTS, load_checkpoint, set_inference_defaults
+    from autoop.errors import AutoOpError
+    from autoop.model.checkpoint import INFERENCE_DEFAULTS, load_checkpoint, set_inference_defaults, set_prior
 
     changes = {k: getattr(args, k) for k in INFERENCE_DEFAULTS if getattr(args, k) is not None}
-    changed = set_inference_defaults(args.checkpoint, **changes) if changes else {}
+    if changes.get("prior_step") == a.NO_PRIOR:
+        changes["prior_step"] = None
+    if "prior_heads" in changes:
+        changes["prior_heads"] = changes["prior_heads"] == "on"
+    if args.prior is not None:
+        set_prior(args.checkpoint, args.prior)
+    try:
+        changed = set_inference_defaults(args.checkpoint, **changes) if changes else {}
+    except ValueError as e:  # a value the checkpoint's config refuses (a prior step past its T)
+        raise AutoOpError(f"{args.checkpoint}: {e}") from None
     cfg = load_checkpoint(args.checkpoint)[0].config
     now = {k: getattr(cfg, k) for k in INFERENCE_DEFAULTS}
     if args.json:

@@ -34,6 +34,8 @@ WEIGHTS_FILE: str = "model.safetensors"
 #: The blocks of ``config.json`` that ``model_sha256`` covers: what the weights mean.
 MODEL_BLOCKS: tuple[str, ...] = ("variant", "model", "windows", "normalization", "class_weights")
 CONFIG_FILE: str = "config.json"
+#: Sub-directory of a run holding the deterministic prior its sampler starts from (``prior_step``).
+PRIOR_DIR: str = "prior"
 #: Keys every ``config.json`` must have.
 REQUIRED_KEYS: tuple[str, ...] = (
     "format_version", "schema_version", "variant", "model", "windows", "normalization", "class_weights",
@@ -247,14 +249,62 @@ def load_checkpoint(run_dir_or_file: str | Path, *, calibration: bool = True) ->
     model.load_state_dict(tensors, strict=True)
     if calibration:
         model.calibration = load_calibration(run_dir, doc["weights_sha256"])
+    if cfg.prior_step is not None:
+        model.prior = _load_prior(run_dir, cfg)
+        if cfg.prior_heads:  # the heads read are the prior's: so is their calibration
+            model.calibration = model.prior.calibration
     model.eval()
     return model, doc
+
+
+def _check_prior(path: Path, prior: ModelConfig, cfg: ModelConfig) -> None:
+    """A prior for ``cfg``'s sampler: a deterministic model (no prior of its own) with the same windows."""
+    if prior.diffusion:
+        raise CheckpointError(path, f"a prior must be a deterministic model (variant transformer), not the "
+                                    f"diffusion variant {prior.variant!r}")
+    for name in ("past_frames", "future_frames"):
+        if getattr(prior, name) != getattr(cfg, name):
+            raise CheckpointError(path, f"{name} {getattr(prior, name)}, but the model it starts has "
+                                        f"{getattr(cfg, name)}")
+
+
+def _load_prior(run_dir: Path, cfg: ModelConfig) -> CommandModel:
+    path = run_dir / PRIOR_DIR
+    if not (path / CONFIG_FILE).is_file():
+        raise CheckpointError(path, f"model config prior_step {cfg.prior_step} needs the prior checkpoint here "
+                                    "(`autoop defaults --checkpoint RUN --prior BASELINE_RUN --prior-step K`)")
+    prior = load_checkpoint(path)[0]
+    _check_prior(path, prior.config, cfg)
+    return prior
+
+
+def set_prior(run_dir: str | Path, prior_run: str | Path) -> Path:
+    """Copy the deterministic checkpoint ``prior_run`` (its config and weights) into ``run_dir/prior/``, the
+    prior a diffusion model's sampler starts from once its ``prior_step`` is set (docs/model.md "Prior
+    start"); both are loaded first, so that a broken or unfitting one is refused. Returns the directory."""
+    model = load_checkpoint(run_dir, calibration=False)[0]
+    if not model.config.diffusion:
+        raise CheckpointError(Path(run_dir), "only a diffusion model starts its sampler from a prior")
+    src = Path(prior_run)
+    prior = load_checkpoint(src)[0]
+    src = src if src.is_dir() else src.parent
+    _check_prior(src, prior.config, model.config)
+    dst = Path(run_dir) / PRIOR_DIR
+    dst.mkdir(exist_ok=True)
+    names = [WEIGHTS_FILE, CONFIG_FILE] + ([CALIBRATION_FILE] if prior.calibration is not None else [])
+    stale = dst / CALIBRATION_FILE
+    if prior.calibration is None and stale.exists():
+        stale.unlink()
+    for name in names:  # the weights first: the config names their hash, the calibration both
+        with atomic_path(dst / name) as tmp:
+            tmp.write_bytes((src / name).read_bytes())
+    return dst
 
 
 #: The model-config fields that are inference settings only (the defaults of the runtime's own settings):
 #: they give no weight its meaning, so :func:`set_inference_defaults` may change them after training.
 INFERENCE_DEFAULTS: tuple[str, ...] = ("guidance", "discrete", "mode_hold", "blend_frames", "sampler_variance",
-                                       "sampler_temperature")
+                                       "sampler_temperature", "prior_step", "prior_heads")
 
 
 def set_inference_defaults(run_dir: str | Path, **changes: Any) -> dict[str, tuple[Any, Any]]:
@@ -284,6 +334,8 @@ def set_inference_defaults(run_dir: str | Path, **changes: Any) -> dict[str, tup
     model, doc = load_checkpoint(run_dir)
     path = Path(run_dir) / CONFIG_FILE
     cfg = replace(model.config, **changes)  # ModelConfig checks each value
+    if cfg.prior_step is not None and model.prior is None:
+        _load_prior(Path(run_dir), cfg)  # refuses a missing or unfitting RUN/prior/ with its reason
     if cfg.discrete == "calibrated" and model.calibration is None:
         raise CheckpointError(path, "discrete 'calibrated' needs a calibration.json: fit one first (`autoop "
                                     "calibrate --checkpoint RUN --windows ROUND.npz`)")

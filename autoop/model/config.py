@@ -36,7 +36,8 @@ HEADS_CONTEXT: tuple[str, ...] = ("all", "condition")
 ADDED_LATER: dict[str, Any] = {"mode_switch_weight": 1.0, "discrete": "argmax", "operators": (),
                                "operator_drop": 0.0, "mode_hold": 0.0, "heads_context": "all",
                                "blend_frames": 0, "sampler_variance": "posterior",
-                               "sampler_temperature": 1.0, "step_emphasis": 0.0}
+                               "sampler_temperature": 1.0, "step_emphasis": 0.0, "prior_step": None,
+                               "prior_heads": False}
 #: How the discrete heads can be read at inference (``ModelConfig.discrete``, ``RuntimeConfig.discrete``).
 DISCRETE: tuple[str, ...] = ("argmax", "sample", "calibrated")
 
@@ -100,6 +101,15 @@ class ModelConfig:
             (0, the default: uniform, as the paper and every checkpoint before; at T = 8, 1 draws the two
             noisiest steps, where the x0 prediction rests on the condition alone, 1.7-1.8 times as often as
             uniform and the least noisy 0.07 times). A training setting: it gives the weights their meaning.
+        prior_step: an inference default: None (the default, every checkpoint before it) samples from noise
+            at step T-1; a step k in 0..T-1 starts the sampler at step k from the x0 of a deterministic
+            prior model (``RUN/prior/``, a ``transformer`` checkpoint) noised to that step,
+            ``x_k = sqrt(abar_k) x0_prior + sqrt(1 - abar_k) z``, and denoises k .. 0 (SDEdit's start):
+            the prior sets the window's coarse shape, the diffusion model its detail. The discrete heads
+            stay the diffusion model's unless ``prior_heads``. docs/model.md "Prior start".
+        prior_heads: an inference default, with ``prior_step``: the behavior and mode logits are the prior's
+            (and the runtime's calibration its ``RUN/prior/calibration.json``), the diffusion model refining
+            the continuous commands only.
         history_tokens: how the past M frames enter the sequence (docs/model.md "Network"). ``"single"``
             (default): the human history and the past commands are each flattened and encoded by their own
             MLP into ONE token (31 tokens in all at N = 25: about half the attention and feed-forward work
@@ -150,6 +160,8 @@ class ModelConfig:
     sampler_variance: str = "posterior"
     sampler_temperature: float = 1.0
     step_emphasis: float = 0.0
+    prior_step: int | None = None
+    prior_heads: bool = False
 
     def __post_init__(self) -> None:
         if isinstance(self.operators, list):  # from JSON
@@ -169,7 +181,7 @@ class ModelConfig:
             raise ValueError(f"model config latent_dim: must be even (sinusoidal encodings), got {self.latent_dim}")
         if self.residual and not self.use_commands:
             raise ValueError("model config residual: needs the past commands (use_commands) to add back")
-        for name in ("diffusion", "use_human", "use_commands", "residual"):
+        for name in ("diffusion", "use_human", "use_commands", "residual", "prior_heads"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"model config {name}: expected true/false, got {getattr(self, name)!r}")  # noqa: TRY004
         for name in ("dropout", "pe_dropout", "cond_mask_prob", "operator_drop"):
@@ -192,6 +204,15 @@ class ModelConfig:
         v = self.step_emphasis
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and 0.0 <= v <= 8.0):
             raise ValueError(f"model config step_emphasis: expected a number in [0, 8], got {v!r}")
+        v = self.prior_step
+        if v is not None:
+            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < self.diffusion_steps:
+                raise ValueError(f"model config prior_step: expected a diffusion step 0..{self.diffusion_steps - 1} "
+                                 f"or null, got {v!r}")
+            if not self.diffusion:
+                raise ValueError("model config prior_step: only a diffusion model starts its sampler from a prior")
+        if self.prior_heads is True and self.prior_step is None:
+            raise ValueError("model config prior_heads: needs a prior (prior_step)")
         if self.discrete not in DISCRETE:
             raise ValueError(f"model config discrete: expected one of {', '.join(DISCRETE)}, got {self.discrete!r}")
         if self.variant not in VARIANTS:

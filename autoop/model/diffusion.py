@@ -140,8 +140,8 @@ class Diffusion(torch.nn.Module):
 
     def sample(self, denoise: Callable[[Tensor, int], Tensor], shape: tuple[int, ...], like: Tensor,
                generator: torch.Generator | None = None, noise: list[Tensor] | None = None,
-               variance: str = "posterior") -> Tensor:
-        """DDPM ancestral sampling from ``x_{T-1} ~ N(0, I)``.
+               variance: str = "posterior", start: int | None = None) -> Tensor:
+        """DDPM ancestral sampling from ``x_{T-1} ~ N(0, I)``, or from a given ``x_start``.
 
         Args:
             denoise: ``(x_t, t) -> x0_hat`` (guidance, if any, already combined).
@@ -150,16 +150,23 @@ class Diffusion(torch.nn.Module):
             generator: the only source of randomness (None: torch's default generator).
             noise: the ``T`` draws to use instead (:meth:`draw_noise`'s order); ``generator`` is then unused.
             variance: each step's variance, one of :data:`SAMPLER_VARIANCES`.
+            start: the first step k (None: T-1); ``noise`` is then ``k + 1`` tensors, ``x_k`` first, then the
+                draws of steps k .. 1 (the model's prior start, docs/model.md "Prior start").
 
         Returns:
             the final sample (the x0 prediction of the last step), normalized units.
         """
         check_variance(variance)
+        first = self.steps - 1 if start is None else int(start)
+        if not 0 <= first < self.steps:
+            raise ValueError(f"start: expected a step in 0..{self.steps - 1}, got {start!r}")
         if noise is None:
+            if start is not None:
+                raise ValueError("start: give the noise too (x_start first)")
             noise = self.draw_noise(shape, like, generator)
-        if len(noise) != self.steps or any(tuple(z.shape) != tuple(shape) for z in noise):
-            raise ValueError(f"noise: expected {self.steps} tensors of shape {tuple(shape)}")
+        if len(noise) != first + 1 or any(tuple(z.shape) != tuple(shape) for z in noise):
+            raise ValueError(f"noise: expected {first + 1} tensors of shape {tuple(shape)}")
         x = noise[0]
-        for j, t in enumerate(range(self.steps - 1, -1, -1)):
+        for j, t in enumerate(range(first, -1, -1)):
             x = self.posterior_step(denoise(x, t), x, t, noise=noise[j + 1] if t else None, variance=variance)
         return x

@@ -91,6 +91,9 @@ class CommandModel(nn.Module):
         #: The discrete heads' fitted calibration (:mod:`autoop.model.calibration`; ``RUN/calibration.json``,
         #: set by :func:`~autoop.model.load_checkpoint`), None if the checkpoint has none.
         self.calibration: HeadCalibration | None = None
+        #: The deterministic model whose x0 the sampler starts from at ``config.prior_step``
+        #: (``RUN/prior/``, set by :func:`~autoop.model.load_checkpoint`); None without a prior.
+        self.prior: CommandModel | None = None
 
     # ------------------------------------------------------------------------------------------ checks
 
@@ -206,10 +209,29 @@ class CommandModel(nn.Module):
         per = [self.diffusion.draw_noise((1, *shape[1:]), like, g) for g in gens]
         return [torch.cat([p[t] for p in per]) for t in range(self.diffusion.steps)]
 
+    def _prior_start(self, human: Tensor, past: Tensor, mood: Tensor, op: Tensor | None, noise: list[Tensor],
+                     coefficients: tuple[list[float], list[float], list[float]]
+                     ) -> tuple[list[Tensor], tuple[list[float], list[float], list[float]], Prediction]:
+        """The sampler's start at ``k = config.prior_step`` (docs/model.md "Prior start"): the prior's x0 noised
+        to step k with the first noise draw, ``x_k = sqrt(abar_k) x0_prior + sqrt(1 - abar_k) noise[0]``,
+        then the draws of steps k .. 1; the coefficients of steps 0 .. k; the prior's prediction."""
+        assert self.diffusion is not None and self.config.prior_step is not None
+        if self.prior is None:
+            raise ValueError(f"this model's sampler starts from a prior at step {self.config.prior_step}, but none "
+                             "is loaded (RUN/prior/: load the checkpoint with load_checkpoint)")
+        k = self.config.prior_step
+        pred = self.prior.predict(human, past, mood, operator=op if self.prior.config.operators else None)
+        commands = pred.commands.to(noise[0].dtype)
+        x0 = self.normalizer.normalize_future(continuous_target(commands, past.to(commands.dtype), self.config))
+        t = torch.full((x0.shape[0],), k, dtype=torch.int64, device=x0.device)
+        x_k = self.diffusion.q_sample(x0, t, noise[0])
+        return [x_k, *noise[1:k + 1]], tuple(c[:k + 1] for c in coefficients), pred  # type: ignore[return-value]
+
     def _plain_sample(self, cond: Tensor, b: int, guided: bool, w: float, noise: list[Tensor],
-                      variance: str = "posterior") -> tuple[Tensor, Tensor]:
+                      variance: str = "posterior", start: int | None = None) -> tuple[Tensor, Tensor]:
         """The sampler on the plain ``nn.TransformerEncoder`` (training mode, and the reference of the fused
-        path): ``x0 (B, N, 10)`` normalized and the conditional query tokens ``(B, 2, d)`` of the last step."""
+        path): ``x0 (B, N, 10)`` normalized and the conditional query tokens ``(B, 2, d)`` of the last step.
+        ``start``: the first step (None: T-1), ``noise[0]`` being ``x_start``."""
         net = self.network
         rows, d = cond.shape[0], self.config.latent_dim
         steps = net.step_tokens()
@@ -222,7 +244,8 @@ class CommandModel(nn.Module):
                 last["queries"] = queries[:b]
             return torch.lerp(out[b:], out[:b], w) if guided else out
 
-        x0 = self.diffusion.sample(denoise, tuple(noise[0].shape), noise[0], noise=noise, variance=variance)
+        x0 = self.diffusion.sample(denoise, tuple(noise[0].shape), noise[0], noise=noise, variance=variance,
+                                   start=start)
         return x0, last["queries"]
 
     @torch.inference_mode()
@@ -275,11 +298,16 @@ class CommandModel(nn.Module):
             noise = self._noise((b, cfg.future_frames, NUM_CHANNELS), h, generator)
             if tau != 1.0:  # the generators draw the same numbers whatever the temperature
                 noise = [z.mul_(tau) for z in noise]
+            prior = None
+            if cfg.prior_step is not None:
+                noise, coefficients, prior = self._prior_start(human, past, mood, op, noise, coefficients)
             if self.training or not self.fused_inference:  # the fused path assumes eval mode (no dropout)
-                x0, queries = self._plain_sample(cond, b, guided, w, noise, var)
+                x0, queries = self._plain_sample(cond, b, guided, w, noise, var, len(noise) - 1)
             else:
                 x0, queries = fused_sample(net, cond, b, guided, w, noise, coefficients)
         behavior, mode = net.classify(queries, mood)
+        if self.diffusion is not None and cfg.prior_heads and prior is not None:
+            behavior, mode = prior.behavior_logits, prior.mode_logits
         commands = self.normalizer.denormalize_future(x0)
         if cfg.residual:
             commands = commands + past[:, -1:, :NUM_CHANNELS].to(commands.dtype)

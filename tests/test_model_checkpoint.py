@@ -283,7 +283,12 @@ def test_a_prior_is_copied_in_checked_and_loaded_with_its_step(saved, tmp_path, 
     assert heads.config.prior_heads and heads.calibration is not None and heads.calibration.weights_sha256 == base_sha
     assert (run / "prior" / "calibration.json").is_file()
     capsys.readouterr()
-    assert main(["defaults", "--checkpoint", str(run), "--prior-heads", "off"]) == 0
+    assert main(["defaults", "--checkpoint", str(run), "--prior-heads", "off", "--prior-channels",
+                 "walk.vx,walk.yaw_rate"]) == 0
+    assert load_checkpoint(run)[0].config.prior_channels == ("walk.vx", "walk.yaw_rate")
+    assert main(["defaults", "--checkpoint", str(run), "--prior-channels", "none,walk.vx"]) == 2
+    assert main(["defaults", "--checkpoint", str(run), "--prior-channels", "none"]) == 0
+    assert load_checkpoint(run)[0].config.prior_channels == ()
     (run / "prior" / "model.safetensors").write_bytes(b"broken")
     with pytest.raises(CheckpointError, match="prior"):
         load_checkpoint(run)

@@ -469,6 +469,17 @@ def test_the_prior_start_noises_the_priors_x0_to_its_step_and_denoises_from_ther
     assert not torch.allclose(own.mode_logits, theirs.mode_logits, atol=1e-3)
     with pytest.raises(ValueError, match="prior_heads: needs a prior"):
         replace(model.config, prior_step=None)
+    # prior_channels: those channels as the prior sends them, the others the same refined sample
+    model.config = model.network.config = replace(model.config, prior_channels=("walk.yaw_rate", "head.roll"))
+    mixed = model.predict(*args, torch.Generator().manual_seed(4)).commands
+    assert torch.equal(mixed[..., [2, 5]], theirs.commands[..., [2, 5]])
+    rest = [i for i in range(10) if i not in (2, 5)]
+    assert torch.equal(mixed[..., rest], own.commands[..., rest])
+    for bad in (("walk.yaw",), ("head.roll", "head.roll"), "head.roll"):
+        with pytest.raises(ValueError, match="prior_channels: expected distinct channel names"):
+            replace(model.config, prior_channels=bad)
+    with pytest.raises(ValueError, match="prior_channels: needs a prior"):
+        replace(model.config, prior_step=None, prior_heads=False)
 
 
 def test_a_sampler_start_takes_its_noise_and_refuses_other_counts():

@@ -6,6 +6,8 @@ import argparse
 
 from autoop.cli import args as a
 from autoop.cli.output import print_json
+from autoop.errors import AutoOpError
+from interface.channels import CHANNEL_NAMES
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -31,12 +33,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--prior-heads", choices=["on", "off"], default=None,
                    help="on: read the behavior and mode heads of the prior (and its calibration), the diffusion "
                         "model refining the continuous commands only; off: the diffusion model's own heads")
+    p.add_argument("--prior-channels", type=a.NameList(("none", *CHANNEL_NAMES), "channel"), default=None,
+                   metavar="NAMES",
+                   help="comma-separated channels sent as the prior predicts them, unrefined (e.g. "
+                        "walk.vx,walk.vy,walk.yaw_rate); 'none': every channel refined")
     p.add_argument("--json", action="store_true", help="print the defaults (and the changes) as JSON")
     p.set_defaults(func=run_defaults)
 
 
 def run_defaults(args: argparse.Namespace) -> int:
-    from autoop.errors import AutoOpError
     from autoop.model.checkpoint import INFERENCE_DEFAULTS, load_checkpoint, set_inference_defaults, set_prior
 
     changes = {k: getattr(args, k) for k in INFERENCE_DEFAULTS if getattr(args, k) is not None}
@@ -44,6 +49,10 @@ def run_defaults(args: argparse.Namespace) -> int:
         changes["prior_step"] = None
     if "prior_heads" in changes:
         changes["prior_heads"] = changes["prior_heads"] == "on"
+    if "prior_channels" in changes:
+        if "none" in changes["prior_channels"] and len(changes["prior_channels"]) > 1:
+            raise AutoOpError("--prior-channels: 'none' stands alone (no channel from the prior)")
+        changes["prior_channels"] = tuple(c for c in changes["prior_channels"] if c != "none")
     if args.prior is not None:
         set_prior(args.checkpoint, args.prior)
     try:

@@ -304,7 +304,7 @@ def set_prior(run_dir: str | Path, prior_run: str | Path) -> Path:
 #: The model-config fields that are inference settings only (the defaults of the runtime's own settings):
 #: they give no weight its meaning, so :func:`set_inference_defaults` may change them after training.
 INFERENCE_DEFAULTS: tuple[str, ...] = ("guidance", "discrete", "mode_hold", "blend_frames", "sampler_variance",
-                                       "sampler_temperature", "prior_step", "prior_heads")
+                                       "sampler_temperature", "prior_step", "prior_heads", "prior_channels")
 
 
 def set_inference_defaults(run_dir: str | Path, **changes: Any) -> dict[str, tuple[Any, Any]]:

@@ -12,6 +12,7 @@ from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
 from autoop.model.diffusion import check_temperature, check_variance
+from interface.channels import CHANNEL_NAMES
 from interface.errors import UnknownNameError
 
 
@@ -37,7 +38,7 @@ ADDED_LATER: dict[str, Any] = {"mode_switch_weight": 1.0, "discrete": "argmax", 
                                "operator_drop": 0.0, "mode_hold": 0.0, "heads_context": "all",
                                "blend_frames": 0, "sampler_variance": "posterior",
                                "sampler_temperature": 1.0, "step_emphasis": 0.0, "prior_step": None,
-                               "prior_heads": False}
+                               "prior_heads": False, "prior_channels": ()}
 #: How the discrete heads can be read at inference (``ModelConfig.discrete``, ``RuntimeConfig.discrete``).
 DISCRETE: tuple[str, ...] = ("argmax", "sample", "calibrated")
 
@@ -110,6 +111,9 @@ class ModelConfig:
         prior_heads: an inference default, with ``prior_step``: the behavior and mode logits are the prior's
             (and the runtime's calibration its ``RUN/prior/calibration.json``), the diffusion model refining
             the continuous commands only.
+        prior_channels: an inference default, with ``prior_step``: the channels (:data:`interface.CHANNEL_NAMES`)
+            sent as the prior predicts them, unrefined (e.g. the locomotion channels ``walk.*``: the facing
+            of a deterministic model, the diffusion model's texture on the others); empty: none.
         history_tokens: how the past M frames enter the sequence (docs/model.md "Network"). ``"single"``
             (default): the human history and the past commands are each flattened and encoded by their own
             MLP into ONE token (31 tokens in all at N = 25: about half the attention and feed-forward work
@@ -162,10 +166,12 @@ class ModelConfig:
     step_emphasis: float = 0.0
     prior_step: int | None = None
     prior_heads: bool = False
+    prior_channels: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
-        if isinstance(self.operators, list):  # from JSON
-            object.__setattr__(self, "operators", tuple(self.operators))
+        for name in ("operators", "prior_channels"):
+            if isinstance(getattr(self, name), list):  # from JSON
+                object.__setattr__(self, name, tuple(getattr(self, name)))
         ops = self.operators
         if not isinstance(ops, tuple) or not all(isinstance(o, str) and o for o in ops) or len(set(ops)) != len(ops):
             raise ValueError(f"model config operators: expected distinct non-empty operator ids, got {ops!r}")
@@ -213,6 +219,12 @@ class ModelConfig:
                 raise ValueError("model config prior_step: only a diffusion model starts its sampler from a prior")
         if self.prior_heads is True and self.prior_step is None:
             raise ValueError("model config prior_heads: needs a prior (prior_step)")
+        pc = self.prior_channels
+        if not isinstance(pc, tuple) or len(set(pc)) != len(pc) or not all(c in CHANNEL_NAMES for c in pc):
+            raise ValueError(f"model config prior_channels: expected distinct channel names of "
+                             f"{', '.join(CHANNEL_NAMES)}, got {pc!r}")
+        if pc and self.prior_step is None:
+            raise ValueError("model config prior_channels: needs a prior (prior_step)")
         if self.discrete not in DISCRETE:
             raise ValueError(f"model config discrete: expected one of {', '.join(DISCRETE)}, got {self.discrete!r}")
         if self.variant not in VARIANTS:
@@ -255,6 +267,7 @@ class ModelConfig:
         """JSON-ready dict of every field."""
         d = asdict(self)
         d["operators"] = list(self.operators)
+        d["prior_channels"] = list(self.prior_channels)
         return d
 
     @classmethod

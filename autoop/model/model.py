@@ -21,7 +21,7 @@ from autoop.model.fused import fused_sample
 from autoop.model.network import HUMAN_FEATURES, NUM_MODES, PAST_FEATURES, CommandNetwork
 from autoop.model.normalization import Normalizer
 from interface.behaviors import NUM_BEHAVIOR_CLASSES
-from interface.channels import NUM_CHANNELS
+from interface.channels import CHANNEL_NAMES, NUM_CHANNELS
 from interface.modes import MODES
 from interface.moods import MOODS
 
@@ -278,6 +278,7 @@ class CommandModel(nn.Module):
         b = self._check_inputs(human, past, mood)
         op = self._check_operator(operator, b)
         net, cfg = self.network, self.config
+        prior: Prediction | None = None
         h = self.normalizer.normalize_human(human.to(torch.float32))
         p = self.normalizer.normalize_past(past.to(torch.float32))
         if self.diffusion is None:
@@ -298,7 +299,6 @@ class CommandModel(nn.Module):
             noise = self._noise((b, cfg.future_frames, NUM_CHANNELS), h, generator)
             if tau != 1.0:  # the generators draw the same numbers whatever the temperature
                 noise = [z.mul_(tau) for z in noise]
-            prior = None
             if cfg.prior_step is not None:
                 noise, coefficients, prior = self._prior_start(human, past, mood, op, noise, coefficients)
             if self.training or not self.fused_inference:  # the fused path assumes eval mode (no dropout)
@@ -306,9 +306,13 @@ class CommandModel(nn.Module):
             else:
                 x0, queries = fused_sample(net, cond, b, guided, w, noise, coefficients)
         behavior, mode = net.classify(queries, mood)
-        if self.diffusion is not None and cfg.prior_heads and prior is not None:
-            behavior, mode = prior.behavior_logits, prior.mode_logits
         commands = self.normalizer.denormalize_future(x0)
         if cfg.residual:
             commands = commands + past[:, -1:, :NUM_CHANNELS].to(commands.dtype)
+        if prior is not None:  # what the prior start takes from the prior as it is (raw units)
+            if cfg.prior_heads:
+                behavior, mode = prior.behavior_logits, prior.mode_logits
+            if cfg.prior_channels:
+                keep = [CHANNEL_NAMES.index(c) for c in cfg.prior_channels]
+                commands[..., keep] = prior.commands[..., keep].to(commands.dtype)
         return Prediction(commands, behavior, mode)

@@ -214,7 +214,8 @@ def load_checkpoint(run_dir_or_file: str | Path, *, calibration: bool = True) ->
             ``calibration.json`` that is malformed or fitted for other weights).
 
     The model's :attr:`~autoop.model.CommandModel.calibration` is the run's ``calibration.json`` (None if
-    it has none).
+    it has none). With ``prior_step`` set, :attr:`~autoop.model.CommandModel.prior` is ``RUN/prior/``
+    loaded the same way (its calibration becomes the model's with ``prior_heads``).
     """
     path = Path(run_dir_or_file)
     if not path.exists():  # name what was given, not the config.json next to it (issue 21)

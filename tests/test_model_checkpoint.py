@@ -258,6 +258,9 @@ def test_a_prior_is_copied_in_checked_and_loaded_with_its_step(saved, tmp_path, 
     save_checkpoint(tmp_path / "long", make_model("transformer", future_frames=50), extra=EXTRA)
     with pytest.raises(CheckpointError, match="future_frames 50, but the model it starts has 25"):
         set_prior(run, tmp_path / "long")
+    save_checkpoint(tmp_path / "ops", make_model("transformer", operators=("a", "b")), extra=EXTRA)
+    with pytest.raises(CheckpointError, match="needs the same table"):
+        set_prior(run, tmp_path / "ops")
     with pytest.raises(CheckpointError, match="only a diffusion model"):
         set_prior(tmp_path / "base", tmp_path / "base")
     assert not (run / "prior").exists()  # the refusals copied nothing

@@ -263,6 +263,9 @@ def _check_prior(path: Path, prior: ModelConfig, cfg: ModelConfig) -> None:
     if prior.diffusion:
         raise CheckpointError(path, f"a prior must be a deterministic model (variant transformer), not the "
                                     f"diffusion variant {prior.variant!r}")
+    if prior.operators and prior.operators != cfg.operators:  # the operator rows the model is given are its own
+        raise CheckpointError(path, f"operators {list(prior.operators)}, but the model it starts is conditioned on "
+                                    f"{list(cfg.operators)}: a prior conditioned on operators needs the same table")
     for name in ("past_frames", "future_frames"):
         if getattr(prior, name) != getattr(cfg, name):
             raise CheckpointError(path, f"{name} {getattr(prior, name)}, but the model it starts has "

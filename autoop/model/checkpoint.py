@@ -338,8 +338,13 @@ def set_inference_defaults(run_dir: str | Path, **changes: Any) -> dict[str, tup
     model, doc = load_checkpoint(run_dir)
     path = Path(run_dir) / CONFIG_FILE
     cfg = replace(model.config, **changes)  # ModelConfig checks each value
-    if cfg.prior_step is not None and model.prior is None:
-        _load_prior(Path(run_dir), cfg)  # refuses a missing or unfitting RUN/prior/ with its reason
+    prior = model.prior
+    if cfg.prior_step is not None and prior is None:
+        prior = _load_prior(Path(run_dir), cfg)  # refuses a missing or unfitting RUN/prior/ with its reason
+    if cfg.prior_heads and cfg.discrete == "calibrated" and prior is not None and prior.calibration is None:
+        raise CheckpointError(Path(run_dir) / PRIOR_DIR, "prior_heads with discrete 'calibrated' reads the "
+                                                         "prior's calibration.json, and it has none: calibrate "
+                                                         "the prior first, then copy it in again (--prior)")
     if cfg.discrete == "calibrated" and model.calibration is None:
         raise CheckpointError(path, "discrete 'calibrated' needs a calibration.json: fit one first (`autoop "
                                     "calibrate --checkpoint RUN --windows ROUND.npz`)")

@@ -281,7 +281,7 @@ def test_a_prior_is_copied_in_checked_and_loaded_with_its_step(saved, tmp_path, 
     base_sha = json.loads((tmp_path / "base" / "config.json").read_text())["weights_sha256"]
     save_calibration(tmp_path / "base", HeadCalibration(2.0, (0.0,) * NUM_BEHAVIOR_CLASSES, (0.0,) * 5, None, None,
                                                         base_sha, 10))
-    with pytest.raises(CheckpointError, match="reads the prior's calibration.json, and it has none"):
+    with pytest.raises(CheckpointError, match=r"reads the prior's calibration\.json, and it has none"):
         set_inference_defaults(run, prior_heads=True, discrete="calibrated")
     assert main(["defaults", "--checkpoint", str(run), "--prior", str(tmp_path / "base"), "--prior-heads", "on"]) == 0
     heads = load_checkpoint(run)[0]

@@ -287,6 +287,11 @@ def test_a_prior_is_copied_in_checked_and_loaded_with_its_step(saved, tmp_path, 
     heads = load_checkpoint(run)[0]
     assert heads.config.prior_heads and heads.calibration is not None and heads.calibration.weights_sha256 == base_sha
     assert (run / "prior" / "calibration.json").is_file()
+    assert load_checkpoint(run, calibration=False)[0].calibration is None  # asked without: none, not the prior's
+    from autoop.train.calibrate import calibrate_checkpoint
+
+    with pytest.raises(AutoOpError, match="reads its prior's heads"):
+        calibrate_checkpoint(run, windows=["unused.npz"])
     capsys.readouterr()
     assert main(["defaults", "--checkpoint", str(run), "--prior-heads", "off", "--prior-channels",
                  "walk.vx,walk.yaw_rate"]) == 0

@@ -211,6 +211,9 @@ def test_config_presets_and_overrides(tmp_path):
     assert cfg.model_config("ours50").future_frames == 50
     with pytest.raises(ConfigError, match="unknown model config field"):
         config_from_dict({"model_overrides": {"width": 3}})
+    for field in ("prior_step", "prior_heads", "prior_channels"):  # set after training, with their prior
+        with pytest.raises(ConfigError, match=f"unknown model config field.*{field}"):
+            config_from_dict({"model_overrides": {field: None}})
     with pytest.raises(ConfigError, match="batch_size"):
         config_from_dict({"batch_size": 0})
     with pytest.raises(ConfigError, match="unknown training preset"):

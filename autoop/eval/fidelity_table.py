@@ -116,9 +116,10 @@ def _pieces(name: str, folder: str | Path) -> list[tuple[dict[str, Any], list[di
     if len(pieces) == 1:
         return pieces
     base = split_name(name)[0]
-    mine = [p for p in pieces if _run_variant(p[0]["checkpoints"][0]) in (None, base)]
+    variants = [(p, p[0]["checkpoints"][0], _run_variant(p[0]["checkpoints"][0])) for p in pieces]
+    mine = [p for p, _, v in variants if v in (None, base)]
     if not mine:
-        held = ", ".join(f"{p[0]['checkpoints'][0]} ({_run_variant(p[0]['checkpoints'][0])})" for p in pieces)
+        held = ", ".join(f"{c} ({v})" for _, c, v in variants)
         raise FidelityResultError(f"variant {name!r}: the result {folder} holds no checkpoint of it ({held})")
     return mine
 

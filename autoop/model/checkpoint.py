@@ -251,8 +251,8 @@ def load_checkpoint(run_dir_or_file: str | Path, *, calibration: bool = True) ->
     if calibration:
         model.calibration = load_calibration(run_dir, doc["weights_sha256"])
     if cfg.prior_step is not None:
-        model.prior = _load_prior(run_dir, cfg)
-        if cfg.prior_heads:  # the heads read are the prior's: so is their calibration
+        model.prior = _load_prior(run_dir, cfg, calibration)
+        if cfg.prior_heads and calibration:  # the heads read are the prior's: so is their calibration
             model.calibration = model.prior.calibration
     model.eval()
     return model, doc
@@ -272,12 +272,12 @@ def _check_prior(path: Path, prior: ModelConfig, cfg: ModelConfig) -> None:
                                         f"{getattr(cfg, name)}")
 
 
-def _load_prior(run_dir: Path, cfg: ModelConfig) -> CommandModel:
+def _load_prior(run_dir: Path, cfg: ModelConfig, calibration: bool = True) -> CommandModel:
     path = run_dir / PRIOR_DIR
     if not (path / CONFIG_FILE).is_file():
         raise CheckpointError(path, f"model config prior_step {cfg.prior_step} needs the prior checkpoint here "
                                     "(`autoop defaults --checkpoint RUN --prior BASELINE_RUN --prior-step K`)")
-    prior = load_checkpoint(path)[0]
+    prior = load_checkpoint(path, calibration=calibration)[0]
     _check_prior(path, prior.config, cfg)
     return prior
 

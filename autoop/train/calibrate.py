@@ -86,6 +86,9 @@ def calibrate_checkpoint(checkpoint: str | Path, *, windows: Sequence[str | Path
     if run_dir.is_file():
         run_dir = run_dir.parent
     model, doc = load_checkpoint(run_dir, calibration=False)  # one there already is replaced
+    if model.config.prior_heads:  # its heads are the prior's: a fit here would be read by nothing
+        raise AutoOpError(f"{run_dir}: it reads its prior's heads (prior_heads): calibrate the prior's run and "
+                          "copy it in again (`autoop defaults --checkpoint RUN --prior PRIOR_RUN`)")
     m, n = model.config.past_frames, model.config.future_frames
     trained = set(str(doc.get("data_fingerprint", "")).split("+"))
     sets: list[WindowSet] = []

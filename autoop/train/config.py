@@ -119,8 +119,9 @@ class TrainConfig:
             raise ConfigError("train config model_overrides: expected a JSON object of model config fields")
         from autoop.model.config import ModelConfig  # imports torch (autoop.model): only when needed
 
-        # operators: from the data; prior_step: set after training, with the prior it needs (autoop defaults)
-        allowed = {f.name for f in fields(ModelConfig)} - {"variant", "operators", "prior_step"}
+        # operators: from the data; the prior start: set after training, with the prior it needs (autoop defaults)
+        allowed = {f.name for f in fields(ModelConfig)} - {"variant", "operators", "prior_step", "prior_heads",
+                                                           "prior_channels"}
         unknown = sorted(str(k) for k in self.model_overrides if k not in allowed)
         if unknown:
             raise ConfigError(f"train config model_overrides: unknown model config field(s) {', '.join(unknown)} "

@@ -416,6 +416,32 @@ def test_step_emphasis_draws_the_noisy_steps_more_and_zero_keeps_the_uniform_dra
             ModelConfig(step_emphasis=bad)
 
 
+def test_a_uniform_share_mixes_the_emphasis_with_the_uniform_draw():
+    from autoop.model.config import ModelConfig
+
+    pure, mixed, all_uniform = Diffusion(8, 3.0), Diffusion(8, 3.0, 0.5), Diffusion(8, 3.0, 1.0)
+    g = lambda: torch.Generator().manual_seed(5)  # noqa: E731
+    assert torch.allclose(mixed.step_probs, 0.5 / 8 + 0.5 * pure.step_probs, atol=1e-7)
+    assert float(mixed.step_probs.sum()) == pytest.approx(1.0)
+    # the low-noise steps keep at least the uniform share's draws; the noisiest stays the likeliest
+    assert bool((mixed.step_probs >= 0.5 / 8 - 1e-7).all()) and int(mixed.step_probs.argmax()) == 7
+    assert float(pure.step_probs[:4].sum()) < 0.06 and float(mixed.step_probs[:4].sum()) > 0.25
+    t = mixed.sample_t(40000, g(), torch.device("cpu"))
+    assert torch.allclose(torch.bincount(t, minlength=8).double() / len(t), mixed.step_probs.double(), atol=0.01)
+    # a share of 1 is the uniform draw itself, and 0 the emphasis alone (the checkpoints before the setting)
+    assert torch.equal(all_uniform.sample_t(64, g(), torch.device("cpu")), torch.randint(0, 8, (64,), generator=g()))
+    assert torch.equal(Diffusion(8, 3.0, 0.0).sample_t(64, g(), torch.device("cpu")),
+                       pure.sample_t(64, g(), torch.device("cpu")))
+    doc = ModelConfig(step_emphasis=3.0, step_uniform=0.5).to_dict()
+    assert ModelConfig.from_dict(doc).step_uniform == 0.5
+    assert make_model("ours", step_emphasis=3.0, step_uniform=0.5).diffusion.step_uniform == 0.5
+    del doc["step_uniform"]
+    assert ModelConfig.from_dict(doc).step_uniform == 0.0
+    for bad in (-0.1, 1.5, float("nan"), True, "0.5"):
+        with pytest.raises(ValueError, match="step_uniform"):
+            ModelConfig(step_uniform=bad)
+
+
 def _prior_reference(model, prior, batch, seed, k):
     """The prior start written out with the training forward pass: the prior's raw x0, normalized by the
     diffusion model, noised to step k with the first draw, then denoised k .. 0 with the next draws."""

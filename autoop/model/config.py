@@ -37,7 +37,8 @@ HEADS_CONTEXT: tuple[str, ...] = ("all", "condition")
 ADDED_LATER: dict[str, Any] = {"mode_switch_weight": 1.0, "discrete": "argmax", "operators": (),
                                "operator_drop": 0.0, "mode_hold": 0.0, "heads_context": "all",
                                "blend_frames": 0, "sampler_variance": "posterior",
-                               "sampler_temperature": 1.0, "step_emphasis": 0.0, "prior_step": None,
+                               "sampler_temperature": 1.0, "step_emphasis": 0.0, "step_uniform": 0.0,
+                               "prior_step": None,
                                "prior_heads": False, "prior_channels": ()}
 #: How the discrete heads can be read at inference (``ModelConfig.discrete``, ``RuntimeConfig.discrete``).
 DISCRETE: tuple[str, ...] = ("argmax", "sample", "calibrated")
@@ -102,6 +103,10 @@ class ModelConfig:
             (0, the default: uniform, as the paper and every checkpoint before; at T = 8, 1 draws the two
             noisiest steps, where the x0 prediction rests on the condition alone, 1.7-1.8 times as often as
             uniform and the least noisy 0.07 times). A training setting: it gives the weights their meaning.
+        step_uniform: the share of the training's step draws that stay uniform beside ``step_emphasis``:
+            ``p(t) = step_uniform / T + (1 - step_uniform) (1 - abar_t) ** step_emphasis / Z`` (0, the default:
+            the emphasis alone, as before the setting; 1: uniform). It keeps the low-noise steps trained
+            while the noisy ones are drawn more (docs/model.md "Step emphasis with a uniform share").
         prior_step: an inference default: None (the default, every checkpoint before it) samples from noise
             at step T-1; a step k in 0..T-1 starts the sampler at step k from the x0 of a deterministic
             prior model (``RUN/prior/``, a ``transformer`` checkpoint) noised to that step,
@@ -164,6 +169,7 @@ class ModelConfig:
     sampler_variance: str = "posterior"
     sampler_temperature: float = 1.0
     step_emphasis: float = 0.0
+    step_uniform: float = 0.0
     prior_step: int | None = None
     prior_heads: bool = False
     prior_channels: tuple[str, ...] = ()
@@ -190,7 +196,7 @@ class ModelConfig:
         for name in ("diffusion", "use_human", "use_commands", "residual", "prior_heads"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"model config {name}: expected true/false, got {getattr(self, name)!r}")  # noqa: TRY004
-        for name in ("dropout", "pe_dropout", "cond_mask_prob", "operator_drop"):
+        for name in ("dropout", "pe_dropout", "cond_mask_prob", "operator_drop", "step_uniform"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 <= v <= 1.0:
                 raise ValueError(f"model config {name}: expected a probability in [0, 1], got {v!r}")

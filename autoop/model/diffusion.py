@@ -72,12 +72,15 @@ def _randn(shape: tuple[int, ...], generator: torch.Generator | None, like: Tens
 class Diffusion(torch.nn.Module):
     """Schedule constants as (non-persistent) buffers, plus python floats for the sampler's hot loop."""
 
-    def __init__(self, steps: int, step_emphasis: float = 0.0) -> None:
+    def __init__(self, steps: int, step_emphasis: float = 0.0, step_uniform: float = 0.0) -> None:
         super().__init__()
         if isinstance(step_emphasis, bool) or not (math.isfinite(step_emphasis) and step_emphasis >= 0.0):
             raise ValueError(f"diffusion step_emphasis: expected a number >= 0, got {step_emphasis!r}")
+        if isinstance(step_uniform, bool) or not (math.isfinite(step_uniform) and 0.0 <= step_uniform <= 1.0):
+            raise ValueError(f"diffusion step_uniform: expected a share in [0, 1], got {step_uniform!r}")
         self.steps = steps
         self.step_emphasis = float(step_emphasis)
+        self.step_uniform = float(step_uniform)
         betas = cosine_betas(steps)
         alphas = 1.0 - betas
         abar = torch.cumprod(alphas, dim=0)
@@ -88,9 +91,10 @@ class Diffusion(torch.nn.Module):
         for name, value in (("betas", betas), ("alphas_cumprod", abar), ("sqrt_abar", abar.sqrt()),
                             ("sqrt_one_minus_abar", (1.0 - abar).sqrt()), ("posterior_variance", var)):
             self.register_buffer(name, value.float(), persistent=False)
-        # the training's step distribution: p(t) ~ (1 - abar_t) ** step_emphasis (0: uniform)
+        # the training's step distribution: a share step_uniform uniform, the rest p(t) ~ (1 - abar_t) ** step_emphasis
         weight = (1.0 - abar) ** self.step_emphasis
-        self.register_buffer("step_probs", (weight / weight.sum()).float(), persistent=False)
+        probs = self.step_uniform / steps + (1.0 - self.step_uniform) * weight / weight.sum()
+        self.register_buffer("step_probs", probs.float(), persistent=False)
         # Python floats: the sampler indexes them without tensor ops.
         self._coef_x0 = [float(v) for v in coef_x0]
         self._coef_xt = [float(v) for v in coef_xt]
@@ -104,11 +108,12 @@ class Diffusion(torch.nn.Module):
         return self.sqrt_abar[t].view(shape) * x0 + self.sqrt_one_minus_abar[t].view(shape) * noise
 
     def sample_t(self, batch: int, generator: torch.Generator | None, device: torch.device) -> Tensor:
-        """``(batch,)`` int64 training steps over ``0 .. T-1``: uniform (``step_emphasis`` 0, every checkpoint
-        before the setting, drawn as they were), else with ``p(t) ~ (1 - abar_t) ** step_emphasis``: more of
-        the noisy steps, where the prediction rests on the condition alone (docs/model.md "Step emphasis")."""
+        """``(batch,)`` int64 training steps over ``0 .. T-1``: uniform (``step_emphasis`` 0 or ``step_uniform``
+        1; every checkpoint before the setting, drawn as they were), else from :attr:`step_probs`,
+        ``step_uniform / T + (1 - step_uniform) (1 - abar_t) ** step_emphasis / Z``: more of the noisy
+        steps, where the prediction rests on the condition alone (docs/model.md "Step emphasis")."""
         gdev = generator.device if generator is not None else device
-        if self.step_emphasis == 0.0:
+        if self.step_emphasis == 0.0 or self.step_uniform == 1.0:
             t = torch.randint(0, self.steps, (batch,), generator=generator, device=gdev)
         else:
             t = torch.multinomial(self.step_probs.to(gdev), batch, replacement=True, generator=generator)

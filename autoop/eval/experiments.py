@@ -40,6 +40,8 @@ CLAIMS: tuple[tuple[str, str, str, str, str], ...] = (
     ("w/o human loses tracking (higher TE than ours)", "wo_human", "ours", "te_m", ">"),
     ("w/o human faces the human worse (higher FAE)", "wo_human", "ours", "fae_deg", ">"),
     ("w/o commands is jerky (higher MSD than ours)", "wo_commands", "ours", "msd", ">"),
+    ("w/ dropout is rougher (higher MSD than ours; the paper's reason to leave it out)", "w_dropout", "ours",
+     "msd", ">"),
     ("25 frames track better than 75 (lower FAE)", "ours", "ours75", "fae_deg", "<"),
     ("25 frames track better than 50 (lower FAE)", "ours", "ours50", "fae_deg", "<"),
 )

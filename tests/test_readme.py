@@ -197,7 +197,7 @@ QUOTED = {
     **dict.fromkeys(("93.1", "95.6", "87.6", "90.7", "86.7"), "docs/model.md"),
     **dict.fromkeys(("83 %", "43 %", "92.5 %", "1.1-1.4 m", "6.1 deg", "20.7 deg", "91.4 %", "35.2 %"), "docs/evaluation.md"),
     **dict.fromkeys(("7 %", "57 %", "5.2", "8.7", "8.9", "16.0", "7.2", "94 %", "14.5",
-                     "21.0", "7.6", "9.7"), "docs/model.md"),
+                     "21.0", "7.6", "9.7", "0.53", "97.1 %", "14.8°"), "docs/model.md"),
     **dict.fromkeys(("\u22125.5", "\u22126.9", "\u22122.3", "4 of 70"), "docs/evaluation.md"),  # U+2212 minus
     **dict.fromkeys(("83.8 %", "97.5 %"), "docs/evaluation.md"),
     **dict.fromkeys(("6.6°", "7.3°", "3-5°", "12-14°", "87 %", "98 %"), "docs/evaluation.md"),

@@ -38,8 +38,7 @@ ADDED_LATER: dict[str, Any] = {"mode_switch_weight": 1.0, "discrete": "argmax", 
                                "operator_drop": 0.0, "mode_hold": 0.0, "heads_context": "all",
                                "blend_frames": 0, "sampler_variance": "posterior",
                                "sampler_temperature": 1.0, "step_emphasis": 0.0, "step_uniform": 0.0,
-                               "prior_step": None,
-                               "prior_heads": False, "prior_channels": ()}
+                               "prior_step": None, "prior_heads": False, "prior_channels": ()}
 #: How the discrete heads can be read at inference (``ModelConfig.discrete``, ``RuntimeConfig.discrete``).
 DISCRETE: tuple[str, ...] = ("argmax", "sample", "calibrated")
 

@@ -81,7 +81,8 @@ class CommandModel(nn.Module):
         self.config = config
         self.normalizer = normalizer
         self.network = CommandNetwork(config)
-        self.diffusion = Diffusion(config.diffusion_steps, config.step_emphasis, config.step_uniform) if config.diffusion else None
+        self.diffusion = (Diffusion(config.diffusion_steps, config.step_emphasis, config.step_uniform)
+                          if config.diffusion else None)
         self.register_buffer("behavior_weights", _weights(behavior_weights, NUM_BEHAVIOR_CLASSES,
                                                           "behavior_weights"), persistent=False)
         self.register_buffer("mode_weights", _weights(mode_weights, NUM_MODES, "mode_weights"),

@@ -12,7 +12,7 @@ from autoop.cli.main import main
 from autoop.eval.evaluate import SCRIPTED
 from autoop.eval.fidelity_results import FidelityResultError
 from autoop.eval.fidelity_set import SetPart, SetSpec, build_set
-from autoop.eval.fidelity_table import fidelity_table, verdict
+from autoop.eval.fidelity_table import fidelity_table, markdown, verdict
 from autoop.hri.collect import CollectConfig, collect
 
 TINY = SetSpec("tiny-table", (SetPart("training", 0.2, 21),), episode_seconds=5.0, moods=("default", "sad"))
@@ -94,6 +94,17 @@ def test_verdicts_by_hand():
     assert verdict("<", (+1.0, +3.0), nan) == "reversed"  # one seed: the episodes decide
     assert verdict(">", (+1.0, +3.0), (+0.5, +4.0)) == "holds"
     assert verdict(">", (-1.0, +3.0), (+0.5, +4.0)) == "undecided"
+
+
+def test_the_reference_row_is_named_for_the_operators_the_results_ran_against(results):
+    doc = fidelity_table(results, mood="default")
+    assert doc["operators"] in (None, "scripted")
+    rows = [line.split(" | ")[0] for line in markdown(doc).splitlines() if line.startswith("| ")]
+    assert "| scripted operator" in rows
+    population = {**doc, "operators": "multimodal"}  # what a result run with --operators multimodal records
+    rows = [line.split(" | ")[0] for line in markdown(population).splitlines() if line.startswith("| ")]
+    assert "| multimodal operators (one per episode)" in rows and "| scripted operator" not in rows
+    assert "scripted operator" in population["table"]  # the JSON key stays
 
 
 def test_the_command_writes_the_table_and_refuses_what_it_cannot_compare(results, tmp_path, capsys):

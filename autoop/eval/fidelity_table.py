@@ -240,6 +240,12 @@ def _pct(v: float | None) -> str:
     return "-" if v is None else f"{100 * v:.1f} %"
 
 
+def reference_label(operators: str | None) -> str:
+    """The markdown name of the reference row: the scripted operator, or a population's operators (one drawn
+    per episode). The JSON keeps the key ``"scripted operator"`` either way."""
+    return "scripted operator" if operators in (None, "", "scripted") else f"{operators} operators (one per episode)"
+
+
 def markdown(doc: dict[str, Any]) -> str:
     """The table and the orderings as markdown."""
     t = doc["table"]
@@ -274,7 +280,8 @@ def markdown(doc: dict[str, Any]) -> str:
     for name in ("scripted operator", "stand still"):
         e = t[name]
         falls = f"{e['falls']['rollouts']} of {e['falls']['of']}" if "falls" in e else "-"
-        lines.append(f"| {name} | | " + " | ".join(f"{e[m]['mean']:.{dg}f}" for m, dg in COLUMNS.items())
+        row = reference_label(doc["operators"]) if name == "scripted operator" else name
+        lines.append(f"| {row} | | " + " | ".join(f"{e[m]['mean']:.{dg}f}" for m, dg in COLUMNS.items())
                      + f" | | | | | | {falls} |")
     lines += ["", "Model - operator, the mean over seeds [95 % CI over episodes]:", "",
               "| Variant | " + " | ".join(COLUMNS) + " |", "|---|" + "---|" * len(COLUMNS)]

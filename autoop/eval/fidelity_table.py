@@ -37,6 +37,7 @@ from autoop.eval.experiments import CLAIMS, TABLE_ROWS
 from autoop.eval.fidelity import STAND_STILL
 from autoop.eval.fidelity_results import FidelityResultError, load_results, merge_results, observer_scores
 from autoop.eval.fidelity_stats import mean_abs_gap_over_moods, per_episode
+from autoop.hri.population import SCRIPTED as SCRIPTED_OPERATORS
 
 #: Columns of the table, in order, with their digits.
 COLUMNS: dict[str, int] = {"fae_deg": 1, "te_m": 2, "msd": 2, "walk_fraction": 2, "mode_switches_per_min": 1,
@@ -243,7 +244,9 @@ def _pct(v: float | None) -> str:
 def reference_label(operators: str | None) -> str:
     """The markdown name of the reference row: the scripted operator, or a population's operators (one drawn
     per episode). The JSON keeps the key ``"scripted operator"`` either way."""
-    return "scripted operator" if operators in (None, "", "scripted") else f"{operators} operators (one per episode)"
+    if operators in (None, "", SCRIPTED_OPERATORS):
+        return "scripted operator"
+    return f"{operators} operators (one per episode)"
 
 
 def markdown(doc: dict[str, Any]) -> str:
@@ -251,7 +254,7 @@ def markdown(doc: dict[str, Any]) -> str:
     t = doc["table"]
     where = "all moods" if doc["mood"] == ALL else f"mood {doc['mood']}"
     lines = [(f"{doc['embodiment']}, {where}, {doc['episodes']} episodes of the fidelity set's training part "
-             f"(set {doc['set_hash']}, operators {doc['operators'] or 'scripted'}). Each cell: the mean over training "
+             f"(set {doc['set_hash']}, operators {doc['operators'] or SCRIPTED_OPERATORS}). Each cell: the mean over training "
              "seeds +- their SD (seeds); a single row: one seed. Observers over all moods: mean (worst seed)."), "",
              ("| Variant | seeds | FAE [deg] | TE [m] | MSD | walk fraction | switches / min | behaviors / min | "
              "mean over moods of abs(FAE - operator's) | mood recognition | discriminator | "

@@ -525,3 +525,43 @@ def test_a_sampler_start_takes_its_noise_and_refuses_other_counts():
         diff.sample(lambda x, t: x, (2, 3), like, noise=draws, start=8)
     with pytest.raises(ValueError, match="give the noise too"):
         diff.sample(lambda x, t: x, (2, 3), like, start=2)
+
+
+@pytest.mark.parametrize("variant", ["ours", "transformer"])
+def test_channel_weights_weigh_each_channel_of_the_continuous_loss(variant):
+    from autoop.model.config import ModelConfig
+    from interface.channels import CHANNEL_NAMES
+
+    batch = make_batch(3, 6)
+
+    def loss(**w):
+        model = make_model(variant, channel_weights=w).eval()  # the same initial weights for every call
+        return float(model.loss(batch, torch.Generator().manual_seed(1))["continuous"].detach())
+
+    plain = loss()
+    # every channel weighed alike is the plain MSE (the weights are divided by their mean)
+    assert loss(**dict.fromkeys(CHANNEL_NAMES, 2.5)) == pytest.approx(plain, rel=1e-5)
+    # one channel at a: (a e + S - e) / (a + 9) with S = 10 x plain; two weights give e, a third must agree
+    yaw = "walk.yaw_rate"
+    l2, l5, l9 = loss(**{yaw: 2.0}), loss(**{yaw: 5.0}), loss(**{yaw: 9.0})
+    s = 10 * plain
+    e = (l5 * 14 - s) / 4
+    assert (l2 * 11 - s) / 1 == pytest.approx(e, rel=1e-4, abs=1e-6)
+    assert l9 == pytest.approx((9 * e + s - e) / 18, rel=1e-4)
+    assert (l5 > plain) == (e > plain)  # the yaw channel's own error weighs more
+    # stored with the model config in channel order; an old config has none; bad names and values are refused
+    cfg = ModelConfig(channel_weights={"walk.yaw_rate": 3, "walk.vx": 2.0})
+    assert list(cfg.channel_weights) == ["walk.vx", "walk.yaw_rate"]
+    assert ModelConfig.from_dict(cfg.to_dict()) == cfg
+    w = cfg.loss_channel_weights()
+    assert len(w) == 10 and sum(w) == pytest.approx(10.0) and w[CHANNEL_NAMES.index(yaw)] == pytest.approx(3 / 1.3)
+    doc = ModelConfig().to_dict()
+    del doc["channel_weights"]
+    assert ModelConfig.from_dict(doc).channel_weights == {}
+    with pytest.raises(ValueError, match=r"channel_weights.*walk\.yaw"):
+        ModelConfig(channel_weights={"walk.yaw": 2.0})
+    for bad in (0.0, -1.0, float("nan"), True, "2"):
+        with pytest.raises(ValueError, match=r"channel_weights\['walk.vx'\]"):
+            ModelConfig(channel_weights={"walk.vx": bad})
+    with pytest.raises(ValueError, match="channel_weights"):
+        ModelConfig(channel_weights=[("walk.vx", 2.0)])

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
 from autoop.model.diffusion import check_temperature, check_variance
@@ -38,7 +38,8 @@ ADDED_LATER: dict[str, Any] = {"mode_switch_weight": 1.0, "discrete": "argmax", 
                                "operator_drop": 0.0, "mode_hold": 0.0, "heads_context": "all",
                                "blend_frames": 0, "sampler_variance": "posterior",
                                "sampler_temperature": 1.0, "step_emphasis": 0.0, "step_uniform": 0.0,
-                               "prior_step": None, "prior_heads": False, "prior_channels": ()}
+                               "prior_step": None, "prior_heads": False, "prior_channels": (),
+                               "channel_weights": {}}
 #: How the discrete heads can be read at inference (``ModelConfig.discrete``, ``RuntimeConfig.discrete``).
 DISCRETE: tuple[str, ...] = ("argmax", "sample", "calibrated")
 
@@ -118,6 +119,11 @@ class ModelConfig:
         prior_channels: an inference default, with ``prior_step``: the channels (:data:`interface.CHANNEL_NAMES`)
             sent as the prior predicts them, unrefined (e.g. the locomotion channels ``walk.*``: the facing
             of a deterministic model, the diffusion model's texture on the others); empty: none.
+        channel_weights: a training setting: weight of each named channel (:data:`interface.CHANNEL_NAMES`) in
+            the continuous loss (x0 MSE, or the baseline's output MSE), the others 1, all divided by their
+            mean so the loss keeps its scale (:meth:`loss_channel_weights`). Empty (the default, every
+            checkpoint before it): the plain MSE, where each normalized channel weighs the same, the six
+            small postural channels together six times the yaw rate. docs/model.md "Channel weights".
         history_tokens: how the past M frames enter the sequence (docs/model.md "Network"). ``"single"``
             (default): the human history and the past commands are each flattened and encoded by their own
             MLP into ONE token (31 tokens in all at N = 25: about half the attention and feed-forward work
@@ -172,11 +178,20 @@ class ModelConfig:
     prior_step: int | None = None
     prior_heads: bool = False
     prior_channels: tuple[str, ...] = ()
+    channel_weights: Mapping[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         for name in ("operators", "prior_channels"):
             if isinstance(getattr(self, name), list):  # from JSON
                 object.__setattr__(self, name, tuple(getattr(self, name)))
+        cw = self.channel_weights
+        if not isinstance(cw, Mapping) or not all(c in CHANNEL_NAMES for c in cw):
+            raise ValueError(f"model config channel_weights: expected an object of channel names of "
+                             f"{', '.join(CHANNEL_NAMES)} to weights, got {cw!r}")
+        for c, v in cw.items():
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0.0):
+                raise ValueError(f"model config channel_weights[{c!r}]: expected a positive number, got {v!r}")
+        object.__setattr__(self, "channel_weights", {c: float(cw[c]) for c in CHANNEL_NAMES if c in cw})
         ops = self.operators
         if not isinstance(ops, tuple) or not all(isinstance(o, str) and o for o in ops) or len(set(ops)) != len(ops):
             raise ValueError(f"model config operators: expected distinct non-empty operator ids, got {ops!r}")
@@ -273,7 +288,16 @@ class ModelConfig:
         d = asdict(self)
         d["operators"] = list(self.operators)
         d["prior_channels"] = list(self.prior_channels)
+        d["channel_weights"] = dict(self.channel_weights)
         return d
+
+    def loss_channel_weights(self) -> tuple[float, ...]:
+        """Per channel (:data:`interface.CHANNEL_NAMES` order) weight of the continuous loss: ``channel_weights``
+        with 1 for the channels it leaves out, divided by their mean (the loss keeps its scale: with no
+        weights, every channel 1, the plain MSE)."""
+        w = [self.channel_weights.get(c, 1.0) for c in CHANNEL_NAMES]
+        mean = sum(w) / len(w)
+        return tuple(v / mean for v in w)
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> ModelConfig:

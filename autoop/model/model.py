@@ -178,7 +178,11 @@ class CommandModel(nn.Module):
             out = self.network(x_t, t, human, past, mood, drop, operator)
         else:
             out = self.network(None, None, human, past, mood, None, operator)
-        continuous = F.mse_loss(out.x0, x0)
+        if cfg.channel_weights:
+            w = torch.tensor(cfg.loss_channel_weights(), dtype=x0.dtype, device=x0.device)
+            continuous = ((out.x0 - x0).square() * w).mean()
+        else:
+            continuous = F.mse_loss(out.x0, x0)
         behavior_loss = F.cross_entropy(out.behavior_logits, behavior, weight=self.behavior_weights)
         mode_loss = self._mode_loss(out.mode_logits, mode, batch["past"])
         total = continuous + cfg.lambda_behavior * behavior_loss + cfg.lambda_mode * mode_loss

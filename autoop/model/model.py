@@ -87,6 +87,9 @@ class CommandModel(nn.Module):
                                                           "behavior_weights"), persistent=False)
         self.register_buffer("mode_weights", _weights(mode_weights, NUM_MODES, "mode_weights"),
                              persistent=False)
+        # per-channel weights of the continuous loss (ModelConfig.loss_channel_weights); None: the plain MSE
+        self.register_buffer("channel_weights", torch.tensor(config.loss_channel_weights(), dtype=torch.float32)
+                             if config.channel_weights else None, persistent=False)
         #: Use :mod:`autoop.model.fused` in eval-mode sampling (False: the plain encoder; same results).
         self.fused_inference = True
         #: The discrete heads' fitted calibration (:mod:`autoop.model.calibration`; ``RUN/calibration.json``,
@@ -178,9 +181,8 @@ class CommandModel(nn.Module):
             out = self.network(x_t, t, human, past, mood, drop, operator)
         else:
             out = self.network(None, None, human, past, mood, None, operator)
-        if cfg.channel_weights:
-            w = torch.tensor(cfg.loss_channel_weights(), dtype=x0.dtype, device=x0.device)
-            continuous = ((out.x0 - x0).square() * w).mean()
+        if self.channel_weights is not None:
+            continuous = ((out.x0 - x0).square() * self.channel_weights).mean()
         else:
             continuous = F.mse_loss(out.x0, x0)
         behavior_loss = F.cross_entropy(out.behavior_logits, behavior, weight=self.behavior_weights)

@@ -142,6 +142,30 @@ def test_operator_rollouts_come_back_from_the_cache_and_a_broken_file_is_run_aga
         np.testing.assert_array_equal(r.head_poses, run.rollouts[k].head_poses)
 
 
+def test_two_runs_caching_the_same_rollout_at_once_neither_fail_nor_corrupt_it(tiny, tmp_path):
+    from concurrent.futures import ThreadPoolExecutor
+    from threading import Barrier
+
+    from autoop.eval.fidelity import _load_rollout, _save_rollout
+
+    _, run = tiny
+    r = next(v for k, v in run.rollouts.items() if k[0] == SCRIPTED)
+    path, writers = tmp_path / "cache" / "e000_s0.npz", 6
+    start = Barrier(writers)
+
+    def write(_):
+        start.wait()
+        for _ in range(15):
+            _save_rollout(path, r)
+
+    with ThreadPoolExecutor(writers) as pool:
+        list(pool.map(write, range(writers)))  # re-raises a writer's error
+    back = _load_rollout(path)
+    assert back is not None
+    np.testing.assert_array_equal(back.robot_poses, r.robot_poses)
+    assert sorted(p.name for p in path.parent.iterdir()) == ["e000_s0.npz"]  # no temporary left behind
+
+
 def test_the_command_writes_its_table_figure_and_json_and_refuses_a_used_folder(tiny, tmp_path, capsys):
     fset, _ = tiny
     out = tmp_path / "res"

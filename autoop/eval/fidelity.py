@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from autoop.atomic import atomic_path
 from autoop.eval.evaluate import SCRIPTED, EvalJob, run_jobs
 from autoop.eval.fidelity_set import FidelitySet
 from autoop.eval.metrics import closest_approach, facing_angle_error, tracking_error
@@ -67,11 +68,11 @@ def _save_rollout(path: Path, r: Rollout) -> None:
             "behaviors": [list(b) for b in r.behaviors], "fell": r.fell, "fall_time": r.fall_time,
             "policy_seconds": r.policy_seconds, "physics_seconds": r.physics_seconds,
             "policy_stats": r.policy_stats}
-    tmp = path.with_suffix(".tmp.npz")
     extra = {} if r.head_poses is None else {"head_poses": r.head_poses}
-    np.savez(tmp, robot_poses=r.robot_poses, human_poses=r.human_poses, tracked=r.tracked, axes=r.axes,
-             meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8), **extra)
-    tmp.replace(path)
+    # a temporary of this writer's own (two benchmark runs on one set may cache the same rollout at once)
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        np.savez(f, robot_poses=r.robot_poses, human_poses=r.human_poses, tracked=r.tracked, axes=r.axes,
+                 meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8), **extra)
 
 
 def _load_rollout(path: Path) -> Rollout | None:

@@ -3,7 +3,8 @@
 A sweep is a list of independent, deterministic jobs (rollouts of ``autoop eval``, ``autoop experiments
 table``, ``autoop study simulate``; episodes of ``autoop data collect``) mapped by one function, optionally
 after a per-worker initializer that fills a cache (the dataset, the robots, the loaded checkpoints).
-:func:`imap_unordered` runs them on the chosen :class:`Backend` and yields the results as they finish:
+:func:`imap_unordered` runs them on the chosen :class:`Backend` and yields the results as they finish
+(:func:`in_order` gives them back in the jobs' order, for what a sweep writes):
 
 * ``process``: ``multiprocessing``'s spawn pool of ``workers`` processes, each running the initializer
   once (what the sweeps always did).
@@ -96,6 +97,29 @@ def imap_unordered(fn: Callable[[Any], Any], items: Sequence[Any], workers: int 
     if backend.kind == "ray":
         return _ray_imap(fn, items, workers, backend, initializer, initargs)
     return _process_imap(fn, items, workers, initializer, initargs)
+
+
+def in_order(results: Iterable[Any], order: Sequence[Any], key: Callable[[Any], Any]) -> Iterator[Any]:
+    """Results that finish in any order (:func:`imap_unordered`) given back in ``order`` (the jobs' keys, as
+    planned), each as soon as every one before it is there: what a sweep writes then does not depend on
+    which worker finished first. ``key(result)`` is the result's job key; a key outside ``order``, or a
+    result missing when the stream ends, is an error (a lost job must not pass unnoticed)."""
+    want = list(order)
+    place = {k: i for i, k in enumerate(want)}
+    if len(place) != len(want):
+        raise ValueError("in_order: the order holds a job key twice")
+    held: dict[Any, Any] = {}
+    nxt = 0
+    for r in results:
+        k = key(r)
+        if k not in place:
+            raise ValueError(f"in_order: a result of job {k!r}, which is not in the order")
+        held[k] = r
+        while nxt < len(want) and want[nxt] in held:
+            yield held.pop(want[nxt])
+            nxt += 1
+    if nxt < len(want):
+        raise AutoOpError(f"{len(want) - nxt} job(s) gave no result, the first {want[nxt]!r}")
 
 
 def _process_imap(fn: Callable[[Any], Any], items: Sequence[Any], workers: int | None,

@@ -115,6 +115,19 @@ def test_collection_round_trips_and_resumes(tmp_path):
         collect(out, CollectConfig({"default": 0.2}, seed=6, episode_seconds=6.0), workers=1)
 
 
+def test_parallel_workers_write_the_episodes_in_the_plans_order(tmp_path):
+    # job 0 (10 s) finishes after job 1 (5 s) on two workers; the dataset must not depend on which came first
+    cfg = CollectConfig({"default": 0.25}, seed=5, episode_seconds=10.0)
+    assert [j.seconds for j in plan_jobs(cfg)] == [10.0, 5.0]
+    collect(tmp_path / "two", cfg, workers=2)
+    collect(tmp_path / "one", cfg, workers=1)
+    two, one = Dataset.open(tmp_path / "two"), Dataset.open(tmp_path / "one")
+    assert [int(e.meta.extra["job"]) for e in two.episodes] == [0, 1]
+    for i in range(len(one)):
+        np.testing.assert_array_equal(two.episode(i).human_pose, one.episode(i).human_pose)
+        np.testing.assert_array_equal(two.episode(i).robot_pose, one.episode(i).robot_pose)
+
+
 def test_an_import_does_not_lock_a_dataset_out_of_its_collection(tmp_path, capsys):
     """Issue 21, item 5: a CSV log imported into a collected dataset made the resumed collection refuse it as
     "episodes of another collection"; the import is part of no collection and is kept as it is."""

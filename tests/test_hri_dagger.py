@@ -118,6 +118,17 @@ def round_file(tmp_path_factory):
     return out, report
 
 
+def test_a_round_on_two_workers_is_the_same_file_as_on_one(tmp_path):
+    # job 0 (10 s) finishes after job 1 (5 s) on two workers; the windows keep the plan's order
+    cfg = DaggerConfig(CK, CollectConfig({"default": 0.25}, seed=5, episode_seconds=10.0), label_every=25)
+    collect_round(cfg, tmp_path / "two.npz", workers=2)
+    collect_round(cfg, tmp_path / "one.npz", workers=1)
+    two, one = np.load(tmp_path / "two.npz"), np.load(tmp_path / "one.npz")
+    for f in WINDOW_FIELDS:
+        np.testing.assert_array_equal(two[f], one[f])
+    assert [e["job"] for e in json.loads(two["meta"].tobytes().decode())["episodes"]] == [0, 1]
+
+
 def test_a_round_labels_the_states_the_model_visits(round_file):
     out, report = round_file
     w = load_windows(out, 15, 25)

@@ -15,7 +15,7 @@ from autoop.cli.main import main
 from autoop.data.store import DatasetWriter
 from autoop.errors import AutoOpError
 from autoop.eval.evaluate import SCRIPTED, evaluate
-from autoop.scale import Backend, check, imap_unordered
+from autoop.scale import Backend, check, imap_unordered, in_order
 from factories import make_episode
 
 #: Row fields fixed by the job's seeds (the others are wall-clock measurements).
@@ -117,3 +117,23 @@ def test_missing_ray_is_a_clear_error(sweep, monkeypatch, capsys):
     data, run = sweep
     assert main(["eval", "--checkpoint", str(run), "--data", str(data), "--backend", "ray"]) == 2
     assert "pip install 'autoop[ray]'" in capsys.readouterr().err
+
+
+def test_in_order_gives_results_back_in_the_plans_order_as_soon_as_it_can():
+    seen = []
+
+    def finished(keys):
+        for k in keys:
+            seen.append(k)
+            yield {"job": k}
+
+    out = in_order(finished([2, 0, 1, 4, 3]), [0, 1, 2, 3, 4], key=lambda r: r["job"])
+    first = next(out)
+    assert first == {"job": 0} and seen == [2, 0]  # 0 is given as soon as it is there, not at the end
+    assert [r["job"] for r in out] == [1, 2, 3, 4]
+    with pytest.raises(AutoOpError, match=r"1 job.*gave no result, the first 3"):
+        list(in_order(finished([0, 2, 1]), [0, 1, 2, 3], key=lambda r: r["job"]))
+    with pytest.raises(ValueError, match="job 9, which is not in the order"):
+        list(in_order(finished([9]), [0], key=lambda r: r["job"]))
+    with pytest.raises(ValueError, match="twice"):
+        list(in_order(finished([]), [0, 0], key=lambda r: r["job"]))

@@ -38,7 +38,7 @@ from autoop.hri.population import (
     operator_name,
 )
 from autoop.hri.scenarios import TRAINING, scenario
-from autoop.scale import PROCESS, Backend, check, imap_unordered
+from autoop.scale import PROCESS, Backend, check, imap_unordered, in_order
 from interface import MOODS, CommandBatch, quat_from_yaw, to_heading_frame
 from interface.timing import DT
 
@@ -360,7 +360,7 @@ def collect(out: str | Path, cfg: CollectConfig, workers: int | None = None,
             todo = [j for j in jobs if j.index not in kept]
             for r in _run_jobs(todo, cfg, workers, progress, backend):
                 writer.add(r.episode)
-                writer.flush()  # one episode at a time: an interrupt loses only the episodes in flight
+                writer.flush()  # one episode at a time: an interrupt loses only the episodes not yet written
                 meta = r.episode.meta
                 kept[r.job] = Kept(meta.mood, str(meta.extra["split"]), r.episode.duration, round_)
                 report.collected += 1
@@ -381,7 +381,10 @@ def collect(out: str | Path, cfg: CollectConfig, workers: int | None = None,
 def _run_jobs(todo: list[Job], cfg: CollectConfig, workers: int | None,
               progress: Callable[[Iterable[EpisodeResult], int], Iterable[EpisodeResult]] | None,
               backend: Backend = PROCESS) -> Iterator[EpisodeResult]:
-    """Run ``todo`` (in parallel when ``workers`` > 1, or as Ray tasks), yielding results as they finish."""
+    """Run ``todo`` (in parallel when ``workers`` > 1, or as Ray tasks), yielding the results in ``todo``'s
+    order, each as soon as those before it are done: the dataset's episode order (and so every training
+    run's batches) is the plan's, whichever worker finishes first. A result finished ahead of an earlier
+    one is held until that one is written; an interrupt loses both, and resuming runs them again."""
     if not todo:
         return
     pool = None
@@ -391,7 +394,8 @@ def _run_jobs(todo: list[Job], cfg: CollectConfig, workers: int | None,
         pool = imap_unordered(_run, [(j, cfg) for j in todo], workers, backend)
         results = pool
     try:
-        yield from (progress(results, len(todo)) if progress else results)
+        yield from in_order(progress(results, len(todo)) if progress else results, [j.index for j in todo],
+                            key=lambda r: r.job)
     finally:
         if pool is not None:
             pool.close()

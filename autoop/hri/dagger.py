@@ -35,7 +35,7 @@ from autoop.errors import AutoOpError
 from autoop.hri.collect import FALL_MARGIN, CollectConfig, Job, plan_jobs, start_episode
 from autoop.hri.operator import ScriptedOperator
 from autoop.hri.population import operator_name
-from autoop.scale import Backend, imap_unordered
+from autoop.scale import Backend, imap_unordered, in_order
 from interface import MODES, behavior_id, mood_index, to_heading_frame
 from interface.timing import DT
 
@@ -193,7 +193,10 @@ def collect_round(cfg: DaggerConfig, out: str | Path, workers: int | None = None
     else:
         results = imap_unordered(_run, items, workers, backend, initializer=_init, initargs=(cfg.checkpoint, 1))
     parts, summaries = [], []
-    for w, s in (progress(results, len(items)) if progress else results):
+    # in the plan's order, whichever worker finished first: the round's windows are the same file every time
+    ordered = in_order(progress(results, len(items)) if progress else results, [j.index for j in jobs],
+                       key=lambda ws: ws[1]["job"])
+    for w, s in ordered:
         summaries.append(s)
         if w is not None:
             parts.append(w)

@@ -105,14 +105,14 @@ def in_order(results: Iterable[Any], order: Sequence[Any], key: Callable[[Any], 
     which worker finished first. ``key(result)`` is the result's job key; a key outside ``order``, or a
     result missing when the stream ends, is an error (a lost job must not pass unnoticed)."""
     want = list(order)
-    place = {k: i for i, k in enumerate(want)}
-    if len(place) != len(want):
+    planned = set(want)
+    if len(planned) != len(want):
         raise ValueError("in_order: the order holds a job key twice")
     held: dict[Any, Any] = {}
     nxt = 0
     for r in results:
         k = key(r)
-        if k not in place:
+        if k not in planned:
             raise ValueError(f"in_order: a result of job {k!r}, which is not in the order")
         held[k] = r
         while nxt < len(want) and want[nxt] in held:

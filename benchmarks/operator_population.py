@@ -57,8 +57,7 @@ KINDS = ("scripted", "multimodal")
 def collect(kind: str, minutes: float, episode_seconds: float, seed: int, workers: int) -> list:
     cfg = CollectConfig(dict.fromkeys(MOODS, minutes), seed=seed, episode_seconds=episode_seconds,
                         top_up_rounds=0, operators=kind)
-    results = sorted(_run_jobs(plan_jobs(cfg), cfg, workers, None), key=lambda r: r.job)
-    return [r.episode for r in results]
+    return [r.episode for r in _run_jobs(plan_jobs(cfg), cfg, workers, None)]  # in the plan's order
 
 
 #: The probe's situations: mood, the person's (x, y) in the robot-heading frame (m, standing still), the

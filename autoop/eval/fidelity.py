@@ -63,7 +63,6 @@ def code_version() -> str:
 
 
 def _save_rollout(path: Path, r: Rollout) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
     meta = {"mood": r.mood, "policy": r.policy, "seed": r.seed, "modes": list(r.modes),
             "behaviors": [list(b) for b in r.behaviors], "fell": r.fell, "fall_time": r.fall_time,
             "policy_seconds": r.policy_seconds, "physics_seconds": r.physics_seconds,

@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from autoop.atomic import atomic_path
 from autoop.digest import file_sha256
 from autoop.errors import AutoOpError
 from autoop.hri.collect import FALL_MARGIN, CollectConfig, Job, plan_jobs, start_episode
@@ -204,7 +205,7 @@ def collect_round(cfg: DaggerConfig, out: str | Path, workers: int | None = None
         raise AutoOpError("the round gave no label window (episodes shorter than M + N frames?)")
     arrays = {f: np.concatenate([p[f] for p in parts]) for f in WINDOW_FIELDS}
     per_mood: dict[str, dict[str, float]] = {}
-    for mood in dict.fromkeys(s["mood"] for s in sorted(summaries, key=lambda s: s["job"])):
+    for mood in dict.fromkeys(s["mood"] for s in summaries):  # summaries are in the plan's order
         mine = [s for s in summaries if s["mood"] == mood]
         per_mood[mood] = {k: float(np.mean([s[k] for s in mine])) for k in
                           ("fae_deg", "walk_fraction", "label_walk_fraction")}
@@ -218,12 +219,9 @@ def collect_round(cfg: DaggerConfig, out: str | Path, workers: int | None = None
 
 def save_windows(path: str | Path, arrays: Mapping[str, np.ndarray], meta: Mapping[str, Any]) -> None:
     """Write label windows (the :class:`~autoop.train.windows.WindowSet` fields) and their metadata."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez_compressed(tmp, **{f: arrays[f] for f in WINDOW_FIELDS},
-                        meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8))
-    tmp.replace(path)
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        np.savez_compressed(fh, **{f: arrays[f] for f in WINDOW_FIELDS},
+                            meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8))
 
 
 def load_windows(path: str | Path, past: int, future: int):

@@ -14,7 +14,7 @@ import torch
 
 from autoop.cli.main import main
 from autoop.data.store import DatasetWriter
-from autoop.errors import DatasetError
+from autoop.errors import AutoOpError, DatasetError
 from autoop.model.checkpoint import load_checkpoint
 from autoop.model.config import ModelConfig
 from autoop.runtime import RuntimeConfig, StreamingPredictor
@@ -128,3 +128,36 @@ def test_conditioning_needs_two_operators(tmp_path):
     with pytest.raises(DatasetError, match="at least two"):
         train(root, tmp_path / "run", cfg, progress=False)
     assert not (tmp_path / "run").exists()
+
+
+def test_dagger_windows_are_learned_as_the_operator_who_labelled_them(two_operators, tmp_path):
+    """A population's DAgger round names each episode's labeller in its summaries; a conditioned model
+    learns each label window as that operator, and as "any operator" (row 0) a labeller the training
+    episodes lack (the scripted one) or a file that names none."""
+    from autoop.data.store import Dataset
+    from autoop.hri.dagger import WINDOW_FIELDS, save_windows, window_operators
+    from autoop.train.trainer import prepare_data
+    from autoop.train.windows import dataset_windows
+
+    w = dataset_windows(Dataset.open(two_operators), [0, 1, 2], 15, 25, stride=10)
+    arrays = {f: getattr(w, f) for f in WINDOW_FIELDS}
+    arrays["episode"] = np.arange(len(w)) % 3  # the round's job index of each window
+    labelled = tmp_path / "round.npz"
+    save_windows(labelled, arrays, {"episodes": [{"job": 0, "operator": "righty"}, {"job": 1, "operator": "lefty"},
+                                                 {"job": 2, "operator": "scripted-happy"}]})
+    unnamed = tmp_path / "unnamed.npz"
+    save_windows(unnamed, arrays, {})
+    expect = np.array([2, 1, 0])[arrays["episode"]]
+    assert list(window_operators(labelled)[:3]) == ["righty", "lefty", "scripted-happy"]
+    cfg = config_from_dict({**SMALL, "condition_on_operator": True,
+                            "extra_windows": [str(labelled), str(unnamed), str(labelled)]})
+    data = prepare_data(two_operators, cfg, cfg.model_config("ours"), seed=0)
+    own = len(data.train) - 2 * len(w)
+    assert data.operators == ("lefty", "righty")
+    assert np.array_equal(data.train_operator[own:own + len(w)], expect)  # the labellers' rows
+    assert not data.train_operator[own + len(w):].any()  # the file that names no one: any operator
+    assert set(data.train_operator[:own]) == {1, 2}  # the episodes' own operators, as before
+    bad = tmp_path / "bad.npz"
+    save_windows(bad, arrays, {"episodes": [{"job": 0}]})
+    with pytest.raises(AutoOpError, match=r"meta\.episodes"):
+        window_operators(bad)

@@ -244,6 +244,27 @@ def load_windows(path: str | Path, past: int, future: int):
     return w
 
 
+def window_operators(path: str | Path) -> np.ndarray:
+    """``(windows,)`` the id of the operator who labelled each window of a round file (its ``meta.operator``
+    as :func:`~autoop.hri.population.operator_name` writes it: a population's profile name, or
+    ``scripted-<mood>``), from the round's per-episode summaries; ``""`` where the file names none (a
+    window file written by hand, or without summaries)."""
+    path = Path(path)
+    try:
+        with np.load(path) as z:
+            episode = z["episode"]
+            meta = json.loads(z["meta"].tobytes().decode()) if "meta" in z.files else {}
+    except (OSError, ValueError, KeyError) as e:
+        raise AutoOpError(f"{path}: not a readable DAgger window file ({e})") from None
+    summaries = meta.get("episodes", []) if isinstance(meta, dict) else []
+    try:
+        of_job = {int(s["job"]): str(s["operator"]) for s in summaries}
+    except (TypeError, KeyError, ValueError) as e:
+        raise AutoOpError(f"{path}: meta.episodes: expected one summary with 'job' and 'operator' per episode "
+                          f"({e!r})") from None
+    return np.array([of_job.get(int(e), "") for e in episode], dtype=object)
+
+
 def file_fingerprint(path: str | Path) -> str:
     """sha256 of a window file's bytes (recorded with a run trained on it)."""
     return "sha256:" + file_sha256(path)

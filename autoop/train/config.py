@@ -64,8 +64,9 @@ class TrainConfig:
             :mod:`autoop.hri.dagger`); their bytes' hashes join the data fingerprint. A file given k times
             is held once and drawn k times as often (a round weighted k-fold).
         condition_on_operator: condition the model on the operator (``ModelConfig.operators``: the
-            training episodes' ``operator`` ids, sorted), beside the mood. Windows of ``extra_windows`` carry
-            no operator and are learned as "any operator".
+            training episodes' ``operator`` ids, sorted), beside the mood. A window of ``extra_windows`` is
+            learned as the operator who labelled it (a population's DAgger round records one per episode),
+            or as "any operator" where the training episodes have no such operator (the scripted one).
     """
 
     model_preset: str = "default"

@@ -79,7 +79,7 @@ class TrainData:
     train: WindowSet
     val: WindowSet
     #: with ``condition_on_operator``: the operator ids (sorted) and each window's row in that table
-    #: (0: any operator, the rows of ``extra_windows``), else empty and None
+    #: (0: any operator; a row of ``extra_windows``: its labeller's, or 0), else empty and None
     operators: tuple[str, ...] = ()
     train_operator: np.ndarray | None = None
     val_operator: np.ndarray | None = None
@@ -160,11 +160,21 @@ def prepare_data(data: str | Path, config: TrainConfig, model_cfg: ModelConfig, 
         if len(loaded) < len(config.extra_windows):
             draws = np.concatenate([np.arange(n_own), *(first_row[p] + np.arange(len(loaded[p][0]))
                                                          for p in config.extra_windows)])
-        if rows[0] is not None:  # label windows carry no operator: "any operator"
-            rows = (np.concatenate([rows[0], np.zeros(len(train) - n_own, dtype=np.int64)]), rows[1])
+        if rows[0] is not None:  # each label window as the operator who labelled it, if the table has it
+            rows = (np.concatenate([rows[0], *(_label_rows(p, operators) for p in loaded)]), rows[1])
     for w in (train, val):
         _check_behaviors(ds, w)
     return TrainData(str(ds.root), fingerprint, split, train, val, operators, *rows, draws=draws)
+
+
+def _label_rows(path: str, operators: tuple[str, ...]) -> np.ndarray:
+    """Each window of a DAgger round file as a row of the operator table: the operator who labelled it
+    (a population round records one per episode), or 0, any operator, for a labeller the training
+    episodes do not have (the scripted operator, a file that names none)."""
+    from autoop.hri.dagger import window_operators
+
+    row = {o: k + 1 for k, o in enumerate(operators)}
+    return np.array([row.get(o, 0) for o in window_operators(path)], dtype=np.int64)
 
 
 def _operator_rows(ds: Dataset, train_episodes: list[int], train: WindowSet,

@@ -15,7 +15,7 @@ observer answers which operator each of its windows is: the share recognised as 
 against the chance share.
 
     python benchmarks/operator_recognition.py --set FIDELITY_SET [--checkpoint RUN] [--episodes 4] \\
-        [--seeds 1] [--window 20] [--json operator_recognition.json]
+        [--seeds 1] [--window 20] [--workers 2] [--json operator_recognition.json]
 
 Minutes of MuJoCo: (1 + operators) x 5 moods x --episodes x --seeds rollouts of 60 s.
 """
@@ -39,6 +39,41 @@ def confusion(pred: np.ndarray, labels: list[str], names: list[str]) -> list[lis
     return out
 
 
+_W: dict = {}  # one per worker process: the set's part, the robot and the model (set by _init)
+
+
+def _init(set_path: str, part: str, checkpoint: str | None, embodiment: str) -> None:
+    import embodiments
+    from autoop.eval.fidelity_set import open_set
+    from autoop.eval.simulated_study import visible_channels
+    from autoop.model import load_checkpoint
+
+    torch.set_num_threads(1)
+    _W.update(ds=open_set(set_path).parts[part], robot=embodiments.make(embodiment),
+              model=load_checkpoint(checkpoint)[0] if checkpoint else None,
+              visible=visible_channels(embodiment))
+
+
+def _episode(job: tuple[int, int, str, float]) -> tuple[tuple[int, int], list, str, dict[str, list]]:
+    """Episode ``i`` at seed ``s``: the operators' windows and their operator id, and the model's windows
+    as each operator it is conditioned on."""
+    from autoop.eval.evaluate import runtime_config
+    from autoop.eval.rollout import ModelPolicy, ScriptedPolicy, rollout
+    from autoop.hri.population import operator_name
+    from studies.features import from_rollout, windows
+
+    i, s, operators, window = job
+    episode, robot, model, visible = _W["ds"].episode(i), _W["robot"], _W["model"], _W["visible"]
+    policy = ScriptedPolicy(operators)
+    r = rollout(robot, episode, policy, s)
+    ref = windows(from_rollout(r, visible), window, window / 2)
+    imitated = {}
+    for op in (model.config.operators if model is not None else ()):
+        r = rollout(robot, episode, ModelPolicy(model, runtime_config(operator=op)), s)
+        imitated[op] = windows(from_rollout(r, visible), window, window / 2)
+    return (i, s), ref, operator_name(policy.operator), imitated
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--set", required=True, help="a built fidelity set (autoop fidelity --set)")
@@ -49,52 +84,39 @@ def main() -> None:
     ap.add_argument("--operators", default="multimodal")
     ap.add_argument("--embodiment", default="bdx")
     ap.add_argument("--window", type=float, default=20.0, help="observer window, s (half-overlapping)")
+    ap.add_argument("--workers", type=int, default=1, help="processes (the rollouts of an episode run in one)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
 
-    import embodiments
-    from autoop.eval.evaluate import runtime_config
     from autoop.eval.fidelity_set import open_set
-    from autoop.eval.rollout import ModelPolicy, ScriptedPolicy, rollout
-    from autoop.eval.simulated_study import visible_channels
-    from autoop.hri.population import operator_name
     from autoop.model import load_checkpoint
-    from studies.features import from_rollout, windows
+    from autoop.scale import imap_unordered, in_order
     from studies.observers import ObserverConfig, crossfit_mood_predictions
 
-    torch.set_num_threads(1)
     fset = open_set(args.set)
-    ds = fset.parts[args.part]
     chosen = [i for per_mood in fset.first_of_each_mood(args.part, args.episodes).values() for i in per_mood]
-    model = None
-    if args.checkpoint:
-        model = load_checkpoint(args.checkpoint)[0]
-        if not model.config.operators:
-            raise SystemExit(f"{args.checkpoint}: not conditioned on operators (train with --condition-operator)")
-    visible = visible_channels(args.embodiment)
-    robot = embodiments.make(args.embodiment)
+    if args.checkpoint and not load_checkpoint(args.checkpoint)[0].config.operators:
+        raise SystemExit(f"{args.checkpoint}: not conditioned on operators (train with --condition-operator)")
+    jobs = [(i, s, args.operators, args.window) for i in chosen for s in range(args.seeds)]
+    initargs = (args.set, args.part, args.checkpoint, args.embodiment)
+    if args.workers == 1:
+        _init(*initargs)
+        results = map(_episode, jobs)
+    else:
+        results = imap_unordered(_episode, jobs, args.workers, initializer=_init, initargs=initargs)
     ref, ref_labels, ref_groups = [], [], []
     imitated: dict[str, tuple[list, list]] = {}
     t0 = time.time()
-    try:
-        for i in chosen:
-            episode = ds.episode(i)
-            for s in range(args.seeds):
-                policy = ScriptedPolicy(args.operators)
-                r = rollout(robot, episode, policy, s)
-                w = windows(from_rollout(r, visible), args.window, args.window / 2)
-                ref += w
-                ref_labels += [operator_name(policy.operator)] * len(w)
-                ref_groups += [i] * len(w)
-                for op in (model.config.operators if model is not None else ()):
-                    r = rollout(robot, episode, ModelPolicy(model, runtime_config(operator=op)), s)
-                    w = windows(from_rollout(r, visible), args.window, args.window / 2)
-                    imitated.setdefault(op, ([], []))
-                    imitated[op][0].extend(w)
-                    imitated[op][1].extend([i] * len(w))
-            print(f"episode {i} done ({time.time() - t0:.0f} s)", flush=True)
-    finally:
-        robot.close()
+    # in the plan's order, whichever worker finished first: the observer's folds see the same windows
+    for (i, _s), w, name, mine in in_order(results, [(i, s) for i, s, *_ in jobs], key=lambda r: r[0]):
+        ref += w
+        ref_labels += [name] * len(w)
+        ref_groups += [i] * len(w)
+        for op, wo in mine.items():
+            imitated.setdefault(op, ([], []))
+            imitated[op][0].extend(wo)
+            imitated[op][1].extend([i] * len(wo))
+        print(f"episode {i} done ({time.time() - t0:.0f} s)", flush=True)
     names = sorted(set(ref_labels))
     cfg = ObserverConfig(seed=0, folds=5)
     ref_pred, other_pred = crossfit_mood_predictions(ref, ref_labels, ref_groups, imitated, cfg)

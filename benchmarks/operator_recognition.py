@@ -54,9 +54,18 @@ def _init(set_path: str, part: str, checkpoint: str | None, embodiment: str) -> 
               visible=visible_channels(embodiment))
 
 
-def _episode(job: tuple[int, int, str, float]) -> tuple[tuple[int, int], list, str, dict[str, list]]:
-    """Episode ``i`` at seed ``s``: the operators' windows and their operator id, and the model's windows
-    as each operator it is conditioned on."""
+def _habits(r) -> dict[str, float]:
+    """What the operators differ in, read off a rollout: the time walking and the mean turn command
+    (walk.yaw_rate, normalized; > 0 turns left)."""
+    from interface import channel_index
+
+    return {"walk_fraction": float(np.mean([m == "walk" for m in r.modes])),
+            "mean_yaw_rate": float(np.mean(r.axes[:, channel_index("walk.yaw_rate")]))}
+
+
+def _episode(job: tuple[int, int, str, float]) -> tuple[tuple[int, int], list, str, dict[str, list], dict]:
+    """Episode ``i`` at seed ``s``: the operators' windows and their operator id, the model's windows as
+    each operator it is conditioned on, and the habits of each rollout (``"operator"``, then the ids)."""
     from autoop.eval.evaluate import runtime_config
     from autoop.eval.rollout import ModelPolicy, ScriptedPolicy, rollout
     from autoop.hri.population import operator_name
@@ -67,11 +76,13 @@ def _episode(job: tuple[int, int, str, float]) -> tuple[tuple[int, int], list, s
     policy = ScriptedPolicy(operators)
     r = rollout(robot, episode, policy, s)
     ref = windows(from_rollout(r, visible), window, window / 2)
+    habits = {"operator": _habits(r)}
     imitated = {}
     for op in (model.config.operators if model is not None else ()):
         r = rollout(robot, episode, ModelPolicy(model, runtime_config(operator=op)), s)
         imitated[op] = windows(from_rollout(r, visible), window, window / 2)
-    return (i, s), ref, operator_name(policy.operator), imitated
+        habits[op] = _habits(r)
+    return (i, s), ref, operator_name(policy.operator), imitated, habits
 
 
 def main() -> None:
@@ -108,7 +119,11 @@ def main() -> None:
     imitated: dict[str, tuple[list, list]] = {}
     t0 = time.time()
     # in the plan's order, whichever worker finished first: the observer's folds see the same windows
-    for (i, _s), w, name, mine in in_order(results, [(i, s) for i, s, *_ in jobs], key=lambda r: r[0]):
+    habits: dict[str, list] = {}  # per operator: its own rollouts' habits; "model as X": the model's as X
+    for (i, _s), w, name, mine, hab in in_order(results, [(i, s) for i, s, *_ in jobs], key=lambda r: r[0]):
+        habits.setdefault(name, []).append(hab["operator"])
+        for op in mine:
+            habits.setdefault(f"model as {op}", []).append(hab[op])
         ref += w
         ref_labels += [name] * len(w)
         ref_groups += [i] * len(w)
@@ -138,6 +153,11 @@ def main() -> None:
         out["imitated"][op] = {"recognised_as_itself": hit, "predicted_shares": counts, "windows": len(pred)}
         print(f"model as {op}: recognised as {op} in {100 * hit:.1f} % of {len(pred)} windows ("
               + ", ".join(f"{n} {100 * c:.0f} %" for n, c in counts.items()) + ")")
+    out["habits"] = {who: {k: float(np.mean([h[k] for h in hs])) for k in hs[0]} | {"rollouts": len(hs)}
+                     for who, hs in sorted(habits.items())}
+    print("habits (mean over rollouts): " + "; ".join(
+        f"{who} walk {h['walk_fraction']:.2f}, yaw {h['mean_yaw_rate']:+.3f} ({h['rollouts']})"
+        for who, h in out["habits"].items()))
     if args.json:
         with open(args.json, "w") as f:
             json.dump(out, f, indent=1)

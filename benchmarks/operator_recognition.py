@@ -132,6 +132,8 @@ def main() -> None:
             imitated[op][0].extend(wo)
             imitated[op][1].extend([i] * len(wo))
         print(f"episode {i} done ({time.time() - t0:.0f} s)", flush=True)
+    if args.workers == 1:
+        _W["robot"].close()  # the workers' robots close with their processes
     names = sorted(set(ref_labels))
     cfg = ObserverConfig(seed=0, folds=5)
     ref_pred, other_pred = crossfit_mood_predictions(ref, ref_labels, ref_groups, imitated, cfg)

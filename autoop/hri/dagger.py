@@ -224,17 +224,21 @@ def save_windows(path: str | Path, arrays: Mapping[str, np.ndarray], meta: Mappi
                             meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8))
 
 
+def _read(path: Path, fields: tuple[str, ...], optional: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
+    """The arrays ``fields`` of a window file, and those of ``optional`` it holds; AutoOpError if unreadable."""
+    try:
+        with np.load(path) as z:
+            return {f: z[f] for f in fields + tuple(o for o in optional if o in z.files)}
+    except (OSError, ValueError, KeyError) as e:
+        raise AutoOpError(f"{path}: not a readable DAgger window file ({e})") from None
+
+
 def load_windows(path: str | Path, past: int, future: int):
     """The :class:`~autoop.train.windows.WindowSet` of a DAgger round file, checked against M and N."""
     from autoop.train.windows import WindowSet
 
     path = Path(path)
-    try:
-        with np.load(path) as z:
-            arrays = {f: z[f] for f in WINDOW_FIELDS}
-    except (OSError, ValueError, KeyError) as e:
-        raise AutoOpError(f"{path}: not a readable DAgger window file ({e})") from None
-    w = WindowSet(**arrays)
+    w = WindowSet(**_read(path, WINDOW_FIELDS))
     if w.past_frames != past or w.future_frames != future or w.human.shape[2] != 8 or w.past.shape[2] != 11:
         raise AutoOpError(f"{path}: windows of M={w.past_frames}, N={w.future_frames}; the model needs M={past}, "
                           f"N={future}")
@@ -250,19 +254,18 @@ def window_operators(path: str | Path) -> np.ndarray:
     ``scripted-<mood>``), from the round's per-episode summaries; ``""`` where the file names none (a
     window file written by hand, or without summaries)."""
     path = Path(path)
+    z = _read(path, ("episode",), optional=("meta",))
     try:
-        with np.load(path) as z:
-            episode = z["episode"]
-            meta = json.loads(z["meta"].tobytes().decode()) if "meta" in z.files else {}
-    except (OSError, ValueError, KeyError) as e:
-        raise AutoOpError(f"{path}: not a readable DAgger window file ({e})") from None
+        meta = json.loads(z["meta"].tobytes().decode()) if "meta" in z else {}
+    except ValueError as e:
+        raise AutoOpError(f"{path}: meta: not JSON ({e})") from None
     summaries = meta.get("episodes", []) if isinstance(meta, dict) else []
     try:
         of_job = {int(s["job"]): str(s["operator"]) for s in summaries}
     except (TypeError, KeyError, ValueError) as e:
         raise AutoOpError(f"{path}: meta.episodes: expected one summary with 'job' and 'operator' per episode "
                           f"({e!r})") from None
-    return np.array([of_job.get(int(e), "") for e in episode], dtype=object)
+    return np.array([of_job.get(int(e), "") for e in z["episode"]], dtype=object)
 
 
 def file_fingerprint(path: str | Path) -> str:

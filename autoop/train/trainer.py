@@ -173,8 +173,13 @@ def _label_rows(path: str, operators: tuple[str, ...]) -> np.ndarray:
     episodes do not have (the scripted operator, a file that names none)."""
     from autoop.hri.dagger import window_operators
 
-    row = {o: k + 1 for k, o in enumerate(operators)}
+    row = _operator_table(operators)
     return np.array([row.get(o, 0) for o in window_operators(path)], dtype=np.int64)
+
+
+def _operator_table(operators: tuple[str, ...]) -> dict[str, int]:
+    """Each operator id's row of the model's operator table (1-based: row 0 is "any operator")."""
+    return {o: k + 1 for k, o in enumerate(operators)}
 
 
 def _operator_rows(ds: Dataset, train_episodes: list[int], train: WindowSet,
@@ -185,7 +190,7 @@ def _operator_rows(ds: Dataset, train_episodes: list[int], train: WindowSet,
     if len(operators) < 2:
         raise DatasetError(ds.root, f"condition_on_operator: the training episodes have {len(operators)} operator "
                                     f"id(s) ({', '.join(operators) or 'none'}); conditioning needs at least two")
-    row = {o: k + 1 for k, o in enumerate(operators)}
+    row = _operator_table(operators)
     of_episode = np.array([row.get(e.meta.operator, 0) for e in ds.episodes], dtype=np.int64)
     return operators, (of_episode[train.episode], of_episode[val.episode])
 
